@@ -1,0 +1,274 @@
+//! `Controller`: the 20 ms tick, its modes and its fault counters.
+//!
+//! One call of [`Controller::tick`] per sensor frame, every 20 ms of the plant's time. The
+//! controller owns decisions, the plant owns physics and time: there is no clock in here.
+//!
+//! A tick, in order:
+//! 1. check the frame's sequence number and gravity vector ([`crate::sense`]); a bad frame is
+//!    counted, answered with the safe command (every muscle at 0, relaxed) and changes nothing
+//!    else: the generator does not advance, so exploration resumes where it stopped;
+//! 2. compute theta, the head direction;
+//! 3. step the random walk with a drift and send its commands.
+//!
+//! Work per tick: O(M), one normal draw per muscle (see BENCHMARKS.md for the measured cost).
+
+use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
+use crate::sense::{Fault, FaultCounters, SensorFrame, head_direction};
+
+/// Everything a controller is built from. Checked once by [`Controller::new`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerConfig {
+    /// Seed of the exploration generator; the same seed and frames give the same output bits.
+    pub seed: u64,
+    /// The random walk with a drift (paper, eq. 1-3).
+    pub drift: DriftParams,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self { seed: 1, drift: DriftParams::PAPER }
+    }
+}
+
+/// Why a [`ControllerConfig`] was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConfigError {
+    /// The random-walk parameters are invalid.
+    Drift(ParamError),
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Drift(e) => write!(f, "invalid random walk: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+impl From<ParamError> for ConfigError {
+    fn from(e: ParamError) -> Self {
+        Self::Drift(e)
+    }
+}
+
+/// What the controller is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Mode {
+    /// Random-walk exploration (paper, section 3.2).
+    Explore = 0,
+}
+
+/// The commands for one tick, answering one [`SensorFrame`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CommandFrame<const M: usize> {
+    /// The sequence number of the sensor frame this answers.
+    pub seq: u32,
+    /// Normalised neural command of each muscle in [0, 1] (the paper's m_i), held for the
+    /// whole 20 ms.
+    pub activation: [f32; M],
+    /// `Some` when the frame was rejected and `activation` is the safe command.
+    pub fault: Option<Fault>,
+}
+
+impl<const M: usize> CommandFrame<M> {
+    /// The safe command: every muscle relaxed (0), answering frame `seq` that had `fault`.
+    pub const fn safe(seq: u32, fault: Option<Fault>) -> Self {
+        Self { seq, activation: [0.0; M], fault }
+    }
+}
+
+/// The rollover controller for `M` muscles.
+#[derive(Clone, Debug)]
+pub struct Controller<const M: usize> {
+    config: ControllerConfig,
+    generator: RandomWalkDrift<M>,
+    output: CommandFrame<M>,
+    faults: FaultCounters,
+    last_seq: Option<u32>,
+    theta: Option<f32>,
+    ticks: u64,
+    mode: Mode,
+}
+
+impl<const M: usize> Controller<M> {
+    /// A controller in [`Mode::Explore`], all commands at 0, no frame seen yet.
+    pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
+        let generator = RandomWalkDrift::new(config.drift, config.seed)?;
+        log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
+        Ok(Self {
+            config,
+            generator,
+            output: CommandFrame::safe(0, None),
+            faults: FaultCounters::default(),
+            last_seq: None,
+            theta: None,
+            ticks: 0,
+            mode: Mode::Explore,
+        })
+    }
+
+    /// One 20 ms control step: takes the frame, returns the commands to hold until the next.
+    ///
+    /// Never panics and never fails: a bad frame yields the safe command with
+    /// [`CommandFrame::fault`] set, and is counted in [`faults`](Self::faults).
+    pub fn tick(&mut self, frame: &SensorFrame) -> &CommandFrame<M> {
+        self.ticks = self.ticks.wrapping_add(1);
+        match self.accept(frame) {
+            Ok(theta) => {
+                self.theta = Some(theta);
+                let commands = self.generator.step();
+                self.output.activation = *commands;
+                self.output.fault = None;
+            }
+            Err(fault) => {
+                self.faults.record(fault);
+                log::warn!("tick {}: frame {} rejected: {}", self.ticks, frame.seq, fault);
+                self.theta = None;
+                self.output.activation = [0.0; M];
+                self.output.fault = Some(fault);
+            }
+        }
+        self.output.seq = frame.seq;
+        &self.output
+    }
+
+    /// Sequence check, then the gravity vector. Updates the expected sequence number.
+    fn accept(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
+        let expected = self.last_seq.map(|s| s.wrapping_add(1));
+        if self.last_seq == Some(frame.seq) {
+            return Err(Fault::SequenceRepeat);
+        }
+        // Any non-repeated frame moves the expectation on: after a gap we resynchronise.
+        self.last_seq = Some(frame.seq);
+        if expected.is_some_and(|e| e != frame.seq) {
+            return Err(Fault::SequenceGap);
+        }
+        head_direction(frame.gravity_head)
+    }
+
+    /// The configuration it was built with.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// theta of the last tick in radians, [0, 2 pi); `None` if that frame was rejected.
+    pub fn theta(&self) -> Option<f32> {
+        self.theta
+    }
+
+    /// The commands of the last tick.
+    pub fn output(&self) -> &CommandFrame<M> {
+        &self.output
+    }
+
+    /// Rejected frames per kind since construction.
+    pub fn faults(&self) -> &FaultCounters {
+        &self.faults
+    }
+
+    /// Ticks since construction, rejected frames included.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// The exploration generator's state now: restoring it reproduces the commands of every
+    /// following exploration tick.
+    pub fn generator_snapshot(&self) -> GeneratorSnapshot<M> {
+        self.generator.snapshot()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FACE_UP: [f32; 3] = [-9.81, 0.0, 0.0];
+
+    fn frame(seq: u32, g: [f32; 3]) -> SensorFrame {
+        SensorFrame { seq, gravity_head: g }
+    }
+
+    fn controller() -> Controller<16> {
+        Controller::new(ControllerConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn explores_with_the_generator() {
+        let mut c = controller();
+        let mut g = RandomWalkDrift::<16>::new(DriftParams::PAPER, 1).unwrap();
+        for seq in 0..100 {
+            let out = *c.tick(&frame(seq, FACE_UP));
+            assert_eq!(out.fault, None);
+            assert_eq!(out.seq, seq);
+            assert_eq!(out.activation, *g.step());
+            assert_eq!(c.theta(), Some(core::f32::consts::PI));
+        }
+        assert_eq!(c.faults().total(), 0);
+        assert_eq!(c.mode(), Mode::Explore);
+    }
+
+    #[test]
+    fn bad_frames_are_counted_answered_safely_and_change_nothing() {
+        let mut clean = controller();
+        let mut faulty = controller();
+        let bad = [
+            (frame(5, [f32::NAN, 0.0, 0.0]), Fault::NonFinite),
+            (frame(6, [1.0, f32::INFINITY, 0.0]), Fault::NonFinite),
+            (frame(7, [0.0, 0.0, 0.0]), Fault::ZeroGravity),
+            (frame(8, [0.0, 0.0, 9.81]), Fault::AxisAligned),
+            (frame(8, FACE_UP), Fault::SequenceRepeat),
+            (frame(20, FACE_UP), Fault::SequenceGap),
+        ];
+        for seq in 0..5 {
+            clean.tick(&frame(seq, FACE_UP));
+            faulty.tick(&frame(seq, FACE_UP));
+        }
+        for (f, kind) in bad {
+            let out = faulty.tick(&f);
+            assert_eq!(out.fault, Some(kind));
+            assert_eq!(out.activation, [0.0; 16]);
+            assert_eq!(faulty.theta(), None);
+        }
+        for kind in Fault::ALL {
+            let want = if kind == Fault::NonFinite { 2 } else { 1 };
+            assert_eq!(faulty.faults().get(kind), want, "{kind:?}");
+        }
+        // After the faults, exploration continues exactly where the clean run is.
+        for i in 0..50 {
+            let a = *clean.tick(&frame(5 + i, FACE_UP));
+            let b = *faulty.tick(&frame(21 + i, FACE_UP));
+            assert_eq!(a.activation, b.activation, "tick {i}");
+            assert_eq!(b.fault, None);
+        }
+        assert_eq!(clean.generator_snapshot(), faulty.generator_snapshot());
+    }
+
+    #[test]
+    fn sequence_numbers_wrap() {
+        let mut c = controller();
+        assert_eq!(c.tick(&frame(u32::MAX, FACE_UP)).fault, None);
+        assert_eq!(c.tick(&frame(0, FACE_UP)).fault, None);
+        assert_eq!(c.tick(&frame(0, FACE_UP)).fault, Some(Fault::SequenceRepeat));
+        assert_eq!(c.tick(&frame(1, FACE_UP)).fault, None);
+    }
+
+    #[test]
+    fn bad_config_is_an_error() {
+        let config = ControllerConfig {
+            drift: DriftParams { sigma: 0.0, ..DriftParams::PAPER },
+            ..ControllerConfig::default()
+        };
+        assert_eq!(
+            Controller::<4>::new(config).err(),
+            Some(ConfigError::Drift(ParamError::SigmaNotPositive))
+        );
+    }
+}

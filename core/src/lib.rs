@@ -1,0 +1,43 @@
+//! # rollover-core
+//!
+//! The allocation-free, `no_std` controller of the rollover scenario: a rebuild, as an
+//! embedded real-time controller, of Mori & Kuniyoshi, "A cognitive developmental scenario of
+//! transitional motor primitives acquisition" (EpiRob 2007). A simulated 5-month-old explores
+//! with random-walk muscle commands, learns the stable states of its head direction, memorises
+//! the movements between them, extracts the muscles that matter, and replays them as motor
+//! primitives.
+//!
+//! ## One tick, in data order
+//! Everything happens in [`Controller::tick`], once per 20 ms sensor frame:
+//! - [`sense`]: the [`SensorFrame`] (sequence number, gravity in the head frame) is checked;
+//!   a bad one becomes a [`Fault`], is counted, and is answered with the safe command;
+//! - [`sense::head_direction`]: theta, the floor direction seen from the face, in [0, 2 pi);
+//! - [`command`]: the [`RandomWalkDrift`] generator (eq. 1-3) gives the M muscle commands,
+//!   drawn with [`rng`]'s f32 ziggurat so that the bits are the same on every target;
+//! - [`trace`]: outputs can be digested for bit-exact comparisons.
+//!
+//! ## Guarantees
+//! - No heap, no `unsafe`, no panics on the tick path: every size is a constant in [`config`]
+//!   or the const generic `M`.
+//! - f32 only; every transcendental goes through `libm` by path, so the same inputs give the
+//!   same output bits on x86_64 and on a Cortex-M4F (checked under QEMU by the workspace
+//!   tests).
+//! - Events (faults, mode changes) are logged through the `log` facade; the caller installs
+//!   whatever logger its platform has.
+#![cfg_attr(not(test), no_std)]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+pub mod command;
+pub mod config;
+pub mod controller;
+pub mod rng;
+pub mod sense;
+pub mod trace;
+
+pub use command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
+pub use config::MUSCLES;
+pub use controller::{CommandFrame, ConfigError, Controller, ControllerConfig, Mode};
+pub use sense::{Fault, FaultCounters, SensorFrame};
+pub use trace::FrameDigest;

@@ -1,0 +1,224 @@
+//! `SensorFrame`, its validation into a [`Fault`], and the head direction theta.
+//!
+//! The only sense of the scenario is vestibular: the gravity vector measured in the head frame
+//! (what an IMU fixed to a robot's head gives). The head frame is right-handed:
+//! - x: anterior, out through the face;
+//! - y: the head's left;
+//! - z: cranial, along the cranio-caudal axis towards the vertex.
+//!
+//! theta is the direction of the floor (gravity projected on the head's transverse x-y plane)
+//! measured from the face direction about +z: theta = atan2(g_y, g_x) in [0, 2 pi).
+//! 0 = face down (prone), pi/2 = the left side of the head towards the floor (lying on the
+//! left side), pi = face up (supine), 3 pi/2 = lying on the right side.
+
+use core::f32::consts::TAU;
+
+/// Smallest transverse part of the gravity vector, relative to its largest component, for
+/// which theta is defined: 1e-3 (0.057 degrees from the cranio-caudal axis). Closer to the
+/// axis (the infant upright or upside down) the floor direction is undefined and theta would be
+/// noise.
+pub const MIN_TRANSVERSE_RATIO: f32 = 1.0e-3;
+
+/// One sensor sample, delivered every 20 ms tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorFrame {
+    /// Sequence number, +1 per tick (wrapping at 2^32). The controller detects lost and
+    /// repeated frames from it.
+    pub seq: u32,
+    /// Gravity in the head frame (x anterior, y left, z cranial), any consistent unit
+    /// (m/s^2 from an accelerometer, or a unit vector). Only its direction is used.
+    pub gravity_head: [f32; 3],
+}
+
+/// Why a tick's frame was rejected. The controller counts each kind, answers with the safe
+/// command and leaves its learning state untouched.
+///
+/// When a frame has several problems the first in this order is reported: a repeated
+/// sequence number, a gap, a non-finite value, a zero vector, an axis-aligned vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum Fault {
+    /// A gravity component is NaN or infinite.
+    NonFinite = 0,
+    /// The gravity vector is exactly zero (a dead or disconnected sensor).
+    ZeroGravity = 1,
+    /// The gravity vector is within [`MIN_TRANSVERSE_RATIO`] of the cranio-caudal axis, where
+    /// the floor direction is undefined.
+    AxisAligned = 2,
+    /// The sequence number skipped ahead: frames were lost. The controller resynchronises on
+    /// the new number.
+    SequenceGap = 3,
+    /// The sequence number did not advance: a frame was delivered twice.
+    SequenceRepeat = 4,
+}
+
+impl Fault {
+    /// Number of fault kinds (the length of [`FaultCounters`]).
+    pub const COUNT: usize = 5;
+    /// Every kind, in code order.
+    pub const ALL: [Fault; Self::COUNT] = [
+        Fault::NonFinite,
+        Fault::ZeroGravity,
+        Fault::AxisAligned,
+        Fault::SequenceGap,
+        Fault::SequenceRepeat,
+    ];
+
+    /// A stable lower-case name, for logs and machine-readable summaries.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Fault::NonFinite => "non_finite",
+            Fault::ZeroGravity => "zero_gravity",
+            Fault::AxisAligned => "axis_aligned",
+            Fault::SequenceGap => "sequence_gap",
+            Fault::SequenceRepeat => "sequence_repeat",
+        }
+    }
+}
+
+impl core::fmt::Display for Fault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Fault::NonFinite => "sensor frame has a NaN or infinite gravity component",
+            Fault::ZeroGravity => "sensor frame has a zero gravity vector",
+            Fault::AxisAligned => "gravity is along the cranio-caudal axis; theta is undefined",
+            Fault::SequenceGap => "sensor frames were lost (sequence number skipped ahead)",
+            Fault::SequenceRepeat => "sensor frame repeated (sequence number did not advance)",
+        })
+    }
+}
+
+impl core::error::Error for Fault {}
+
+/// Count of rejected frames per [`Fault`] kind. Saturates at `u32::MAX` (2.7 years of faults
+/// at 50 Hz) instead of wrapping.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FaultCounters {
+    counts: [u32; Fault::COUNT],
+}
+
+impl FaultCounters {
+    /// Counts one fault of this kind.
+    pub fn record(&mut self, fault: Fault) {
+        if let Some(c) = self.counts.get_mut(fault as usize) {
+            *c = c.saturating_add(1);
+        }
+    }
+
+    /// Faults of this kind so far.
+    pub fn get(&self, fault: Fault) -> u32 {
+        self.counts.get(fault as usize).copied().unwrap_or(0)
+    }
+
+    /// Faults of every kind, indexed by `Fault as usize`.
+    pub fn as_array(&self) -> &[u32; Fault::COUNT] {
+        &self.counts
+    }
+
+    /// All faults together.
+    pub fn total(&self) -> u64 {
+        self.counts.iter().map(|&c| c as u64).sum()
+    }
+}
+
+/// theta, the head direction in radians in [0, 2 pi), from gravity in the head frame.
+///
+/// Errors: [`Fault::NonFinite`], [`Fault::ZeroGravity`], [`Fault::AxisAligned`]. Works for any
+/// finite magnitude (no squares are formed, so nothing overflows).
+pub fn head_direction(gravity_head: [f32; 3]) -> Result<f32, Fault> {
+    let [gx, gy, gz] = gravity_head;
+    if !(gx.is_finite() && gy.is_finite() && gz.is_finite()) {
+        return Err(Fault::NonFinite);
+    }
+    let transverse = libm::fmaxf(libm::fabsf(gx), libm::fabsf(gy));
+    let axial = libm::fabsf(gz);
+    if transverse == 0.0 && axial == 0.0 {
+        return Err(Fault::ZeroGravity);
+    }
+    if transverse < MIN_TRANSVERSE_RATIO * axial {
+        return Err(Fault::AxisAligned);
+    }
+    Ok(wrap_angle(libm::atan2f(gy, gx)))
+}
+
+/// Wraps a finite angle in radians into [0, 2 pi).
+///
+/// The result is never 2 pi itself, even when adding 2 pi to a tiny negative angle rounds up.
+pub fn wrap_angle(angle: f32) -> f32 {
+    let mut a = libm::fmodf(angle, TAU);
+    if a < 0.0 {
+        a += TAU;
+    }
+    if a >= TAU { 0.0 } else { a }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::f32::consts::{FRAC_PI_2, PI};
+
+    const G: f32 = 9.81;
+
+    #[test]
+    fn cardinal_postures() {
+        // Face down: the face (+x) points at the floor, so gravity is along +x.
+        assert_eq!(head_direction([G, 0.0, 0.0]), Ok(0.0));
+        assert_eq!(head_direction([0.0, G, 0.0]), Ok(FRAC_PI_2)); // left side down
+        assert_eq!(head_direction([-G, 0.0, 0.0]), Ok(PI)); // face up
+        let right = head_direction([0.0, -G, 0.0]).unwrap();
+        assert!((right - 3.0 * FRAC_PI_2).abs() < 1e-6, "{right}");
+        // Magnitude and the axial part do not matter.
+        assert_eq!(head_direction([1.0, 0.0, 5.0]), Ok(0.0));
+        assert_eq!(head_direction([-1e30, 0.0, -1e30]), Ok(PI));
+    }
+
+    #[test]
+    fn just_below_zero_wraps_into_range() {
+        let t = head_direction([G, -1e-7, 0.0]).unwrap();
+        assert!((0.0..TAU).contains(&t), "{t}");
+        assert!(t > 6.28 || t == 0.0);
+        assert_eq!(wrap_angle(-1e-9), 0.0);
+        assert_eq!(wrap_angle(TAU), 0.0);
+        assert!((wrap_angle(-FRAC_PI_2) - 3.0 * FRAC_PI_2).abs() < 1e-6);
+    }
+
+    #[test]
+    fn near_the_cranio_caudal_axis() {
+        // 0.1 degree off the axis is still defined, and points the right way.
+        let off = libm::tanf(0.1f32.to_radians());
+        let t = head_direction([0.0, off * G, G]).unwrap();
+        assert!((t - FRAC_PI_2).abs() < 1e-5, "{t}");
+        let t = head_direction([-off * G, 0.0, -G]).unwrap();
+        assert!((t - PI).abs() < 1e-5, "{t}");
+        // 0.01 degree off is too close to tell the floor direction.
+        let off = libm::tanf(0.01f32.to_radians());
+        assert_eq!(head_direction([off * G, 0.0, G]), Err(Fault::AxisAligned));
+        assert_eq!(head_direction([0.0, 0.0, -G]), Err(Fault::AxisAligned));
+    }
+
+    #[test]
+    fn invalid_vectors() {
+        assert_eq!(head_direction([f32::NAN, 0.0, 0.0]), Err(Fault::NonFinite));
+        assert_eq!(head_direction([0.0, f32::INFINITY, 0.0]), Err(Fault::NonFinite));
+        assert_eq!(head_direction([1.0, 0.0, f32::NEG_INFINITY]), Err(Fault::NonFinite));
+        assert_eq!(head_direction([0.0, 0.0, 0.0]), Err(Fault::ZeroGravity));
+        assert_eq!(head_direction([-0.0, 0.0, -0.0]), Err(Fault::ZeroGravity));
+        // Subnormal but non-zero is a direction like any other.
+        assert_eq!(head_direction([1e-40, 0.0, 0.0]), Ok(0.0));
+    }
+
+    proptest::proptest! {
+        /// Any finite, non-degenerate vector gives a theta in [0, 2 pi) that points back along
+        /// the transverse part of the vector.
+        #[test]
+        fn theta_in_range_and_consistent(x in -1e6f32..1e6, y in -1e6f32..1e6, z in -1e6f32..1e6) {
+            if let Ok(t) = head_direction([x, y, z]) {
+                proptest::prop_assert!((0.0..TAU).contains(&t));
+                let (s, c) = (libm::sinf(t), libm::cosf(t));
+                let n = libm::hypotf(x, y);
+                proptest::prop_assert!((c * n - x).abs() <= 1e-3 * n + 1e-6);
+                proptest::prop_assert!((s * n - y).abs() <= 1e-3 * n + 1e-6);
+            }
+        }
+    }
+}
