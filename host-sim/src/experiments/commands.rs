@@ -1,0 +1,154 @@
+//! `rollover commands`: the random walk with a drift alone, for 146 muscles (paper, Fig. 3-4).
+//!
+//! Writes DIR/summary.json (`muscles`, `ticks`, `seed`, `seconds`, `mean_command`,
+//! `zero_fraction`, `one_fraction`, the parameters), DIR/commands.png (four muscles' commands
+//! over the first 20 s, like Fig. 3) and DIR/command_distribution.png (the distribution of all
+//! commands, like Fig. 4).
+
+use crate::figures::{self, Series};
+use crate::output;
+use anyhow::{Context, Result};
+use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
+use rollover_core::{DriftParams, RandomWalkDrift};
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Arguments of `rollover commands`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Simulated seconds to generate (> 0).
+    #[arg(long, default_value_t = 60.0, value_parser = parse_seconds)]
+    pub seconds: f64,
+    /// Seed of the generator.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Drift B per 20 ms step (>= 0).
+    #[arg(long, default_value_t = DriftParams::PAPER.drift)]
+    pub drift: f32,
+    /// Step deviation sigma (> 0).
+    #[arg(long, default_value_t = DriftParams::PAPER.sigma)]
+    pub sigma: f32,
+}
+
+/// Parses a positive, finite number of simulated seconds (at most 10^7, about 116 days).
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number of seconds"))?;
+    if !v.is_finite() || v <= 0.0 {
+        return Err(format!("seconds must be > 0, got {s}"));
+    }
+    if v > 1e7 {
+        return Err(format!("seconds must be at most 1e7, got {s}"));
+    }
+    Ok(v)
+}
+
+#[derive(Serialize)]
+struct Summary {
+    muscles: usize,
+    ticks: u64,
+    seconds: f64,
+    seed: u64,
+    interval_s: f32,
+    drift: f32,
+    sigma: f32,
+    mean_command: f64,
+    zero_fraction: f64,
+    one_fraction: f64,
+}
+
+/// Number of bins of the command distribution (Fig. 4): 0.01 wide over [0, 1], with the
+/// clipped values at exactly 0 and 1 falling in the first and last bins.
+const DISTRIBUTION_BINS: usize = 100;
+/// Seconds of Fig. 3's time series.
+const FIG3_SECONDS: f64 = 20.0;
+/// Muscles drawn in Fig. 3.
+const FIG3_MUSCLES: [usize; 4] = [0, 1, 2, 3];
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let params = DriftParams { drift: args.drift, sigma: args.sigma, ..DriftParams::PAPER };
+    let mut generator = RandomWalkDrift::<MUSCLES>::new(params, args.seed)
+        .map_err(|e| anyhow::anyhow!("invalid random walk: {e}"))?;
+    let dir = output::prepare_dir(&args.out)?;
+    let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
+    let fig3_ticks = ((FIG3_SECONDS * TICKS_PER_SECOND as f64) as u64).min(ticks);
+
+    let mut sum = 0f64;
+    let mut zeros = 0u64;
+    let mut ones = 0u64;
+    let mut bins = [0u64; DISTRIBUTION_BINS];
+    let mut traces: Vec<Vec<(f64, f64)>> = vec![Vec::new(); FIG3_MUSCLES.len()];
+    for t in 0..ticks {
+        let m = generator.step();
+        for &a in m.iter() {
+            sum += a as f64;
+            zeros += (a == 0.0) as u64;
+            ones += (a == 1.0) as u64;
+            let b = ((a as f64 * DISTRIBUTION_BINS as f64) as usize).min(DISTRIBUTION_BINS - 1);
+            bins[b] += 1;
+        }
+        if t < fig3_ticks {
+            for (trace, &i) in traces.iter_mut().zip(&FIG3_MUSCLES) {
+                trace.push((t as f64 * TICK_S as f64, m[i] as f64));
+            }
+        }
+    }
+    let total = (ticks * MUSCLES as u64) as f64;
+    let summary = Summary {
+        muscles: MUSCLES,
+        ticks,
+        seconds: ticks as f64 / TICKS_PER_SECOND as f64,
+        seed: args.seed,
+        interval_s: params.interval_s,
+        drift: params.drift,
+        sigma: params.sigma,
+        mean_command: sum / total,
+        zero_fraction: zeros as f64 / total,
+        one_fraction: ones as f64 / total,
+    };
+
+    let labels: Vec<String> = FIG3_MUSCLES.iter().map(|i| format!("muscle {i}")).collect();
+    let series: Vec<Series<'_>> = traces
+        .iter()
+        .zip(&labels)
+        .zip(figures::PALETTE)
+        .map(|((points, label), color)| Series { label, points, color })
+        .collect();
+    figures::line_chart(
+        &dir.join("commands.png"),
+        &format!(
+            "Random walk with a drift (dt = 20 ms, B = {}, sigma = {})",
+            params.drift, params.sigma
+        ),
+        "time [s]",
+        "motor command",
+        (0.0, fig3_ticks as f64 * TICK_S as f64),
+        (0.0, 1.0),
+        &series,
+        &[],
+    )?;
+    let width = 1.0 / DISTRIBUTION_BINS as f64;
+    let density: Vec<f64> = bins.iter().map(|&c| c as f64 / total / width).collect();
+    figures::bar_chart(
+        &dir.join("command_distribution.png"),
+        &format!("Distribution of motor commands (mean {:.3})", summary.mean_command),
+        "motor command",
+        "probability density",
+        0.0,
+        width,
+        &density,
+    )?;
+    output::write_json(&dir.join("summary.json"), &summary).context("writing summary.json")?;
+    println!(
+        "{} ticks x {} muscles: mean command {:.4}, {:.1} % at 0; wrote {}",
+        ticks,
+        MUSCLES,
+        summary.mean_command,
+        100.0 * summary.zero_fraction,
+        dir.display()
+    );
+    Ok(())
+}
