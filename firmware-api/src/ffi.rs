@@ -1,0 +1,206 @@
+//! The C ABI: one controller in static storage, driven through plain C structs.
+//!
+//! Threading: the controller is a single static object. Calls must not run concurrently;
+//! a call that finds another in progress (an interrupt handler re-entering the main loop's
+//! tick, say) returns [`Status::ErrBusy`] instead of touching the controller. Memory: the
+//! controller lives in `.bss` (see BENCHMARKS.md for its size); nothing is allocated.
+//!
+//! Every function returns an `int32_t` [`Status`]; see `include/rollover.h`.
+
+use crate::{FirmwareController, MUSCLES, Status};
+use core::cell::UnsafeCell;
+use core::mem::MaybeUninit;
+use core::sync::atomic::{AtomicU8, Ordering};
+use rollover_core::{ControllerConfig, DriftParams, Fault, SensorFrame};
+
+/// Number of muscles of every command frame (equals `rollover_core::MUSCLES`).
+pub const ROLLOVER_MUSCLES: usize = 146;
+/// Number of fault kinds `rollover_fault_counters` reports.
+pub const ROLLOVER_FAULT_KINDS: usize = 5;
+
+const _: () = assert!(ROLLOVER_MUSCLES == MUSCLES);
+const _: () = assert!(ROLLOVER_FAULT_KINDS == Fault::COUNT);
+
+/// Configuration passed to `rollover_init`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct RolloverConfig {
+    /// Seed of the exploration generator.
+    pub seed: u64,
+    /// Delta t, the interval between command changes, in seconds (a whole multiple of
+    /// 0.02; the paper: 0.02).
+    pub interval_s: f32,
+    /// B, the drift per step in command units (>= 0; the paper: 0.02).
+    pub drift: f32,
+    /// sigma, the step deviation in command units (> 0; the paper: 0.1).
+    pub sigma: f32,
+}
+
+/// One sensor frame, every 20 ms.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct RolloverSensorFrame {
+    /// Sequence number, +1 per tick (wrapping).
+    pub seq: u32,
+    /// Gravity in the head frame: x anterior (out of the face), y left, z cranial. Any unit.
+    pub gravity_head: [f32; 3],
+}
+
+/// The commands of one tick, written by `rollover_tick`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct RolloverCommandFrame {
+    /// Sequence number of the sensor frame this answers.
+    pub seq: u32,
+    /// Status of the tick: 0, or the positive fault code when the safe command was written.
+    pub status: i32,
+    /// Head direction theta in radians, [0, 2 pi); -1 when the frame was rejected.
+    pub theta_rad: f32,
+    /// Normalised command of each muscle in [0, 1], held for the 20 ms tick.
+    pub activation: [f32; ROLLOVER_MUSCLES],
+}
+
+/// Lifecycle of the static controller.
+const EMPTY: u8 = 0;
+const READY: u8 = 1;
+const BUSY: u8 = 2;
+
+/// The static controller and its guard. `state` is the only way in: a call owns the
+/// controller exactly while it has moved `state` to `BUSY`.
+struct Slot {
+    state: AtomicU8,
+    controller: UnsafeCell<MaybeUninit<FirmwareController>>,
+}
+
+// SAFETY: all access to `controller` goes through `Slot::with`/`Slot::init`, which take
+// exclusive ownership by a compare-exchange of `state` to BUSY, so no two threads or
+// interrupt levels touch it at once.
+unsafe impl Sync for Slot {}
+
+static SLOT: Slot =
+    Slot { state: AtomicU8::new(EMPTY), controller: UnsafeCell::new(MaybeUninit::uninit()) };
+
+impl Slot {
+    /// Runs `f` on the initialised controller, or reports why it cannot.
+    fn with<R>(&self, f: impl FnOnce(&mut FirmwareController) -> R) -> Result<R, Status> {
+        match self.state.compare_exchange(READY, BUSY, Ordering::Acquire, Ordering::Relaxed) {
+            Ok(_) => {}
+            Err(BUSY) => return Err(Status::ErrBusy),
+            Err(_) => return Err(Status::ErrNotInitialized),
+        }
+        // SAFETY: state was READY, so the controller is initialised, and we hold BUSY, so
+        // this is the only reference until we store READY again.
+        let controller = unsafe { (*self.controller.get()).assume_init_mut() };
+        let r = f(controller);
+        self.state.store(READY, Ordering::Release);
+        Ok(r)
+    }
+
+    /// (Re)initialises the controller in place.
+    fn init(&self, config: ControllerConfig) -> Status {
+        let previous = self.state.swap(BUSY, Ordering::Acquire);
+        if previous == BUSY {
+            return Status::ErrBusy;
+        }
+        let controller = match FirmwareController::new(config) {
+            Ok(c) => c,
+            Err(_) => {
+                self.state.store(previous, Ordering::Release);
+                return Status::ErrConfig;
+            }
+        };
+        // SAFETY: we hold BUSY, so nothing else references the slot. Writing through
+        // MaybeUninit does not drop the previous value, which is fine: Controller owns no
+        // resources (no heap, no handles).
+        unsafe { (*self.controller.get()).write(controller) };
+        self.state.store(READY, Ordering::Release);
+        Status::Ok
+    }
+}
+
+/// Initialises (or re-initialises) the controller.
+///
+/// Returns 0, `ROLLOVER_ERR_NULL` (-1) if `config` is null, `ROLLOVER_ERR_CONFIG` (-3) if the
+/// parameters are invalid (the previous controller, if any, is kept), `ROLLOVER_ERR_BUSY` (-4).
+///
+/// # Safety
+/// `config` is null or points to a valid `RolloverConfig`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn rollover_init(config: *const RolloverConfig) -> i32 {
+    // SAFETY: the caller guarantees `config` is null or valid; `as_ref` handles null.
+    let Some(c) = (unsafe { config.as_ref() }) else {
+        return Status::ErrNull as i32;
+    };
+    let drift = DriftParams { interval_s: c.interval_s, drift: c.drift, sigma: c.sigma };
+    SLOT.init(ControllerConfig { seed: c.seed, drift }) as i32
+}
+
+/// One 20 ms tick: reads `frame`, writes the commands to `out`.
+///
+/// Returns 0 or a positive fault code (the frame was rejected; `out` holds the safe command,
+/// all muscles 0), or a negative error (nothing written): `ROLLOVER_ERR_NULL`,
+/// `ROLLOVER_ERR_NOT_INITIALIZED`, `ROLLOVER_ERR_BUSY`.
+///
+/// # Safety
+/// `frame` is null or points to a valid `RolloverSensorFrame`; `out` is null or points to
+/// writable memory for one `RolloverCommandFrame`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn rollover_tick(
+    frame: *const RolloverSensorFrame,
+    out: *mut RolloverCommandFrame,
+) -> i32 {
+    // SAFETY: the caller guarantees validity or null; `as_ref`/`as_mut` handle null.
+    let (Some(frame), Some(out)) = (unsafe { frame.as_ref() }, unsafe { out.as_mut() }) else {
+        return Status::ErrNull as i32;
+    };
+    let sensor = SensorFrame { seq: frame.seq, gravity_head: frame.gravity_head };
+    let result = SLOT.with(|c| {
+        let command = c.tick(&sensor);
+        let status = Status::from_fault(command.fault) as i32;
+        out.seq = command.seq;
+        out.status = status;
+        out.activation = command.activation;
+        out.theta_rad = c.theta().unwrap_or(-1.0);
+        status
+    });
+    result.unwrap_or_else(|e| e as i32)
+}
+
+/// Copies the fault counters (rejected frames per kind, in `Fault` code order: non-finite,
+/// zero gravity, axis-aligned, sequence gap, sequence repeat) into `out[0..len]`.
+///
+/// Returns 0, or `ROLLOVER_ERR_NULL`, `ROLLOVER_ERR_BUFFER_TOO_SMALL` (len <
+/// `ROLLOVER_FAULT_KINDS`), `ROLLOVER_ERR_NOT_INITIALIZED`, `ROLLOVER_ERR_BUSY`.
+///
+/// # Safety
+/// `out` is null or points to `len` writable `uint32_t`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn rollover_fault_counters(out: *mut u32, len: usize) -> i32 {
+    if out.is_null() {
+        return Status::ErrNull as i32;
+    }
+    if len < ROLLOVER_FAULT_KINDS {
+        return Status::ErrBufferTooSmall as i32;
+    }
+    // SAFETY: non-null and, by the caller's guarantee, valid for `len` >= FAULT_KINDS writes.
+    let out = unsafe { core::slice::from_raw_parts_mut(out, ROLLOVER_FAULT_KINDS) };
+    match SLOT.with(|c| *c.faults().as_array()) {
+        Ok(counts) => {
+            out.copy_from_slice(&counts);
+            Status::Ok as i32
+        }
+        Err(e) => e as i32,
+    }
+}
+
+/// Number of muscles the library was built for (146).
+#[unsafe(no_mangle)]
+pub extern "C" fn rollover_muscles() -> u32 {
+    ROLLOVER_MUSCLES as u32
+}
+
+/// Ticks run since the last `rollover_init` (0 if never initialised or busy).
+#[unsafe(no_mangle)]
+pub extern "C" fn rollover_ticks() -> u64 {
+    SLOT.with(|c| c.ticks()).unwrap_or(0)
+}

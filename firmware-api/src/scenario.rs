@@ -1,0 +1,262 @@
+//! The fixed deterministic on-target scenario: a toy plant in the loop of the C ABI.
+//!
+//! The Cortex-M4F image runs it under QEMU and a host test runs it on x86_64; both print the
+//! same [`Report`], and the test asserts the digests are equal. That is the guard rail for
+//! every change to the tick: whatever the tick computes must be the same bits on both targets.
+//!
+//! The [`ToyPlant`] stands in for the infant body: one rotational degree of freedom theta
+//! (the head direction) with four potential wells (at 0, 90, 180 and 270 degrees, like prone,
+//! both sides and supine), pushed by a fixed weighted sum of the muscle commands, so the random
+//! walk moves it between wells now and then. Every [`INJECT_EVERY`] ticks a fault is injected
+//! instead of the plant's frame, cycling through every kind the controller knows: NaN,
+//! infinity, a zero vector, an axis-aligned vector, a lost frame (sequence gap) and a repeated
+//! frame.
+
+use crate::ffi::{
+    ROLLOVER_FAULT_KINDS, ROLLOVER_MUSCLES, RolloverCommandFrame, RolloverConfig,
+    RolloverSensorFrame, rollover_fault_counters, rollover_init, rollover_tick,
+};
+use crate::{FrameDigest, Status};
+use core::f32::consts::TAU;
+
+/// Ticks of the scenario: 400 s of plant time at 20 ms.
+pub const SCENARIO_TICKS: u32 = 20_000;
+/// Seed of the scenario's controller.
+pub const SCENARIO_SEED: u64 = 2007;
+/// A fault is injected every this many ticks (a prime, so it meets every phase of the plant).
+pub const INJECT_EVERY: u32 = 997;
+/// A checkpoint digest is reported every this many ticks, to locate a divergence.
+pub const CHECKPOINT_EVERY: u32 = 2_500;
+/// Number of checkpoints in a [`Report`].
+pub const CHECKPOINTS: usize = (SCENARIO_TICKS / CHECKPOINT_EVERY) as usize;
+
+/// Plant integration substeps per 20 ms tick (2 ms each).
+const SUBSTEPS: u32 = 10;
+/// Substep length in seconds.
+const SUBSTEP_S: f32 = 0.002;
+/// Depth of the four wells, rad/s^2 (restoring acceleration -WELL sin(4 theta)).
+const WELL: f32 = 6.0;
+/// Viscous damping, 1/s.
+const DAMPING: f32 = 3.0;
+/// Drive gain, rad/s^2 per unit of weighted command.
+const GAIN: f32 = 2.2;
+/// Resting command subtracted from each muscle's command (the random walk's stationary mean),
+/// so that the mean drive is near zero.
+const REST: f32 = 0.18;
+/// Gravity magnitude, m/s^2.
+const G: f32 = 9.81;
+
+/// One degree of freedom with four wells, driven by the commands.
+#[derive(Clone, Debug)]
+pub struct ToyPlant {
+    theta: f32,
+    omega: f32,
+    weights: [f32; ROLLOVER_MUSCLES],
+    seq: u32,
+}
+
+impl Default for ToyPlant {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ToyPlant {
+    /// Supine (theta = pi), at rest. The weights are a fixed integer pattern in [-1, 1].
+    pub fn new() -> Self {
+        let weights = core::array::from_fn(|i| ((i * 37 % 19) as f32 - 9.0) / 9.0);
+        Self { theta: core::f32::consts::PI, omega: 0.0, weights, seq: 0 }
+    }
+
+    /// Holds `activation` for one 20 ms tick and returns the next sensor frame.
+    pub fn tick(&mut self, activation: &[f32; ROLLOVER_MUSCLES]) -> RolloverSensorFrame {
+        let mut drive = 0.0f32;
+        for (w, a) in self.weights.iter().zip(activation) {
+            drive += w * (a - REST);
+        }
+        for _ in 0..SUBSTEPS {
+            let alpha = GAIN * drive - DAMPING * self.omega - WELL * libm::sinf(4.0 * self.theta);
+            self.omega += SUBSTEP_S * alpha;
+            self.theta = rollover_core::sense::wrap_angle(self.theta + SUBSTEP_S * self.omega);
+        }
+        self.seq = self.seq.wrapping_add(1);
+        self.frame()
+    }
+
+    /// The current sensor frame (head frame: theta = atan2(g_y, g_x)).
+    pub fn frame(&self) -> RolloverSensorFrame {
+        let (s, c) = (libm::sinf(self.theta), libm::cosf(self.theta));
+        RolloverSensorFrame { seq: self.seq, gravity_head: [G * c, G * s, 0.3] }
+    }
+
+    /// theta in radians, [0, 2 pi).
+    pub fn theta(&self) -> f32 {
+        self.theta
+    }
+}
+
+/// What the scenario produced: equal on every target, or something is not deterministic.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Report {
+    /// Ticks run.
+    pub ticks: u32,
+    /// CRC-64/XZ over every output bit of every tick (status, seq, theta, 146 commands).
+    pub digest: u64,
+    /// Digests of the first `(i + 1) * CHECKPOINT_EVERY` ticks.
+    pub checkpoints: [u64; CHECKPOINTS],
+    /// Fault counters the controller reported at the end.
+    pub faults: [u32; ROLLOVER_FAULT_KINDS],
+    /// Faults the scenario injected, per kind (must equal `faults`).
+    pub injected: [u32; ROLLOVER_FAULT_KINDS],
+    /// Ticks the plant spent in each quarter of the circle (wells at 0, 90, 180, 270 deg).
+    pub quadrant_ticks: [u32; 4],
+    /// Status of the last call that failed, or 0.
+    pub error: i32,
+}
+
+/// A fault injected in place of the plant's frame.
+#[derive(Clone, Copy)]
+enum Injection {
+    NaN,
+    Infinity,
+    Zero,
+    AxisAligned,
+    Drop,
+    Duplicate,
+}
+
+const INJECTIONS: [Injection; 6] = [
+    Injection::NaN,
+    Injection::Infinity,
+    Injection::Zero,
+    Injection::AxisAligned,
+    Injection::Drop,
+    Injection::Duplicate,
+];
+
+/// Runs the scenario through the C ABI (`rollover_init`, `rollover_tick`,
+/// `rollover_fault_counters`) on the process's single static controller.
+pub fn run() -> Report {
+    let mut report = Report {
+        ticks: 0,
+        digest: 0,
+        checkpoints: [0; CHECKPOINTS],
+        faults: [0; ROLLOVER_FAULT_KINDS],
+        injected: [0; ROLLOVER_FAULT_KINDS],
+        quadrant_ticks: [0; 4],
+        error: 0,
+    };
+    let config = RolloverConfig { seed: SCENARIO_SEED, interval_s: 0.02, drift: 0.02, sigma: 0.1 };
+    // SAFETY: `config` is a valid, live RolloverConfig.
+    let status = unsafe { rollover_init(&config) };
+    if status != Status::Ok as i32 {
+        report.error = status;
+        return report;
+    }
+    let mut plant = ToyPlant::new();
+    let mut digest = FrameDigest::new();
+    let mut out = RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, activation: [0.0; 146] };
+    let mut frame = plant.frame();
+    let mut previous = frame;
+    for t in 1..=SCENARIO_TICKS {
+        let mut sent = frame;
+        let mut duplicate = false;
+        if t % INJECT_EVERY == 0 {
+            let kind = INJECTIONS[((t / INJECT_EVERY) as usize - 1) % INJECTIONS.len()];
+            let code = match kind {
+                Injection::NaN => {
+                    sent.gravity_head[1] = f32::NAN;
+                    Status::FaultNonFinite
+                }
+                Injection::Infinity => {
+                    sent.gravity_head[0] = f32::NEG_INFINITY;
+                    Status::FaultNonFinite
+                }
+                Injection::Zero => {
+                    sent.gravity_head = [0.0; 3];
+                    Status::FaultZeroGravity
+                }
+                Injection::AxisAligned => {
+                    sent.gravity_head = [0.0, 0.0, -G];
+                    Status::FaultAxisAligned
+                }
+                Injection::Drop => {
+                    // The frame before this one was lost on the way: skip a number.
+                    sent.seq = sent.seq.wrapping_add(1);
+                    plant.seq = sent.seq;
+                    Status::FaultSequenceGap
+                }
+                Injection::Duplicate => {
+                    // The link delivers the previous frame again; the plant's pending frame
+                    // follows on the next tick, so this is a repeat and not a loss.
+                    sent = previous;
+                    duplicate = true;
+                    Status::FaultSequenceRepeat
+                }
+            };
+            if let Some(n) = report.injected.get_mut(code as usize - 1) {
+                *n += 1;
+            }
+        }
+        // SAFETY: `sent` and `out` are valid and live for the call.
+        let status = unsafe { rollover_tick(&sent, &mut out) };
+        if status < 0 {
+            report.error = status;
+            return report;
+        }
+        digest.absorb_bytes(&out.seq.to_le_bytes());
+        digest.absorb_bytes(&out.status.to_le_bytes());
+        digest.absorb_bytes(&out.theta_rad.to_bits().to_le_bytes());
+        for a in &out.activation {
+            digest.absorb_bytes(&a.to_bits().to_le_bytes());
+        }
+        if t % CHECKPOINT_EVERY == 0 {
+            if let Some(c) = report.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1) {
+                *c = digest.value();
+            }
+        }
+        let quadrant = ((plant.theta() + TAU / 8.0) / (TAU / 4.0)) as usize % 4;
+        if let Some(q) = report.quadrant_ticks.get_mut(quadrant) {
+            *q += 1;
+        }
+        if !duplicate {
+            previous = sent;
+            frame = plant.tick(&out.activation);
+        }
+        report.ticks = t;
+    }
+    report.digest = digest.value();
+    // SAFETY: `report.faults` is a valid buffer of ROLLOVER_FAULT_KINDS u32.
+    let status = unsafe { rollover_fault_counters(report.faults.as_mut_ptr(), ROLLOVER_FAULT_KINDS) };
+    if status != Status::Ok as i32 {
+        report.error = status;
+    }
+    report
+}
+
+impl core::fmt::Display for Report {
+    /// The lines the image prints and the host test parses.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        writeln!(f, "ticks {}", self.ticks)?;
+        for (i, c) in self.checkpoints.iter().enumerate() {
+            writeln!(f, "checkpoint {} {:016x}", (i as u32 + 1) * CHECKPOINT_EVERY, c)?;
+        }
+        write!(f, "faults")?;
+        for n in &self.faults {
+            write!(f, " {n}")?;
+        }
+        writeln!(f)?;
+        write!(f, "injected")?;
+        for n in &self.injected {
+            write!(f, " {n}")?;
+        }
+        writeln!(f)?;
+        writeln!(
+            f,
+            "quadrants {} {} {} {}",
+            self.quadrant_ticks[0], self.quadrant_ticks[1], self.quadrant_ticks[2], self.quadrant_ticks[3]
+        )?;
+        writeln!(f, "error {}", self.error)?;
+        writeln!(f, "digest {:016x}", self.digest)
+    }
+}

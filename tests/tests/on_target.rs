@@ -1,0 +1,91 @@
+//! The on-target check: the Cortex-M4F image runs the fixed scenario under QEMU
+//! (`qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, semihosting), and this host runs the
+//! same scenario on x86_64; every output bit of every tick must agree (CRC-64 digests, and a
+//! checkpoint every 2500 ticks to locate a divergence).
+//!
+//! Needs the thumbv7em-none-eabihf target and qemu-system-arm; README's test command installs
+//! both. This test fails (it does not skip) when either is missing.
+
+use rollover_firmware_api::scenario::{self, Report};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const QEMU_TIMEOUT: Duration = Duration::from_secs(300);
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// Builds the image in its own target directory (the outer `cargo test` holds the main one).
+fn build_image() -> PathBuf {
+    let root = workspace_root();
+    let target_dir = root.join("target").join("m4f");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(&root)
+        .args(["build", "--release", "-p", "rollover-m4f", "--target", "thumbv7em-none-eabihf"])
+        .env("CARGO_TARGET_DIR", &target_dir)
+        .status()
+        .expect("cannot run cargo to build the Cortex-M4F image");
+    assert!(status.success(), "building the Cortex-M4F image failed");
+    target_dir.join("thumbv7em-none-eabihf").join("release").join("rollover-m4f")
+}
+
+/// Runs the image under QEMU and returns (exit code, stdout).
+pub fn run_qemu(image: &Path) -> (i32, String) {
+    let mut child = Command::new("qemu-system-arm")
+        .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(image)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("qemu-system-arm not found: run README's test command, which installs it");
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("waiting for qemu") {
+            let mut out = String::new();
+            use std::io::Read;
+            child.stdout.take().expect("stdout").read_to_string(&mut out).expect("qemu output");
+            return (status.code().unwrap_or(-1), out);
+        }
+        if start.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            panic!("qemu did not finish within {QEMU_TIMEOUT:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The report lines of an output (log lines dropped).
+fn report_lines(text: &str) -> Vec<&str> {
+    text.lines().filter(|l| !l.starts_with("log ")).collect()
+}
+
+#[test]
+fn cortex_m4f_and_host_produce_the_same_bits() {
+    let host: Report = scenario::run();
+    assert_eq!(host.error, 0, "scenario failed on the host: {host}");
+    assert_eq!(host.ticks, scenario::SCENARIO_TICKS);
+    assert!(host.ticks >= 10_000);
+    // Every fault kind was injected and counted exactly as injected.
+    assert_eq!(host.faults, host.injected, "{host}");
+    assert!(host.injected.iter().all(|&n| n > 0), "{host}");
+    // The toy plant visited all four wells: the generator really drives it.
+    assert!(host.quadrant_ticks.iter().all(|&n| n > 500), "{host}");
+
+    let image = build_image();
+    let (code, stdout) = run_qemu(&image);
+    assert_eq!(code, 0, "the image exited with {code}:\n{stdout}");
+    let host_text = host.to_string();
+    let target = report_lines(&stdout);
+    let expected = report_lines(&host_text);
+    for (i, (t, h)) in target.iter().zip(&expected).enumerate() {
+        assert_eq!(t, h, "line {i} differs between the Cortex-M4F and the host");
+    }
+    assert_eq!(target.len(), expected.len(), "target output:\n{stdout}");
+    // The core logged the faults and the mode through the semihosting logger.
+    assert!(stdout.contains("log WARN"), "no log records forwarded:\n{stdout}");
+    println!("Cortex-M4F and host digest: {:016x} over {} ticks", host.digest, host.ticks);
+}
