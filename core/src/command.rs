@@ -137,19 +137,15 @@ impl<const M: usize> RandomWalkDrift<M> {
         if self.phase == 0 {
             let drift = self.params.drift;
             let sigma = self.params.sigma;
+            // A local copy lets the generator state live in registers across the loop.
+            let mut rng = self.rng.clone();
             for m in self.commands.iter_mut() {
-                let delta = standard_normal(&mut self.rng) * sigma - drift;
-                // eq. 2-3; written with comparisons (not f32::clamp) so NaN cannot appear:
-                // every input is finite by construction.
-                let a = *m + delta;
-                *m = if a > 1.0 {
-                    1.0
-                } else if a < 0.0 {
-                    0.0
-                } else {
-                    a
-                };
+                let delta = standard_normal(&mut rng) * sigma - drift;
+                // eq. 2-3. clamp is exact (no rounding) and compiles branch-free; a = m + delta
+                // is never -0.0 (m >= +0), so no target can differ on a signed zero.
+                *m = (*m + delta).clamp(0.0, 1.0);
             }
+            self.rng = rng;
         }
         self.phase += 1;
         if self.phase >= self.hold_ticks {

@@ -8,12 +8,26 @@
 //!    counted, answered with the safe command (every muscle at 0, relaxed) and changes nothing
 //!    else: the generator does not advance, so exploration resumes where it stopped;
 //! 2. compute theta, the head direction;
-//! 3. step the random walk with a drift and send its commands.
+//! 3. the transition memory sees theta against the current stable states (departures,
+//!    outcomes) and, every [`SNAPSHOT_STRIDE`](crate::config::SNAPSHOT_STRIDE) ticks, keeps a
+//!    snapshot of the generator before it steps ([`crate::memory`]);
+//! 4. step the random walk with a drift and send its commands;
+//! 5. learning: theta enters the density's histogram ([`crate::density`]), then one bounded
+//!    slice of work: the stable-state scan if one is in progress ([`crate::states`]),
+//!    otherwise the density refit; a refit that completes starts a scan of the new mixture.
 //!
-//! Work per tick: O(M), one normal draw per muscle (see BENCHMARKS.md for the measured cost).
+//! A fault frame reaches only the memory (which drops the trials it spans); the density and the
+//! states are not touched.
+//!
+//! Work per tick: O(M) (one normal draw per muscle, a snapshot copy every 10 ticks) plus at
+//! most [`LearningConfig::evals_per_tick`] component evaluations (see BENCHMARKS.md for the
+//! measured cost).
 
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
+use crate::density::{DensityLearner, LearningConfig, LearningError};
+use crate::memory::TransitionMemory;
 use crate::sense::{Fault, FaultCounters, SensorFrame, head_direction};
+use crate::states::StableStates;
 
 /// Everything a controller is built from. Checked once by [`Controller::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,11 +36,14 @@ pub struct ControllerConfig {
     pub seed: u64,
     /// The random walk with a drift (paper, eq. 1-3).
     pub drift: DriftParams,
+    /// Density, stable-state and trial-segmentation parameters (defaults: see
+    /// [`LearningConfig::default`]).
+    pub learning: LearningConfig,
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
-        Self { seed: 1, drift: DriftParams::PAPER }
+        Self { seed: 1, drift: DriftParams::PAPER, learning: LearningConfig::default() }
     }
 }
 
@@ -35,12 +52,15 @@ impl Default for ControllerConfig {
 pub enum ConfigError {
     /// The random-walk parameters are invalid.
     Drift(ParamError),
+    /// The learning parameters are invalid.
+    Learning(LearningError),
 }
 
 impl core::fmt::Display for ConfigError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::Drift(e) => write!(f, "invalid random walk: {e}"),
+            Self::Learning(e) => write!(f, "invalid learning parameters: {e}"),
         }
     }
 }
@@ -50,6 +70,12 @@ impl core::error::Error for ConfigError {}
 impl From<ParamError> for ConfigError {
     fn from(e: ParamError) -> Self {
         Self::Drift(e)
+    }
+}
+
+impl From<LearningError> for ConfigError {
+    fn from(e: LearningError) -> Self {
+        Self::Learning(e)
     }
 }
 
@@ -81,10 +107,16 @@ impl<const M: usize> CommandFrame<M> {
 }
 
 /// The rollover controller for `M` muscles.
+///
+/// About 150 KB at M = 146, most of it the transition memory (see [`crate::memory`]); a
+/// firmware should keep it in a `static`, not on a small stack.
 #[derive(Clone, Debug)]
 pub struct Controller<const M: usize> {
     config: ControllerConfig,
     generator: RandomWalkDrift<M>,
+    density: DensityLearner,
+    states: StableStates,
+    memory: TransitionMemory<M>,
     output: CommandFrame<M>,
     faults: FaultCounters,
     last_seq: Option<u32>,
@@ -97,10 +129,14 @@ impl<const M: usize> Controller<M> {
     /// A controller in [`Mode::Explore`], all commands at 0, no frame seen yet.
     pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
         let generator = RandomWalkDrift::new(config.drift, config.seed)?;
+        let density = DensityLearner::new(config.learning)?;
         log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
         Ok(Self {
             config,
             generator,
+            density,
+            states: StableStates::new(&config.learning),
+            memory: TransitionMemory::new(&config.learning),
             output: CommandFrame::safe(0, None),
             faults: FaultCounters::default(),
             last_seq: None,
@@ -119,11 +155,14 @@ impl<const M: usize> Controller<M> {
         match self.accept(frame) {
             Ok(theta) => {
                 self.theta = Some(theta);
+                self.memory.observe(self.ticks, theta, &self.states, &self.generator);
                 let commands = self.generator.step();
                 self.output.activation = *commands;
                 self.output.fault = None;
+                self.learn(theta);
             }
             Err(fault) => {
+                self.memory.fault(self.ticks, &self.states);
                 self.faults.record(fault);
                 log::warn!("tick {}: frame {} rejected: {}", self.ticks, frame.seq, fault);
                 self.theta = None;
@@ -133,6 +172,27 @@ impl<const M: usize> Controller<M> {
         }
         self.output.seq = frame.seq;
         &self.output
+    }
+
+    /// The density sees theta; then one bounded slice: the scan, or else the refit.
+    fn learn(&mut self, theta: f32) {
+        self.density.observe(theta);
+        let budget = self.config.learning.evals_per_tick;
+        if self.states.scanning() {
+            if self.states.work(budget) {
+                let s = self.states.states();
+                log::info!(
+                    "tick {}: {} stable states (epoch {})",
+                    self.ticks,
+                    s.len(),
+                    self.states.epoch()
+                );
+            }
+        } else if self.density.work(budget)
+            && let Some(m) = self.density.mixture()
+        {
+            self.states.begin(m);
+        }
     }
 
     /// Sequence check, then the gravity vector. Updates the expected sequence number.
@@ -184,9 +244,25 @@ impl<const M: usize> Controller<M> {
     pub fn generator_snapshot(&self) -> GeneratorSnapshot<M> {
         self.generator.snapshot()
     }
+
+    /// The streaming density of theta (histogram, published mixture, MDL per K).
+    pub fn density(&self) -> &DensityLearner {
+        &self.density
+    }
+
+    /// The stable states learned so far (sorted by peak, labelled, with regions).
+    pub fn states(&self) -> &StableStates {
+        &self.states
+    }
+
+    /// The transition memory: stored trials, success/failure counts, drop counters.
+    pub fn memory(&self) -> &TransitionMemory<M> {
+        &self.memory
+    }
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
 
@@ -270,5 +346,49 @@ mod tests {
             Controller::<4>::new(config).err(),
             Some(ConfigError::Drift(ParamError::SigmaNotPositive))
         );
+    }
+
+    /// The whole learning path in the tick: a correlated three-state theta stream with a few
+    /// fault frames. The controller learns three states, records trials, and every stored
+    /// trial regenerates the commands it sent in its window, bit for bit.
+    #[test]
+    fn stored_trials_regenerate_the_sent_commands_bit_for_bit() {
+        use crate::config::{TRIAL_BEFORE, TRIAL_LEN};
+        use crate::memory::{Direction, Outcome};
+        let mut c = controller();
+        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let mut sent: Vec<[u32; 16]> = Vec::with_capacity(thetas.len());
+        for (i, &t) in thetas.iter().enumerate() {
+            let g = if i % 7919 == 7000 {
+                [f32::NAN, 0.0, 0.0]
+            } else {
+                [libm::cosf(t), libm::sinf(t), 0.0]
+            };
+            let out = c.tick(&frame(i as u32, g));
+            sent.push(out.activation.map(f32::to_bits));
+        }
+        assert_eq!(c.states().len(), 3, "{:?}", c.states().states());
+        assert!(c.faults().total() >= 4);
+        let mut checked = 0;
+        for from in 0..3u8 {
+            for dir in [Direction::Next, Direction::Prev] {
+                for outcome in [Outcome::Success, Outcome::Failure] {
+                    for trial in c.memory().trials(from, dir, outcome) {
+                        let mut replay = trial.replay(DriftParams::PAPER).unwrap();
+                        // Tick t (1-based) was logged at index t - 1.
+                        let first = trial.departure.tick as usize - 1 - TRIAL_BEFORE;
+                        for col in 0..TRIAL_LEN {
+                            let got = replay.next_column().unwrap().map(f32::to_bits);
+                            assert_eq!(got, sent[first + col], "trial {trial:?} column {col}");
+                        }
+                        assert!(replay.next_column().is_none());
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        let counters = c.memory().counters();
+        std::println!("checked {checked} trials; {counters:?}");
+        assert!(checked >= 10, "only {checked} trials");
     }
 }

@@ -120,8 +120,8 @@ impl Slot {
 
 /// Initialises (or re-initialises) the controller.
 ///
-/// Returns 0, `ROLLOVER_ERR_NULL` (-1) if `config` is null, `ROLLOVER_ERR_CONFIG` (-3) if the
-/// parameters are invalid (the previous controller, if any, is kept), `ROLLOVER_ERR_BUSY` (-4).
+/// Returns 0, `ROLLOVER_STATUS_ERR_NULL` (-1) if `config` is null, `ROLLOVER_STATUS_ERR_CONFIG` (-3) if the
+/// parameters are invalid (the previous controller, if any, is kept), `ROLLOVER_STATUS_ERR_BUSY` (-4).
 ///
 /// # Safety
 /// `config` is null or points to a valid `RolloverConfig`.
@@ -132,14 +132,14 @@ pub unsafe extern "C" fn rollover_init(config: *const RolloverConfig) -> i32 {
         return Status::ErrNull as i32;
     };
     let drift = DriftParams { interval_s: c.interval_s, drift: c.drift, sigma: c.sigma };
-    SLOT.init(ControllerConfig { seed: c.seed, drift }) as i32
+    SLOT.init(ControllerConfig { seed: c.seed, drift, ..ControllerConfig::default() }) as i32
 }
 
 /// One 20 ms tick: reads `frame`, writes the commands to `out`.
 ///
 /// Returns 0 or a positive fault code (the frame was rejected; `out` holds the safe command,
-/// all muscles 0), or a negative error (nothing written): `ROLLOVER_ERR_NULL`,
-/// `ROLLOVER_ERR_NOT_INITIALIZED`, `ROLLOVER_ERR_BUSY`.
+/// all muscles 0), or a negative error (nothing written): `ROLLOVER_STATUS_ERR_NULL`,
+/// `ROLLOVER_STATUS_ERR_NOT_INITIALIZED`, `ROLLOVER_STATUS_ERR_BUSY`.
 ///
 /// # Safety
 /// `frame` is null or points to a valid `RolloverSensorFrame`; `out` is null or points to
@@ -169,8 +169,8 @@ pub unsafe extern "C" fn rollover_tick(
 /// Copies the fault counters (rejected frames per kind, in `Fault` code order: non-finite,
 /// zero gravity, axis-aligned, sequence gap, sequence repeat) into `out[0..len]`.
 ///
-/// Returns 0, or `ROLLOVER_ERR_NULL`, `ROLLOVER_ERR_BUFFER_TOO_SMALL` (len <
-/// `ROLLOVER_FAULT_KINDS`), `ROLLOVER_ERR_NOT_INITIALIZED`, `ROLLOVER_ERR_BUSY`.
+/// Returns 0, or `ROLLOVER_STATUS_ERR_NULL`, `ROLLOVER_STATUS_ERR_BUFFER_TOO_SMALL` (len <
+/// `ROLLOVER_FAULT_KINDS`), `ROLLOVER_STATUS_ERR_NOT_INITIALIZED`, `ROLLOVER_STATUS_ERR_BUSY`.
 ///
 /// # Safety
 /// `out` is null or points to `len` writable `uint32_t`.

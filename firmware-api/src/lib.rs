@@ -36,15 +36,15 @@ pub type FirmwareController = Controller<MUSCLES>;
 pub enum Status {
     /// The tick ran normally.
     Ok = 0,
-    /// The frame had a NaN or infinite gravity component ([`Fault::NonFinite`]).
+    /// The frame had a NaN or infinite gravity component (`Fault::NonFinite` in Rust).
     FaultNonFinite = 1,
-    /// The frame's gravity vector was zero ([`Fault::ZeroGravity`]).
+    /// The frame's gravity vector was zero (`Fault::ZeroGravity`).
     FaultZeroGravity = 2,
-    /// Gravity lay along the cranio-caudal axis ([`Fault::AxisAligned`]).
+    /// Gravity lay along the cranio-caudal axis (`Fault::AxisAligned`).
     FaultAxisAligned = 3,
-    /// Frames were lost ([`Fault::SequenceGap`]).
+    /// Frames were lost (`Fault::SequenceGap`).
     FaultSequenceGap = 4,
-    /// A frame was repeated ([`Fault::SequenceRepeat`]).
+    /// A frame was repeated (`Fault::SequenceRepeat`).
     FaultSequenceRepeat = 5,
     /// A pointer argument was null.
     ErrNull = -1,

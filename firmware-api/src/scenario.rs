@@ -155,7 +155,8 @@ pub fn run() -> Report {
     }
     let mut plant = ToyPlant::new();
     let mut digest = FrameDigest::new();
-    let mut out = RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, activation: [0.0; 146] };
+    let mut out =
+        RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, activation: [0.0; 146] };
     let mut frame = plant.frame();
     let mut previous = frame;
     for t in 1..=SCENARIO_TICKS {
@@ -210,10 +211,10 @@ pub fn run() -> Report {
         for a in &out.activation {
             digest.absorb_bytes(&a.to_bits().to_le_bytes());
         }
-        if t % CHECKPOINT_EVERY == 0 {
-            if let Some(c) = report.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1) {
-                *c = digest.value();
-            }
+        if t % CHECKPOINT_EVERY == 0
+            && let Some(c) = report.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1)
+        {
+            *c = digest.value();
         }
         let quadrant = ((plant.theta() + TAU / 8.0) / (TAU / 4.0)) as usize % 4;
         if let Some(q) = report.quadrant_ticks.get_mut(quadrant) {
@@ -227,7 +228,8 @@ pub fn run() -> Report {
     }
     report.digest = digest.value();
     // SAFETY: `report.faults` is a valid buffer of ROLLOVER_FAULT_KINDS u32.
-    let status = unsafe { rollover_fault_counters(report.faults.as_mut_ptr(), ROLLOVER_FAULT_KINDS) };
+    let status =
+        unsafe { rollover_fault_counters(report.faults.as_mut_ptr(), ROLLOVER_FAULT_KINDS) };
     if status != Status::Ok as i32 {
         report.error = status;
     }
@@ -254,7 +256,10 @@ impl core::fmt::Display for Report {
         writeln!(
             f,
             "quadrants {} {} {} {}",
-            self.quadrant_ticks[0], self.quadrant_ticks[1], self.quadrant_ticks[2], self.quadrant_ticks[3]
+            self.quadrant_ticks[0],
+            self.quadrant_ticks[1],
+            self.quadrant_ticks[2],
+            self.quadrant_ticks[3]
         )?;
         writeln!(f, "error {}", self.error)?;
         writeln!(f, "digest {:016x}", self.digest)

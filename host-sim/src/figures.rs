@@ -167,3 +167,138 @@ pub const PALETTE: [RGBColor; 6] = [
     RGBColor(255, 127, 14),
     RGBColor(23, 190, 207),
 ];
+
+/// A shape to draw in a [`posture_panels`] figure, world coordinates in m (y up, x cranial at
+/// the build pose, z the infant's left).
+#[derive(Clone, Copy, Debug)]
+pub enum Solid {
+    /// A sphere.
+    Ball {
+        /// Centre.
+        center: [f32; 3],
+        /// Radius.
+        radius: f32,
+        /// Fill colour.
+        color: RGBColor,
+    },
+    /// A capsule.
+    Capsule {
+        /// One end.
+        a: [f32; 3],
+        /// Other end.
+        b: [f32; 3],
+        /// Radius.
+        radius: f32,
+        /// Fill colour.
+        color: RGBColor,
+    },
+}
+
+/// One posture: a label and its solids.
+pub struct Posture<'a> {
+    /// Label drawn above the panel.
+    pub label: &'a str,
+    /// The body's shapes.
+    pub solids: &'a [Solid],
+}
+
+/// Pixels per metre in posture drawings: a 62 cm infant spans about 400 px.
+const POSTURE_PX_PER_M: f64 = 650.0;
+
+/// Draws postures side by side, each as two orthographic views: from above (image up =
+/// world +x, right = +z) and from the feet (image up = +y, right = +z, the floor drawn as a
+/// line). Solids are painted back to front. Each view is centred on the solids' mean.
+pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Result<()> {
+    init_fonts();
+    let n = postures.len().max(1) as u32;
+    let panel_w = 300u32;
+    let (w, h) = (panel_w * n, 760u32);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| err(&e))?;
+    let panels = root.split_evenly((1, n as usize));
+    for (area, posture) in panels.iter().zip(postures) {
+        let (aw, ah) = area.dim_in_pixel();
+        let top_h = ah / 2;
+        area.draw(&Text::new(posture.label.to_string(), (8, 4), ("sans-serif", 18)))
+            .map_err(|e| err(&e))?;
+        area.draw(&Text::new("from above".to_string(), (8, 26), ("sans-serif", 13)))
+            .map_err(|e| err(&e))?;
+        area.draw(&Text::new("from the feet".to_string(), (8, top_h as i32 + 4), ("sans-serif", 13)))
+            .map_err(|e| err(&e))?;
+        let count = posture.solids.len().max(1) as f32;
+        let mut mean = [0f32; 3];
+        for s in posture.solids {
+            let c = match *s {
+                Solid::Ball { center, .. } => center,
+                Solid::Capsule { a, b, .. } => [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])],
+            };
+            for k in 0..3 {
+                mean[k] += c[k] / count;
+            }
+        }
+        // View 0: from above, (right, up) = (z, x), depth = y (higher drawn later).
+        // View 1: from the feet, (right, up) = (z, y), depth = -x (nearer the feet later).
+        for view in 0..2 {
+            let (cx, cy) = (aw as f64 / 2.0, if view == 0 { top_h as f64 / 2.0 + 10.0 } else { top_h as f64 * 1.5 });
+            let project = |p: [f32; 3]| -> (i32, i32) {
+                let (u, v) = if view == 0 {
+                    (p[2] - mean[2], p[0] - mean[0])
+                } else {
+                    (p[2] - mean[2], p[1] - mean[1])
+                };
+                ((cx + u as f64 * POSTURE_PX_PER_M) as i32, (cy - v as f64 * POSTURE_PX_PER_M) as i32)
+            };
+            let depth = |p: [f32; 3]| if view == 0 { p[1] } else { -p[0] };
+            let mut order: Vec<(f32, &Solid)> = posture
+                .solids
+                .iter()
+                .map(|s| {
+                    let d = match *s {
+                        Solid::Ball { center, .. } => depth(center),
+                        Solid::Capsule { a, b, .. } => 0.5 * (depth(a) + depth(b)),
+                    };
+                    (d, s)
+                })
+                .collect();
+            order.sort_by(|x, y| x.0.total_cmp(&y.0));
+            if view == 1 {
+                let (_, fy) = project([0.0, 0.0, 0.0]);
+                area.draw(&PathElement::new(vec![(10, fy), (aw as i32 - 10, fy)], BLACK.stroke_width(2)))
+                    .map_err(|e| err(&e))?;
+            }
+            for (_, s) in order {
+                match *s {
+                    Solid::Ball { center, radius, color } => {
+                        let r = (radius as f64 * POSTURE_PX_PER_M) as i32;
+                        area.draw(&Circle::new(project(center), r, color.filled())).map_err(|e| err(&e))?;
+                        area.draw(&Circle::new(project(center), r, BLACK.stroke_width(1))).map_err(|e| err(&e))?;
+                    }
+                    Solid::Capsule { a, b, radius, color } => {
+                        let r = (radius as f64 * POSTURE_PX_PER_M).max(1.0);
+                        let (pa, pb) = (project(a), project(b));
+                        let (dx, dy) = ((pb.0 - pa.0) as f64, (pb.1 - pa.1) as f64);
+                        let len = (dx * dx + dy * dy).sqrt().max(1e-9);
+                        let (nx, ny) = (-dy / len * r, dx / len * r);
+                        let quad = vec![
+                            (pa.0 + nx as i32, pa.1 + ny as i32),
+                            (pb.0 + nx as i32, pb.1 + ny as i32),
+                            (pb.0 - nx as i32, pb.1 - ny as i32),
+                            (pa.0 - nx as i32, pa.1 - ny as i32),
+                        ];
+                        area.draw(&Polygon::new(quad.clone(), color.filled())).map_err(|e| err(&e))?;
+                        for p in [pa, pb] {
+                            area.draw(&Circle::new(p, r as i32, color.filled())).map_err(|e| err(&e))?;
+                        }
+                        let mut outline = quad;
+                        outline.push(outline[0]);
+                        area.draw(&PathElement::new(outline, BLACK.mix(0.35).stroke_width(1))).map_err(|e| err(&e))?;
+                    }
+                }
+            }
+        }
+    }
+    root.present().map_err(|e| anyhow!("writing {}: {e}", path.display()))?;
+    Ok(())
+}

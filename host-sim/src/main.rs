@@ -17,6 +17,12 @@ struct Cli {
 enum Command {
     /// Run the random walk with a drift alone and draw its commands (paper, Fig. 3 and 4).
     Commands(experiments::commands::Args),
+    /// Write the infant body's muscle and joint tables and a picture of it.
+    Body(experiments::body::Args),
+    /// Run the exploration experiment (paper, section 3.2) with the body in the loop.
+    Explore(experiments::explore::Args),
+    /// Measure simulation speed (simulated seconds per wall second, one thread).
+    Bench(experiments::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -24,6 +30,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Commands(args) => experiments::commands::run(&args),
+        Command::Body(args) => experiments::body::run(&args),
+        Command::Explore(args) => experiments::explore::run(&args),
+        Command::Bench(args) => experiments::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

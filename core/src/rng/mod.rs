@@ -57,7 +57,9 @@ pub fn standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f32 {
         let word = rng.next_u32();
         let layer = (word % LAYERS) as usize;
         let u = word >> UNIFORM_SHIFT;
-        let negative = word & SIGN_BIT != 0;
+        // Bit 7 of the word moved to the f32 sign bit: a branch here would mispredict half
+        // the time.
+        let sign = (word & SIGN_BIT) << 24;
         let x = match (KN.get(layer), WN_BITS.get(layer)) {
             (Some(&k), Some(&w)) => {
                 let x = u as f32 * f32::from_bits(w);
@@ -72,7 +74,7 @@ pub fn standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f32 {
             // Unreachable: layer < 128 = table length. Retrying keeps the function total.
             _ => continue,
         };
-        return if negative { -x } else { x };
+        return f32::from_bits(x.to_bits() ^ sign);
     }
 }
 

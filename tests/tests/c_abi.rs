@@ -1,0 +1,65 @@
+//! The C ABI as a C program sees it: `tests/c/abi_test.c` is compiled against the committed
+//! `firmware-api/include/rollover.h`, linked with `librollover_capi.a`, run, and its fold of
+//! every command bit is compared with the Rust controller's on the same frames.
+
+use rollover_core::{Controller, ControllerConfig, MUSCLES, SensorFrame};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The same fold as abi_test.c, computed with the Rust controller.
+fn rust_fold() -> u32 {
+    let mut c = Controller::<MUSCLES>::new(ControllerConfig::default()).unwrap();
+    let mut fold = 0u32;
+    for seq in 0..1000u32 {
+        let gx = if seq == 500 { f32::NAN } else { -9.81 };
+        let out = c.tick(&SensorFrame { seq, gravity_head: [gx, 0.0, 0.0] });
+        for (i, a) in out.activation.iter().enumerate() {
+            fold ^= a.to_bits().wrapping_add((i as u32).wrapping_mul(2654435761)).wrapping_add(seq);
+        }
+    }
+    fold
+}
+
+#[test]
+fn c_program_drives_the_controller_through_the_header() {
+    let root = root();
+    let target_dir = root.join("target").join("capi");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(&root)
+        .args(["build", "--release", "-p", "rollover-capi"])
+        .env("CARGO_TARGET_DIR", &target_dir)
+        .status()
+        .expect("cargo");
+    assert!(status.success(), "building librollover_capi.a failed");
+    let lib = target_dir.join("release");
+    let exe = target_dir.join("abi_test");
+    let cc = Command::new("cc")
+        .arg("-std=c11")
+        .arg("-Wall")
+        .arg("-Werror")
+        .arg("-I")
+        .arg(root.join("firmware-api").join("include"))
+        .arg(root.join("tests").join("c").join("abi_test.c"))
+        .arg("-o")
+        .arg(&exe)
+        .arg("-L")
+        .arg(&lib)
+        .args(["-lrollover_capi", "-lm", "-lpthread", "-ldl"])
+        .output()
+        .expect("a C compiler (cc) is needed");
+    assert!(cc.status.success(), "C build failed:\n{}", String::from_utf8_lossy(&cc.stderr));
+    let run = Command::new(&exe).output().expect("running abi_test");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "abi_test failed:\n{stdout}");
+    let fold = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("fold "))
+        .and_then(|h| u32::from_str_radix(h.trim(), 16).ok())
+        .expect("fold line");
+    assert_eq!(fold, rust_fold(), "C and Rust see different commands");
+}
