@@ -1,6 +1,9 @@
 //! One exploration tick at M = 146: frame check, theta, 146 normal draws.
 //! Run: `cargo bench -p rollover-core --bench tick`.
 
+// Benchmarks are not shipped code: unwrap on a constant configuration is fine here.
+#![allow(missing_docs, clippy::unwrap_used)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use rollover_core::{Controller, ControllerConfig, MUSCLES, SensorFrame};
 use std::hint::black_box;

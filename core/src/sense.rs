@@ -141,15 +141,20 @@ pub fn head_direction(gravity_head: [f32; 3]) -> Result<f32, Fault> {
     Ok(wrap_angle(libm::atan2f(gy, gx)))
 }
 
-/// Wraps a finite angle in radians into [0, 2 pi).
+/// Wraps an angle in radians into [0, 2 pi).
 ///
 /// The result is never 2 pi itself, even when adding 2 pi to a tiny negative angle rounds up.
+/// A non-finite angle gives 0. (Written with `floorf` rather than `fmodf`: libm's `fmodf`
+/// carries panic paths, and the tick must have none.)
 pub fn wrap_angle(angle: f32) -> f32 {
-    let mut a = libm::fmodf(angle, TAU);
+    if (0.0..TAU).contains(&angle) {
+        return angle;
+    }
+    let mut a = angle - TAU * libm::floorf(angle / TAU);
     if a < 0.0 {
         a += TAU;
     }
-    if a >= TAU { 0.0 } else { a }
+    if (0.0..TAU).contains(&a) { a } else { 0.0 }
 }
 
 #[cfg(test)]
@@ -180,6 +185,11 @@ mod tests {
         assert_eq!(wrap_angle(-1e-9), 0.0);
         assert_eq!(wrap_angle(TAU), 0.0);
         assert!((wrap_angle(-FRAC_PI_2) - 3.0 * FRAC_PI_2).abs() < 1e-6);
+        assert!((wrap_angle(7.0 * PI) - PI).abs() < 1e-5);
+        assert!((wrap_angle(-7.0 * PI) - PI).abs() < 1e-5);
+        assert_eq!(wrap_angle(f32::NAN), 0.0);
+        assert_eq!(wrap_angle(f32::INFINITY), 0.0);
+        assert_eq!(wrap_angle(1.0), 1.0);
     }
 
     #[test]

@@ -146,7 +146,15 @@ pub fn run() -> Report {
         quadrant_ticks: [0; 4],
         error: 0,
     };
-    let config = RolloverConfig { seed: SCENARIO_SEED, interval_s: 0.02, drift: 0.02, sigma: 0.1 };
+    // black_box: the optimiser must treat the configuration and every frame as unknown
+    // input, so the image's link-time panic check covers every path of the ABI and the tick,
+    // not only those this scenario's constants reach.
+    let config = core::hint::black_box(RolloverConfig {
+        seed: SCENARIO_SEED,
+        interval_s: 0.02,
+        drift: 0.02,
+        sigma: 0.1,
+    });
     // SAFETY: `config` is a valid, live RolloverConfig.
     let status = unsafe { rollover_init(&config) };
     if status != Status::Ok as i32 {
@@ -162,7 +170,7 @@ pub fn run() -> Report {
     for t in 1..=SCENARIO_TICKS {
         let mut sent = frame;
         let mut duplicate = false;
-        if t % INJECT_EVERY == 0 {
+        if t.is_multiple_of(INJECT_EVERY) {
             let kind = INJECTIONS[((t / INJECT_EVERY) as usize - 1) % INJECTIONS.len()];
             let code = match kind {
                 Injection::NaN => {
@@ -200,7 +208,7 @@ pub fn run() -> Report {
             }
         }
         // SAFETY: `sent` and `out` are valid and live for the call.
-        let status = unsafe { rollover_tick(&sent, &mut out) };
+        let status = unsafe { rollover_tick(core::hint::black_box(&sent), &mut out) };
         if status < 0 {
             report.error = status;
             return report;
@@ -211,7 +219,7 @@ pub fn run() -> Report {
         for a in &out.activation {
             digest.absorb_bytes(&a.to_bits().to_le_bytes());
         }
-        if t % CHECKPOINT_EVERY == 0
+        if t.is_multiple_of(CHECKPOINT_EVERY)
             && let Some(c) = report.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1)
         {
             *c = digest.value();

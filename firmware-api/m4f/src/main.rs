@@ -45,14 +45,25 @@ mod target {
         } else {
             debug::exit(debug::EXIT_FAILURE);
         }
-        loop {}
+        loop {
+            cortex_m::asm::wfi();
+        }
     }
 
+    // Panic-freedom, proven at link time: this handler calls a function that exists nowhere,
+    // so the image links only if the optimiser removed every call to it, i.e. if no panic
+    // path is reachable from `main` (the scenario, the C ABI and every controller tick).
+    // A link error naming `rollover_panic_path_is_reachable` means some change introduced
+    // a reachable panic; `cargo build --release` with `-C link-arg=--no-gc-sections` and
+    // the map file show where.
     #[panic_handler]
-    fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
-        hprintln!("panic: {}", info);
-        debug::exit(debug::EXIT_FAILURE);
-        loop {}
+    fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+        unsafe extern "C" {
+            fn rollover_panic_path_is_reachable() -> !;
+        }
+        // SAFETY: never executed: the symbol is undefined, so an image in which this call
+        // survives optimisation does not link.
+        unsafe { rollover_panic_path_is_reachable() }
     }
 }
 
