@@ -87,6 +87,16 @@ pub enum Mode {
     Explore = 0,
 }
 
+impl Mode {
+    /// The mode with this code (`mode as u8`), for decoders of traces and the C ABI.
+    pub const fn from_code(code: u8) -> Option<Mode> {
+        match code {
+            0 => Some(Mode::Explore),
+            _ => None,
+        }
+    }
+}
+
 /// The commands for one tick, answering one [`SensorFrame`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CommandFrame<const M: usize> {

@@ -32,8 +32,12 @@
 pub mod command;
 pub mod config;
 pub mod controller;
+pub mod density;
+pub mod memory;
 pub mod rng;
 pub mod sense;
+pub mod states;
+pub mod replay;
 pub mod trace;
 
 pub use command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};

@@ -1,13 +1,554 @@
-//! Digests of the controller's outputs, for bit-exact comparison across runs and targets.
+//! The record format of a run, and digests of the controller's outputs.
 //!
-//! A [`FrameDigest`] absorbs every output bit of every tick (sequence number, each muscle's
-//! command as raw f32 bits, the fault code, theta's bits) into a CRC-64/XZ. Two runs that
-//! agree on the digest agree on every output bit with overwhelming probability.
+//! A trace holds what the controller received and sent, enough for a fresh controller to
+//! replay the run and check every output bit: the configuration and seed (header), every
+//! sensor frame with the tick's outcome (status, mode, theta, a digest of the commands), and
+//! an end marker with totals. It is written into caller-provided byte buffers
+//! ([`TraceEncoder`]), so a firmware can record too, and read from a byte slice
+//! ([`TraceReader`]), which detects corruption and resumes after it.
+//!
+//! ## Layout (version 1, all integers and floats little-endian)
+//! ```text
+//! header:  "RLVRTRC1" | version u16 | muscles u16 | source u8 | config (CONFIG_BYTES) | crc32 u32
+//! record:  tag u8 | len u8 | payload (len bytes) | crc32 u32 (of tag, len and payload)
+//!   'T' tick  (30): seq u32 | gravity 3 x f32 | status u8 | mode u8 | theta bits u32 |
+//!                   commands digest u64
+//!   'M' mode   (9): tick u64 | mode u8                      (a mode change)
+//!   'S' sync  (12): "RLVRSYNC" | records so far u32         (every SYNC_EVERY records)
+//!   'E' end   (20): ticks u64 | records u32 | output digest u64
+//! ```
+//! `status` is 0 for a normal tick or 1 + the [`Fault`] code; theta is `u32::MAX` when the
+//! frame was rejected. The CRC is CRC-32/ISO-HDLC. After a bad record the reader reports
+//! the byte offset and skips to the next sync marker, so one damaged byte costs at most
+//! [`SYNC_EVERY`] records. A trace without its end marker is reported as truncated.
 
-use crate::controller::CommandFrame;
-use crc::{CRC_64_XZ, Crc, Digest};
+use crate::command::DriftParams;
+use crate::controller::{CommandFrame, ControllerConfig, Mode};
+use crate::density::LearningConfig;
+use crate::sense::{Fault, SensorFrame};
+use crc::{CRC_32_ISO_HDLC, CRC_64_XZ, Crc, Digest};
 
 static CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_XZ);
+static CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
+
+/// First bytes of every trace.
+pub const MAGIC: [u8; 8] = *b"RLVRTRC1";
+/// Format version this code writes and reads.
+pub const VERSION: u16 = 1;
+/// Bytes of the encoded [`ControllerConfig`] in the header.
+pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 8 * 4;
+/// Bytes of the header.
+pub const HEADER_BYTES: usize = 8 + 2 + 2 + 1 + CONFIG_BYTES + 4;
+/// A sync marker is written before every this many records (so corruption loses at most
+/// this many; 256 ticks are 5 s of a run).
+pub const SYNC_EVERY: u32 = 256;
+/// The marker's payload begins with these bytes.
+pub const SYNC_MAGIC: [u8; 8] = *b"RLVRSYNC";
+/// Largest encoded record (a tick: 2 + 30 + 4 bytes).
+pub const MAX_RECORD_BYTES: usize = 2 + 30 + 4;
+/// Room a caller must offer [`TraceEncoder::record`]: a record plus a sync marker.
+pub const MAX_WRITE_BYTES: usize = MAX_RECORD_BYTES + 2 + 12 + 4;
+
+const TAG_TICK: u8 = b'T';
+const TAG_MODE: u8 = b'M';
+const TAG_SYNC: u8 = b'S';
+const TAG_END: u8 = b'E';
+const THETA_NONE: u32 = u32::MAX;
+
+/// Who wrote a trace.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Source {
+    /// The host simulation (`rollover explore`).
+    HostSim = 1,
+    /// A firmware (for example the Cortex-M4F image).
+    Firmware = 2,
+    /// A test or a tool.
+    Other = 3,
+}
+
+/// The header: what a fresh controller needs to replay the run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TraceHeader {
+    /// Number of muscles of the controller.
+    pub muscles: u16,
+    /// Who wrote it.
+    pub source: Source,
+    /// The controller's configuration, seed included.
+    pub config: ControllerConfig,
+}
+
+/// One tick as recorded: the frame received and the outcome sent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickRecord {
+    /// The sensor frame the controller received.
+    pub frame: SensorFrame,
+    /// `None` for a normal tick, else the fault that rejected the frame.
+    pub fault: Option<Fault>,
+    /// The mode after the tick.
+    pub mode: Mode,
+    /// theta in radians, or `None` when the frame was rejected.
+    pub theta: Option<f32>,
+    /// [`commands_digest`] of the tick's commands.
+    pub commands_digest: u64,
+}
+
+impl TickRecord {
+    /// The record of a tick: `frame` in, `out` (and the controller's theta and mode) out.
+    pub fn new<const M: usize>(
+        frame: &SensorFrame,
+        out: &CommandFrame<M>,
+        theta: Option<f32>,
+        mode: Mode,
+    ) -> Self {
+        Self {
+            frame: *frame,
+            fault: out.fault,
+            mode,
+            theta,
+            commands_digest: commands_digest(&out.activation),
+        }
+    }
+}
+
+/// A decoded record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Record {
+    /// A tick.
+    Tick(TickRecord),
+    /// The controller changed mode after tick `tick`.
+    Mode {
+        /// Tick count at the change.
+        tick: u64,
+        /// The new mode.
+        mode: Mode,
+    },
+    /// The end marker: the run finished cleanly.
+    End {
+        /// Ticks recorded.
+        ticks: u64,
+        /// Records before the end marker (sync markers excluded).
+        records: u32,
+        /// [`FrameDigest`] over every tick's outputs.
+        output_digest: u64,
+    },
+}
+
+/// The caller's buffer cannot hold the encoded bytes; nothing was written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BufferTooSmall {
+    /// Bytes that were needed.
+    pub needed: usize,
+}
+
+impl core::fmt::Display for BufferTooSmall {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "trace buffer too small: {} bytes needed", self.needed)
+    }
+}
+
+impl core::error::Error for BufferTooSmall {}
+
+/// Encodes a trace into caller-provided buffers, inserting sync markers.
+#[derive(Clone, Debug, Default)]
+pub struct TraceEncoder {
+    records: u32,
+}
+
+impl TraceEncoder {
+    /// A new encoder (write the header first).
+    pub const fn new() -> Self {
+        Self { records: 0 }
+    }
+
+    /// Records encoded so far (sync markers excluded).
+    pub fn records(&self) -> u32 {
+        self.records
+    }
+
+    /// Encodes the header into `out`; returns the bytes written ([`HEADER_BYTES`]).
+    pub fn header(
+        &mut self,
+        header: &TraceHeader,
+        out: &mut [u8],
+    ) -> Result<usize, BufferTooSmall> {
+        let out = out.get_mut(..HEADER_BYTES).ok_or(BufferTooSmall { needed: HEADER_BYTES })?;
+        let mut w = Writer { buf: out, pos: 0 };
+        w.put(&MAGIC);
+        w.put(&VERSION.to_le_bytes());
+        w.put(&header.muscles.to_le_bytes());
+        w.put(&[header.source as u8]);
+        encode_config(&header.config, &mut w);
+        let crc = CRC32.checksum(w.written());
+        w.put(&crc.to_le_bytes());
+        Ok(w.pos)
+    }
+
+    /// Encodes one record into `out` (preceded by a sync marker when one is due); returns the
+    /// bytes written, at most [`MAX_WRITE_BYTES`].
+    pub fn record(&mut self, record: &Record, out: &mut [u8]) -> Result<usize, BufferTooSmall> {
+        let sync = self.records.is_multiple_of(SYNC_EVERY);
+        let (tag, payload_len) = match record {
+            Record::Tick(_) => (TAG_TICK, 30),
+            Record::Mode { .. } => (TAG_MODE, 9),
+            Record::End { .. } => (TAG_END, 20),
+        };
+        let needed = if sync { 2 + 12 + 4 } else { 0 } + 2 + payload_len + 4;
+        let out = out.get_mut(..needed).ok_or(BufferTooSmall { needed })?;
+        let mut w = Writer { buf: out, pos: 0 };
+        if sync {
+            let start = w.pos;
+            w.put(&[TAG_SYNC, 12]);
+            w.put(&SYNC_MAGIC);
+            w.put(&self.records.to_le_bytes());
+            w.seal(start);
+        }
+        let start = w.pos;
+        w.put(&[tag, payload_len as u8]);
+        match record {
+            Record::Tick(t) => {
+                w.put(&t.frame.seq.to_le_bytes());
+                for g in t.frame.gravity_head {
+                    w.put(&g.to_bits().to_le_bytes());
+                }
+                w.put(&[t.fault.map_or(0, |f| f as u8 + 1), t.mode as u8]);
+                w.put(&t.theta.map_or(THETA_NONE, f32::to_bits).to_le_bytes());
+                w.put(&t.commands_digest.to_le_bytes());
+            }
+            Record::Mode { tick, mode } => {
+                w.put(&tick.to_le_bytes());
+                w.put(&[*mode as u8]);
+            }
+            Record::End { ticks, records, output_digest } => {
+                w.put(&ticks.to_le_bytes());
+                w.put(&records.to_le_bytes());
+                w.put(&output_digest.to_le_bytes());
+            }
+        }
+        w.seal(start);
+        self.records = self.records.wrapping_add(1);
+        Ok(w.pos)
+    }
+}
+
+/// Sequential writes into a slice already checked to be long enough.
+struct Writer<'a> {
+    buf: &'a mut [u8],
+    pos: usize,
+}
+
+impl Writer<'_> {
+    fn put(&mut self, bytes: &[u8]) {
+        let end = self.pos + bytes.len();
+        if let Some(dst) = self.buf.get_mut(self.pos..end) {
+            dst.copy_from_slice(bytes);
+        }
+        self.pos = end;
+    }
+
+    fn written(&self) -> &[u8] {
+        self.buf.get(..self.pos).unwrap_or(&[])
+    }
+
+    /// Appends the CRC-32 of everything from `start`.
+    fn seal(&mut self, start: usize) {
+        let crc = CRC32.checksum(self.buf.get(start..self.pos).unwrap_or(&[]));
+        self.put(&crc.to_le_bytes());
+    }
+}
+
+fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
+    w.put(&c.seed.to_le_bytes());
+    for v in [c.drift.interval_s, c.drift.drift, c.drift.sigma] {
+        w.put(&v.to_bits().to_le_bytes());
+    }
+    let l = &c.learning;
+    for v in [l.evals_per_tick, l.min_samples, l.em_max_passes, l.entry_dwell_ticks] {
+        w.put(&v.to_le_bytes());
+    }
+    for v in [
+        l.em_tolerance_nats,
+        l.default_tau_ticks,
+        l.label_tolerance_rad,
+        l.region_move_tolerance_rad,
+    ] {
+        w.put(&v.to_bits().to_le_bytes());
+    }
+}
+
+fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
+    let seed = r.u64()?;
+    let drift = DriftParams { interval_s: r.f32()?, drift: r.f32()?, sigma: r.f32()? };
+    let learning = LearningConfig {
+        evals_per_tick: r.u32()?,
+        min_samples: r.u32()?,
+        em_max_passes: r.u32()?,
+        entry_dwell_ticks: r.u32()?,
+        em_tolerance_nats: r.f32()?,
+        default_tau_ticks: r.f32()?,
+        label_tolerance_rad: r.f32()?,
+        region_move_tolerance_rad: r.f32()?,
+    };
+    Some(ControllerConfig { seed, drift, learning })
+}
+
+/// What is wrong with a trace, and where.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TraceError {
+    /// The first bytes are not [`MAGIC`]: not a rollover trace.
+    NotATrace,
+    /// A version this code does not read.
+    UnknownVersion {
+        /// The version found.
+        version: u16,
+    },
+    /// The header's checksum or contents are wrong.
+    CorruptHeader,
+    /// A record's checksum, tag or length is wrong at byte `offset`; the reader skipped to
+    /// the next sync marker (losing at most [`SYNC_EVERY`] records).
+    Corrupt {
+        /// Byte offset of the bad record.
+        offset: usize,
+    },
+    /// The bytes end inside a record, or without an end marker, at byte `offset`.
+    Truncated {
+        /// Byte offset where the trace stops being complete.
+        offset: usize,
+    },
+}
+
+impl core::fmt::Display for TraceError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NotATrace => write!(f, "not a rollover trace (bad magic)"),
+            Self::UnknownVersion { version } => {
+                write!(f, "trace version {version} is not supported (this reader: {VERSION})")
+            }
+            Self::CorruptHeader => write!(f, "trace header is corrupt (checksum mismatch)"),
+            Self::Corrupt { offset } => write!(f, "trace record corrupt at byte {offset}"),
+            Self::Truncated { offset } => write!(f, "trace truncated at byte {offset}"),
+        }
+    }
+}
+
+impl core::error::Error for TraceError {}
+
+/// Little-endian reads from a slice; `None` past its end.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let b = self.bytes.get(self.pos..self.pos + N)?;
+        self.pos += N;
+        b.try_into().ok()
+    }
+    fn u8(&mut self) -> Option<u8> {
+        self.take::<1>().map(|b| b[0])
+    }
+    fn u16(&mut self) -> Option<u16> {
+        self.take().map(u16::from_le_bytes)
+    }
+    fn u32(&mut self) -> Option<u32> {
+        self.take().map(u32::from_le_bytes)
+    }
+    fn u64(&mut self) -> Option<u64> {
+        self.take().map(u64::from_le_bytes)
+    }
+    fn f32(&mut self) -> Option<f32> {
+        self.u32().map(f32::from_bits)
+    }
+}
+
+/// Reads a trace from bytes: the header first ([`TraceReader::new`]), then records as an
+/// iterator of `Result<Record, TraceError>`. After an error the iterator resumes at the next
+/// sync marker; it ends after the end marker, or with one `Truncated` error when the bytes
+/// stop early.
+#[derive(Clone, Debug)]
+pub struct TraceReader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    done: bool,
+}
+
+impl<'a> TraceReader<'a> {
+    /// Checks the header and returns it with a reader positioned at the first record.
+    pub fn new(bytes: &'a [u8]) -> Result<(TraceHeader, Self), TraceError> {
+        let mut r = Reader { bytes, pos: 0 };
+        match r.take::<8>() {
+            Some(m) if m == MAGIC => {}
+            Some(_) => return Err(TraceError::NotATrace),
+            None if bytes.starts_with(MAGIC.get(..bytes.len().min(8)).unwrap_or(&[])) => {
+                return Err(TraceError::Truncated { offset: bytes.len() });
+            }
+            None => return Err(TraceError::NotATrace),
+        }
+        let version = r.u16().ok_or(TraceError::Truncated { offset: bytes.len() })?;
+        if version != VERSION {
+            return Err(TraceError::UnknownVersion { version });
+        }
+        let body =
+            bytes.get(..HEADER_BYTES - 4).ok_or(TraceError::Truncated { offset: bytes.len() })?;
+        let stored = bytes
+            .get(HEADER_BYTES - 4..HEADER_BYTES)
+            .and_then(|b| b.try_into().ok())
+            .map(u32::from_le_bytes)
+            .ok_or(TraceError::Truncated { offset: bytes.len() })?;
+        if CRC32.checksum(body) != stored {
+            return Err(TraceError::CorruptHeader);
+        }
+        let muscles = r.u16().ok_or(TraceError::CorruptHeader)?;
+        let source = match r.u8() {
+            Some(1) => Source::HostSim,
+            Some(2) => Source::Firmware,
+            Some(3) => Source::Other,
+            _ => return Err(TraceError::CorruptHeader),
+        };
+        let config = decode_config(&mut r).ok_or(TraceError::CorruptHeader)?;
+        Ok((
+            TraceHeader { muscles, source, config },
+            Self { bytes, pos: HEADER_BYTES, done: false },
+        ))
+    }
+
+    /// Byte offset of the next record.
+    pub fn offset(&self) -> usize {
+        self.pos
+    }
+
+    /// Moves to the next sync marker after `from` (or to the end).
+    fn resync(&mut self, from: usize) {
+        let mut i = from + 1;
+        while let Some(window) = self.bytes.get(i..i + 2 + 12 + 4) {
+            if window.first() == Some(&TAG_SYNC)
+                && window.get(1) == Some(&12)
+                && window.get(2..10) == Some(&SYNC_MAGIC[..])
+            {
+                self.pos = i;
+                return;
+            }
+            i += 1;
+        }
+        self.pos = self.bytes.len();
+    }
+
+    /// Decodes the record at `pos`: Ok(Some(record)), Ok(None) for a sync marker, or an error.
+    fn decode_at(&self, pos: usize) -> Result<(Option<Record>, usize), TraceError> {
+        let truncated = TraceError::Truncated { offset: pos };
+        let corrupt = TraceError::Corrupt { offset: pos };
+        let tag = *self.bytes.get(pos).ok_or(truncated)?;
+        let len = *self.bytes.get(pos + 1).ok_or(truncated)? as usize;
+        let expected = match tag {
+            TAG_TICK => 30,
+            TAG_MODE => 9,
+            TAG_SYNC => 12,
+            TAG_END => 20,
+            _ => return Err(corrupt),
+        };
+        if len != expected {
+            return Err(corrupt);
+        }
+        let end = pos + 2 + len + 4;
+        let body = self.bytes.get(pos..pos + 2 + len).ok_or(truncated)?;
+        let stored = self
+            .bytes
+            .get(pos + 2 + len..end)
+            .and_then(|b| b.try_into().ok())
+            .map(u32::from_le_bytes)
+            .ok_or(truncated)?;
+        if CRC32.checksum(body) != stored {
+            return Err(corrupt);
+        }
+        let mut r = Reader { bytes: body, pos: 2 };
+        let record = match tag {
+            TAG_TICK => {
+                let seq = r.u32().ok_or(corrupt)?;
+                let gravity_head =
+                    [r.f32().ok_or(corrupt)?, r.f32().ok_or(corrupt)?, r.f32().ok_or(corrupt)?];
+                let status = r.u8().ok_or(corrupt)?;
+                let fault = match status {
+                    0 => None,
+                    s => Some(*Fault::ALL.get(s as usize - 1).ok_or(corrupt)?),
+                };
+                let mode = decode_mode(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
+                let theta = match r.u32().ok_or(corrupt)? {
+                    THETA_NONE => None,
+                    bits => Some(f32::from_bits(bits)),
+                };
+                let commands_digest = r.u64().ok_or(corrupt)?;
+                Some(Record::Tick(TickRecord {
+                    frame: SensorFrame { seq, gravity_head },
+                    fault,
+                    mode,
+                    theta,
+                    commands_digest,
+                }))
+            }
+            TAG_MODE => {
+                let tick = r.u64().ok_or(corrupt)?;
+                let mode = decode_mode(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
+                Some(Record::Mode { tick, mode })
+            }
+            TAG_END => Some(Record::End {
+                ticks: r.u64().ok_or(corrupt)?,
+                records: r.u32().ok_or(corrupt)?,
+                output_digest: r.u64().ok_or(corrupt)?,
+            }),
+            _ => None,
+        };
+        Ok((record, end))
+    }
+}
+
+fn decode_mode(code: u8) -> Option<Mode> {
+    Mode::from_code(code)
+}
+
+impl Iterator for TraceReader<'_> {
+    type Item = Result<Record, TraceError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        // Each pass either returns or moves `pos` forward, so this loop is bounded by the
+        // length of the bytes.
+        while !self.done {
+            if self.pos >= self.bytes.len() {
+                self.done = true;
+                return Some(Err(TraceError::Truncated { offset: self.bytes.len() }));
+            }
+            let pos = self.pos;
+            match self.decode_at(pos) {
+                Ok((Some(record), end)) => {
+                    self.pos = end;
+                    if matches!(record, Record::End { .. }) {
+                        self.done = true;
+                    }
+                    return Some(Ok(record));
+                }
+                Ok((None, end)) => self.pos = end,
+                Err(e @ TraceError::Truncated { .. }) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+                Err(e) => {
+                    self.resync(pos);
+                    return Some(Err(e));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// CRC-64/XZ of one tick's commands (their f32 bits, little-endian).
+pub fn commands_digest<const M: usize>(activation: &[f32; M]) -> u64 {
+    let mut d = CRC64.digest();
+    for a in activation {
+        d.update(&a.to_bits().to_le_bytes());
+    }
+    d.finalize()
+}
 
 /// Running CRC-64/XZ over the outputs of a sequence of ticks.
 #[derive(Clone)]
@@ -66,6 +607,151 @@ impl FrameDigest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::vec::Vec;
+
+    fn header() -> TraceHeader {
+        TraceHeader { muscles: 4, source: Source::Other, config: ControllerConfig::default() }
+    }
+
+    fn tick(seq: u32) -> Record {
+        Record::Tick(TickRecord {
+            frame: SensorFrame { seq, gravity_head: [-9.81, seq as f32 * 1e-3, 0.25] },
+            fault: if seq % 7 == 3 { Some(Fault::NonFinite) } else { None },
+            mode: Mode::Explore,
+            theta: if seq % 7 == 3 { None } else { Some(seq as f32 * 1e-4) },
+            commands_digest: 0x0123_4567_89ab_cdef ^ seq as u64,
+        })
+    }
+
+    fn encode(n: u32, end: bool) -> Vec<u8> {
+        let mut enc = TraceEncoder::new();
+        let mut bytes = std::vec![0u8; HEADER_BYTES];
+        enc.header(&header(), &mut bytes).unwrap();
+        let mut buf = [0u8; MAX_WRITE_BYTES];
+        for seq in 0..n {
+            let k = enc.record(&tick(seq), &mut buf).unwrap();
+            bytes.extend_from_slice(&buf[..k]);
+        }
+        if end {
+            let rec = Record::End { ticks: n as u64, records: enc.records(), output_digest: 42 };
+            let k = enc.record(&rec, &mut buf).unwrap();
+            bytes.extend_from_slice(&buf[..k]);
+        }
+        bytes
+    }
+
+    #[test]
+    fn round_trip() {
+        let bytes = encode(1000, true);
+        let (h, reader) = TraceReader::new(&bytes).unwrap();
+        assert_eq!(h, header());
+        let records: Vec<_> = reader.collect();
+        assert_eq!(records.len(), 1001);
+        for (seq, r) in records.iter().take(1000).enumerate() {
+            assert_eq!(r, &Ok(tick(seq as u32)));
+        }
+        assert_eq!(
+            records[1000],
+            Ok(Record::End { ticks: 1000, records: 1000, output_digest: 42 })
+        );
+    }
+
+    #[test]
+    fn rejects_other_files_and_versions() {
+        assert_eq!(
+            TraceReader::new(b"hello world, not a trace").err(),
+            Some(TraceError::NotATrace)
+        );
+        let mut bytes = encode(3, true);
+        bytes[8] = 9;
+        assert_eq!(TraceReader::new(&bytes).err(), Some(TraceError::UnknownVersion { version: 9 }));
+        let mut bytes = encode(3, true);
+        bytes[20] ^= 1;
+        assert_eq!(TraceReader::new(&bytes).err(), Some(TraceError::CorruptHeader));
+        assert_eq!(TraceReader::new(&bytes[..5]).err(), Some(TraceError::Truncated { offset: 5 }));
+        assert_eq!(
+            TraceReader::new(&bytes[..30]).err(),
+            Some(TraceError::Truncated { offset: 30 })
+        );
+    }
+
+    #[test]
+    fn truncation_reports_the_offset() {
+        let bytes = encode(100, true);
+        let cut = bytes.len() - 10;
+        let (_, reader) = TraceReader::new(&bytes[..cut]).unwrap();
+        let records: Vec<_> = reader.collect();
+        assert_eq!(records.iter().filter(|r| r.is_ok()).count(), 100);
+        assert!(
+            matches!(records.last(), Some(Err(TraceError::Truncated { offset })) if *offset < cut)
+        );
+        // No end marker: complete records, then Truncated at the end of the bytes.
+        let bytes = encode(10, false);
+        let (_, reader) = TraceReader::new(&bytes).unwrap();
+        let records: Vec<_> = reader.collect();
+        assert_eq!(records.len(), 11);
+        assert_eq!(records[10], Err(TraceError::Truncated { offset: bytes.len() }));
+    }
+
+    #[test]
+    fn corruption_is_located_and_reading_resumes_at_the_next_sync() {
+        let mut bytes = encode(1000, true);
+        // Damage one byte of record 300 (it follows the sync marker before record 256).
+        let record_300 = HEADER_BYTES + 2 * (2 + 12 + 4) + 300 * MAX_RECORD_BYTES;
+        bytes[record_300 + 5] ^= 0x40;
+        let (_, reader) = TraceReader::new(&bytes).unwrap();
+        let records: Vec<_> = reader.collect();
+        let errors: Vec<_> = records.iter().filter_map(|r| r.err()).collect();
+        assert_eq!(errors, [TraceError::Corrupt { offset: record_300 }]);
+        // Records 300..512 are lost (up to the sync before record 512); the rest is intact.
+        let ticks: Vec<u32> = records
+            .iter()
+            .filter_map(|r| match r {
+                Ok(Record::Tick(t)) => Some(t.frame.seq),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ticks.len(), 1000 - (512 - 300));
+        assert_eq!(ticks[299], 299);
+        assert_eq!(ticks[300], 512);
+        assert!(matches!(records.last(), Some(Ok(Record::End { .. }))));
+    }
+
+    #[test]
+    fn small_buffers_are_refused_without_writing() {
+        let mut enc = TraceEncoder::new();
+        let mut small = [0u8; 10];
+        assert_eq!(enc.header(&header(), &mut small), Err(BufferTooSmall { needed: HEADER_BYTES }));
+        assert!(enc.record(&tick(0), &mut small).is_err());
+        assert_eq!(enc.records(), 0);
+        assert_eq!(small, [0u8; 10]);
+    }
+
+    proptest::proptest! {
+        /// Any bytes after a valid header: the reader never panics and always terminates.
+        #[test]
+        fn arbitrary_bytes_never_panic(tail in proptest::collection::vec(proptest::num::u8::ANY, 0..2000)) {
+            let mut bytes = encode(0, false);
+            bytes.extend_from_slice(&tail);
+            let (_, reader) = TraceReader::new(&bytes).unwrap();
+            let n = reader.take(10_000).count();
+            proptest::prop_assert!(n <= 2001);
+        }
+
+        /// Flipping any byte of a trace is detected (as a header or record error).
+        #[test]
+        fn any_flip_is_detected(at in 0usize..(HEADER_BYTES + 40 * 36), bit in 0u8..8) {
+            let mut bytes = encode(40, true);
+            bytes[at] ^= 1 << bit;
+            match TraceReader::new(&bytes) {
+                Err(_) => {}
+                Ok((_, reader)) => {
+                    let all: Vec<_> = reader.collect();
+                    proptest::prop_assert!(all.iter().any(|r| r.is_err()) || all.len() < 41);
+                }
+            }
+        }
+    }
 
     #[test]
     fn digest_sees_every_bit() {
@@ -81,5 +767,6 @@ mod tests {
         c.absorb(&g, Some(1.0));
         assert_ne!(a.value(), c.value());
         assert_eq!(a.frames(), 1);
+        assert_ne!(commands_digest(&f.activation), commands_digest(&g.activation));
     }
 }

@@ -82,6 +82,8 @@ typedef struct RolloverCommandFrame {
   int32_t status;
   // Head direction theta in radians, [0, 2 pi); -1 when the frame was rejected.
   float theta_rad;
+  // The controller's mode after the tick (0 = explore).
+  uint32_t mode;
   // Normalised command of each muscle in [0, 1], held for the 20 ms tick.
   float activation[ROLLOVER_MUSCLES];
 } RolloverCommandFrame;

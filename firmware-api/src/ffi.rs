@@ -56,6 +56,8 @@ pub struct RolloverCommandFrame {
     pub status: i32,
     /// Head direction theta in radians, [0, 2 pi); -1 when the frame was rejected.
     pub theta_rad: f32,
+    /// The controller's mode after the tick (0 = explore).
+    pub mode: u32,
     /// Normalised command of each muscle in [0, 1], held for the 20 ms tick.
     pub activation: [f32; ROLLOVER_MUSCLES],
 }
@@ -161,6 +163,7 @@ pub unsafe extern "C" fn rollover_tick(
         out.status = status;
         out.activation = command.activation;
         out.theta_rad = c.theta().unwrap_or(-1.0);
+        out.mode = c.mode() as u32;
         status
     });
     result.unwrap_or_else(|e| e as i32)

@@ -16,8 +16,12 @@ use crate::ffi::{
     ROLLOVER_FAULT_KINDS, ROLLOVER_MUSCLES, RolloverCommandFrame, RolloverConfig,
     RolloverSensorFrame, rollover_fault_counters, rollover_init, rollover_tick,
 };
-use crate::{FrameDigest, Status};
+use crate::{ControllerConfig, DriftParams, FrameDigest, Mode, SensorFrame, Status};
 use core::f32::consts::TAU;
+use rollover_core::trace::{
+    HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder, TraceHeader,
+    commands_digest,
+};
 
 /// Ticks of the scenario: 400 s of plant time at 20 ms.
 pub const SCENARIO_TICKS: u32 = 20_000;
@@ -137,6 +141,13 @@ const INJECTIONS: [Injection; 6] = [
 /// Runs the scenario through the C ABI (`rollover_init`, `rollover_tick`,
 /// `rollover_fault_counters`) on the process's single static controller.
 pub fn run() -> Report {
+    run_recording(&mut |_| {})
+}
+
+/// [`run`], recording the run as a trace ([`rollover_core::trace`]): `sink` receives the
+/// encoded bytes in order (the header, then each record), as a firmware would write them to
+/// flash or a serial line.
+pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
     let mut report = Report {
         ticks: 0,
         digest: 0,
@@ -161,10 +172,30 @@ pub fn run() -> Report {
         report.error = status;
         return report;
     }
+    let mut encoder = TraceEncoder::new();
+    let mut buf = [0u8; MAX_WRITE_BYTES];
+    let header = TraceHeader {
+        muscles: ROLLOVER_MUSCLES as u16,
+        source: Source::Firmware,
+        config: ControllerConfig {
+            seed: config.seed,
+            drift: DriftParams {
+                interval_s: config.interval_s,
+                drift: config.drift,
+                sigma: config.sigma,
+            },
+            ..ControllerConfig::default()
+        },
+    };
+    let mut header_bytes = [0u8; HEADER_BYTES];
+    if let Ok(n) = encoder.header(&header, &mut header_bytes) {
+        sink(header_bytes.get(..n).unwrap_or(&[]));
+    }
     let mut plant = ToyPlant::new();
     let mut digest = FrameDigest::new();
+    let mut outputs = FrameDigest::new();
     let mut out =
-        RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, activation: [0.0; 146] };
+        RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, mode: 0, activation: [0.0; 146] };
     let mut frame = plant.frame();
     let mut previous = frame;
     for t in 1..=SCENARIO_TICKS {
@@ -213,6 +244,21 @@ pub fn run() -> Report {
             report.error = status;
             return report;
         }
+        let fault = rollover_core::Fault::ALL.get((out.status as usize).wrapping_sub(1)).copied();
+        let command =
+            rollover_core::CommandFrame { seq: out.seq, activation: out.activation, fault };
+        let theta = (out.status == 0).then_some(out.theta_rad);
+        outputs.absorb(&command, theta);
+        let tick = TickRecord {
+            frame: SensorFrame { seq: sent.seq, gravity_head: sent.gravity_head },
+            fault,
+            mode: u8::try_from(out.mode).ok().and_then(Mode::from_code).unwrap_or(Mode::Explore),
+            theta,
+            commands_digest: commands_digest(&out.activation),
+        };
+        if let Ok(n) = encoder.record(&Record::Tick(tick), &mut buf) {
+            sink(buf.get(..n).unwrap_or(&[]));
+        }
         digest.absorb_bytes(&out.seq.to_le_bytes());
         digest.absorb_bytes(&out.status.to_le_bytes());
         digest.absorb_bytes(&out.theta_rad.to_bits().to_le_bytes());
@@ -235,6 +281,14 @@ pub fn run() -> Report {
         report.ticks = t;
     }
     report.digest = digest.value();
+    let end = Record::End {
+        ticks: report.ticks as u64,
+        records: encoder.records(),
+        output_digest: outputs.value(),
+    };
+    if let Ok(n) = encoder.record(&end, &mut buf) {
+        sink(buf.get(..n).unwrap_or(&[]));
+    }
     // SAFETY: `report.faults` is a valid buffer of ROLLOVER_FAULT_KINDS u32.
     let status =
         unsafe { rollover_fault_counters(report.faults.as_mut_ptr(), ROLLOVER_FAULT_KINDS) };

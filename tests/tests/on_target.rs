@@ -6,6 +6,9 @@
 //! Needs the thumbv7em-none-eabihf target and qemu-system-arm; README's test command installs
 //! both. This test fails (it does not skip) when either is missing.
 
+use rollover_core::replay::replay;
+use rollover_core::trace::{Source, TraceReader};
+use rollover_core::{Controller, MUSCLES};
 use rollover_firmware_api::scenario::{self, Report};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -32,9 +35,11 @@ fn build_image() -> PathBuf {
     target_dir.join("thumbv7em-none-eabihf").join("release").join("rollover-m4f")
 }
 
-/// Runs the image under QEMU and returns (exit code, stdout).
-pub fn run_qemu(image: &Path) -> (i32, String) {
+/// Runs the image under QEMU in `cwd` (where it writes its trace) and returns (exit code,
+/// stdout).
+pub fn run_qemu(image: &Path, cwd: &Path) -> (i32, String) {
     let mut child = Command::new("qemu-system-arm")
+        .current_dir(cwd)
         .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
         .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
         .arg(image)
@@ -60,12 +65,23 @@ pub fn run_qemu(image: &Path) -> (i32, String) {
 
 /// The report lines of an output (log lines dropped).
 fn report_lines(text: &str) -> Vec<&str> {
-    text.lines().filter(|l| !l.starts_with("log ")).collect()
+    text.lines().filter(|l| !l.starts_with("log ") && !l.starts_with("trace ")).collect()
+}
+
+/// Replays a trace with a fresh host controller; panics on any difference.
+fn replay_on_host(bytes: &[u8]) -> u64 {
+    let (header, reader) = TraceReader::new(bytes).expect("trace header");
+    assert_eq!(header.source, Source::Firmware);
+    let mut controller = Box::new(Controller::<MUSCLES>::new(header.config).expect("config"));
+    let report = replay(&header, &mut controller, reader).unwrap_or_else(|e| panic!("replay: {e}"));
+    assert!(report.complete, "trace has no end marker");
+    report.ticks
 }
 
 #[test]
 fn cortex_m4f_and_host_produce_the_same_bits() {
-    let host: Report = scenario::run();
+    let mut host_trace = Vec::new();
+    let host: Report = scenario::run_recording(&mut |b| host_trace.extend_from_slice(b));
     assert_eq!(host.error, 0, "scenario failed on the host: {host}");
     assert_eq!(host.ticks, scenario::SCENARIO_TICKS);
     assert!(host.ticks >= 10_000);
@@ -75,8 +91,13 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     // The toy plant visited all four wells: the generator really drives it.
     assert!(host.quadrant_ticks.iter().all(|&n| n > 500), "{host}");
 
+    // The host's own recording replays identically on a fresh controller.
+    assert_eq!(replay_on_host(&host_trace), host.ticks as u64);
+
     let image = build_image();
-    let (code, stdout) = run_qemu(&image);
+    let cwd = std::env::temp_dir().join(format!("rollover-qemu-{}", std::process::id()));
+    std::fs::create_dir_all(&cwd).expect("temp dir");
+    let (code, stdout) = run_qemu(&image, &cwd);
     assert_eq!(code, 0, "the image exited with {code}:\n{stdout}");
     let host_text = host.to_string();
     let target = report_lines(&stdout);
@@ -87,5 +108,12 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     assert_eq!(target.len(), expected.len(), "target output:\n{stdout}");
     // The core logged the faults and the mode through the semihosting logger.
     assert!(stdout.contains("log WARN"), "no log records forwarded:\n{stdout}");
+    assert!(stdout.contains("trace written"), "{stdout}");
+    // The trace recorded on the Cortex-M4F replays identically on the host, and is the same
+    // bytes as the host's own recording.
+    let target_trace = std::fs::read(cwd.join("m4f-trace.bin")).expect("m4f-trace.bin");
+    assert_eq!(replay_on_host(&target_trace), host.ticks as u64);
+    assert!(target_trace == host_trace, "the Cortex-M4F trace differs from the host's");
+    let _ = std::fs::remove_dir_all(&cwd);
     println!("Cortex-M4F and host digest: {:016x} over {} ticks", host.digest, host.ticks);
 }

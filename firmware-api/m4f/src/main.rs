@@ -33,14 +33,88 @@ mod target {
 
     static LOGGER: SemihostingLogger = SemihostingLogger;
 
+    /// Name of the trace file the image writes in QEMU's working directory.
+    const TRACE_FILE: &str = "m4f-trace.bin\0";
+    /// Bytes buffered before each semihosting write (one host call per 4 KiB).
+    const CHUNK: usize = 4096;
+
+    /// A host file opened over semihosting, written through a RAM buffer.
+    struct HostFile {
+        fd: usize,
+        buf: [u8; CHUNK],
+        len: usize,
+        failed: bool,
+    }
+
+    impl HostFile {
+        fn create(name: &str) -> Option<Self> {
+            // SAFETY: SYS_OPEN reads `name` (nul-terminated, length without the nul) and
+            // returns a handle or -1; the pointer is valid for the call.
+            let fd = unsafe {
+                cortex_m_semihosting::syscall!(
+                    OPEN,
+                    name.as_ptr(),
+                    cortex_m_semihosting::nr::open::W_TRUNC_BINARY,
+                    name.len() - 1
+                )
+            };
+            (fd as isize != -1).then_some(Self { fd, buf: [0; CHUNK], len: 0, failed: false })
+        }
+
+        fn write(&mut self, mut bytes: &[u8]) {
+            // Written with get/split_at on proven lengths: the image links only if no panic
+            // path remains.
+            while !bytes.is_empty() {
+                let free = self.buf.get_mut(self.len..).unwrap_or(&mut []);
+                let n = free.len().min(bytes.len());
+                let (head, tail) = bytes.split_at(n);
+                if let Some(dst) = free.get_mut(..n) {
+                    dst.copy_from_slice(head);
+                }
+                self.len += n;
+                bytes = tail;
+                if self.len >= CHUNK {
+                    self.flush();
+                }
+            }
+        }
+
+        fn flush(&mut self) {
+            if self.len > 0 {
+                // SAFETY: SYS_WRITE reads `len` bytes of `buf`, valid for the call; it returns
+                // the number of bytes NOT written.
+                let left = unsafe {
+                    cortex_m_semihosting::syscall!(WRITE, self.fd, self.buf.as_ptr(), self.len)
+                };
+                self.failed |= left != 0;
+                self.len = 0;
+            }
+        }
+
+        fn close(mut self) -> bool {
+            self.flush();
+            // SAFETY: closes the handle SYS_OPEN returned.
+            let r = unsafe { cortex_m_semihosting::syscall!(CLOSE, self.fd) };
+            !self.failed && r == 0
+        }
+    }
+
     #[entry]
     fn main() -> ! {
         if log::set_logger(&LOGGER).is_ok() {
             log::set_max_level(log::LevelFilter::Info);
         }
-        let report = scenario::run();
+        // The run is recorded as a trace in QEMU's working directory, for the host to replay.
+        let mut file = HostFile::create(TRACE_FILE);
+        let report = scenario::run_recording(&mut |bytes| {
+            if let Some(f) = file.as_mut() {
+                f.write(bytes);
+            }
+        });
+        let recorded = file.map(HostFile::close).unwrap_or(false);
         hprint!("{}", report);
-        if report.error == 0 {
+        hprintln!("trace {}", if recorded { "written" } else { "failed" });
+        if report.error == 0 && recorded {
             debug::exit(debug::EXIT_SUCCESS);
         } else {
             debug::exit(debug::EXIT_FAILURE);
@@ -54,8 +128,10 @@ mod target {
     // so the image links only if the optimiser removed every call to it, i.e. if no panic
     // path is reachable from `main` (the scenario, the C ABI and every controller tick).
     // A link error naming `rollover_panic_path_is_reachable` means some change introduced
-    // a reachable panic; `cargo build --release` with `-C link-arg=--no-gc-sections` and
-    // the map file show where.
+    // a reachable panic. To find it, build with `--features find-panics` (a halting handler)
+    // and look for the callers of `core::panicking::*` in
+    // `llvm-objdump -d --demangle` of the image.
+    #[cfg(not(feature = "find-panics"))]
     #[panic_handler]
     fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
         unsafe extern "C" {
@@ -64,6 +140,15 @@ mod target {
         // SAFETY: never executed: the symbol is undefined, so an image in which this call
         // survives optimisation does not link.
         unsafe { rollover_panic_path_is_reachable() }
+    }
+
+    #[cfg(feature = "find-panics")]
+    #[panic_handler]
+    fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+        debug::exit(debug::EXIT_FAILURE);
+        loop {
+            cortex_m::asm::wfi();
+        }
     }
 }
 
