@@ -17,3 +17,66 @@ pub const TICK_S: f32 = 0.02;
 
 /// Ticks per second of plant time (1 / Delta t).
 pub const TICKS_PER_SECOND: u32 = 1000 / TICK_MS;
+
+// ---- Learning while exploring (density, stable states, transition memory) ----
+
+/// Bins of the theta histogram over [0, 2 pi): the paper's 3600 (0.1 degree each, section
+/// 2 / Fig. 5). The streaming density keeps it incrementally as `u32` counts (14.4 KB), which
+/// holds 2.7 years of 50 Hz samples before a bin could saturate.
+pub const HIST_BINS: usize = 3600;
+
+/// K_max: the most mixture components the model-order search tries. The paper finds four
+/// stable states (Fig. 5); six leaves room for two shoulder components without letting the
+/// search (whose cost grows with K^2) run long.
+pub const MAX_COMPONENTS: usize = 6;
+
+/// Most stable states kept. A 1-D Gaussian mixture of K components has at most K modes
+/// (Carreira-Perpinan & Williams 2003), so K_max states suffice; a wrapped mixture that shows
+/// more keeps the highest peaks and counts the rest as dropped.
+pub const MAX_STATES: usize = MAX_COMPONENTS;
+
+/// Transitions the memory distinguishes: from each state to its next (increasing theta) and
+/// to its previous neighbour.
+pub const TRANSITIONS: usize = 2 * MAX_STATES;
+
+/// Tm: ticks of the trial window before the departure t_d (paper, Fig. 10: 50 ticks, 1 s).
+pub const TRIAL_BEFORE: usize = 50;
+
+/// Tp: ticks of the trial window after the departure (paper, Fig. 10: 50 ticks, 1 s).
+pub const TRIAL_AFTER: usize = 50;
+
+/// T = Tm + Tp + 1: columns of a trial's data matrix H (101).
+pub const TRIAL_LEN: usize = TRIAL_BEFORE + TRIAL_AFTER + 1;
+
+/// Stored trials per transition and outcome (success, failure). The paper's Table 1 has at
+/// most 17 trials of a kind in 3000 s; 8 + 8 per transition is enough for the shrunk Fisher
+/// map (DESIGN.md) and keeps the memory at 12 x 16 x 620 B = 119 KB for M = 146. When full,
+/// the oldest trial of that kind is overwritten (newer trials were segmented with a more
+/// refined density) and the overwrite is counted.
+pub const TRIALS_PER_OUTCOME: usize = 8;
+
+/// Ticks between the generator snapshots of the memory's ring. A trial is stored as the last
+/// ring snapshot at or before its window start plus a replay offset (< this), so the ring costs
+/// [`SNAPSHOT_RING`] snapshots instead of one per tick; 10 trades 6 KB of ring against at most
+/// 9 discarded steps when a trial is regenerated.
+pub const SNAPSHOT_STRIDE: u64 = 10;
+
+/// Snapshots in the ring: enough to reach Tm + one stride back from the current tick.
+pub const SNAPSHOT_RING: usize = TRIAL_BEFORE / SNAPSHOT_STRIDE as usize + 2;
+
+/// Trials in flight (departed, window or outcome not complete yet). Only one can be
+/// unresolved at a time (theta is between states); the others wait for their Tp ticks after
+/// a quick failure. Re-entries must dwell a few ticks to count, so fewer than
+/// Tp / (dwell + 1) + 1 = 9 overlap at the default dwell of 5 ticks; beyond that the oldest is
+/// dropped and counted.
+pub const TRIALS_IN_FLIGHT: usize = 10;
+
+/// Ticks per batch of the batch-means estimate of the correlation time of theta (the
+/// effective sample size of MDL): 1500 ticks = 30 s, an order of magnitude above the dwell
+/// time of a state in a rolling body (a few seconds).
+pub const TAU_BATCH_TICKS: u32 = 1500;
+
+const _: () = assert!(MAX_STATES >= 1 && MAX_STATES <= 26, "states are labelled A..Z");
+const _: () =
+    assert!(SNAPSHOT_RING as u64 * SNAPSHOT_STRIDE > TRIAL_BEFORE as u64 + SNAPSHOT_STRIDE);
+const _: () = assert!(SNAPSHOT_STRIDE >= 1 && SNAPSHOT_STRIDE <= 255);

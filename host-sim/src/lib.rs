@@ -1,7 +1,11 @@
 //! Host-in-the-loop simulation of the rollover scenario (std): the infant body, the plant
 //! behind the 20 ms tick, the experiments and their figures. `main.rs` only parses arguments.
 
+pub mod batch;
+pub mod body;
 pub mod experiments;
 pub mod figures;
 pub mod logging;
 pub mod output;
+pub mod plant;
+pub mod trace_file;

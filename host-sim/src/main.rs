@@ -23,6 +23,8 @@ enum Command {
     Explore(experiments::explore::Args),
     /// Measure simulation speed (simulated seconds per wall second, one thread).
     Bench(experiments::bench::Args),
+    /// Stable states, transitions and their labels of an explore run (paper, section 3.3).
+    Analyze(experiments::analyze::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +35,7 @@ fn main() -> ExitCode {
         Command::Body(args) => experiments::body::run(&args),
         Command::Explore(args) => experiments::explore::run(&args),
         Command::Bench(args) => experiments::bench::run(&args),
+        Command::Analyze(args) => experiments::analyze::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,815 @@
+//! `TransitionMemory`: departures from stable states as trials, their outcome (success or
+//! failure, paper Fig. 10), and their motor commands stored as generator snapshots.
+//!
+//! ## Segmentation ([`Segmenter`])
+//! t_d is the tick theta leaves the region of the state it was in. The trial is of the
+//! transition to the neighbour on the side it left by (past the upper bound: the next state
+//! in theta order; past the lower bound: the previous one; neighbours wrap, the last state's
+//! next is the first). **Success**: theta enters the neighbour's region before it re-enters
+//! the start region. **Failure**: it re-enters the start region first. An entry counts once
+//! theta has stayed in the region [`LearningConfig::entry_dwell_ticks`] consecutive ticks (1 is
+//! the paper's literal rule; the default 5 keeps chatter across a boundary from splitting one
+//! movement into many trials: while a trial is unresolved, brief re-entries and new exits
+//! belong to it). A trial is dropped (and counted) when a fault frame arrives before its window
+//! is complete or before it is resolved, when its start region moves by more than
+//! [`LearningConfig::region_move_tolerance_rad`] or loses its label under it, when theta
+//! enters a state that is neither the start nor the target, or when its window would start
+//! before the first tick. With fewer than two states there are no transitions.
+//!
+//! ## Storage ("trials are seeds", DESIGN.md)
+//! The window is H = the commands of ticks t_d - Tm ..= t_d + Tp (Tm = Tp = 50, 101
+//! columns). Its start lies in the past when the departure is seen, so the memory keeps a ring
+//! of [`SNAPSHOT_RING`] generator snapshots, one every [`SNAPSHOT_STRIDE`] generator steps, and
+//! stores a trial as the last ring snapshot at or before its window start plus a replay offset
+//! (< [`SNAPSHOT_STRIDE`] steps). [`Trial::replay`] regenerates the window column by column,
+//! bit for bit. Steps are counted in generator steps (fault ticks do not step the generator),
+//! and a window containing a fault is never stored, so regenerated columns equal the commands
+//! the controller sent.
+//!
+//! Capacity: [`TRIALS_PER_OUTCOME`] successes and as many failures per transition
+//! ([`TRANSITIONS`] = 2 per state); when full, the oldest of that kind is overwritten and
+//! counted ([`MemoryCounters::overwritten`]). Lifetime success/failure counts are kept apart
+//! from the stored trials. When the states are relabelled (their set changed, see
+//! [`StableStates::epoch`]), transitions change meaning: stored trials and counts are cleared
+//! and counted ([`MemoryCounters::cleared_on_relabel`]).
+//!
+//! RAM at M = 146: a [`Trial`] is 632 bytes (its snapshot 604), the store 12 x 16 trials =
+//! 121 KB, the ring 7 snapshots and the in-flight slots [`TRIALS_IN_FLIGHT`] trials (about
+//! 11 KB together); `size_of::<TransitionMemory<146>>()` is pinned by a test.
+//!
+//! Work per tick: O(1) plus one M-word snapshot copy every [`SNAPSHOT_STRIDE`] ticks, one
+//! when a departure is recorded and one when a trial is stored.
+
+use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
+use crate::config::{
+    MAX_STATES, SNAPSHOT_RING, SNAPSHOT_STRIDE, TRANSITIONS, TRIAL_BEFORE, TRIAL_LEN,
+    TRIALS_IN_FLIGHT, TRIALS_PER_OUTCOME,
+};
+use crate::density::{LearningConfig, wrapped_residual};
+use crate::states::StableStates;
+
+/// The result of a trial (paper, Fig. 10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Outcome {
+    /// theta reached the neighbouring state.
+    Success = 0,
+    /// theta came back to the start state first.
+    Failure = 1,
+}
+
+/// The side a departure left its state by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Direction {
+    /// Past the upper bound, towards the next state (increasing theta).
+    Next = 0,
+    /// Past the lower bound, towards the previous state.
+    Prev = 1,
+}
+
+/// Why a trial was dropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DropReason {
+    /// A fault frame arrived inside its window or before its outcome.
+    Fault,
+    /// Its start region moved (or lost its label) under it.
+    RegionMoved,
+    /// The states were relabelled.
+    Relabel,
+    /// theta entered a state that is neither the start nor the target.
+    Skipped,
+    /// The window would start before the first tick.
+    TooEarly,
+    /// [`TRIALS_IN_FLIGHT`] were already in flight (the oldest is dropped).
+    InFlightFull,
+}
+
+/// A departure: the start of a trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Departure {
+    /// Controller tick of t_d (the first tick outside the start region).
+    pub tick: u64,
+    /// Label of the start state (0 = A).
+    pub from: u8,
+    /// Label of the target neighbour.
+    pub to: u8,
+    /// The side it left by.
+    pub direction: Direction,
+}
+
+/// What one tick of a [`Segmenter`] produced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SegmentEvent {
+    /// A trial started.
+    Departed(Departure),
+    /// A trial ended with this outcome (at the tick the entry was confirmed).
+    Resolved(Departure, Outcome),
+    /// A trial was abandoned.
+    Dropped(Departure, DropReason),
+}
+
+/// The trial segmentation of a theta path against a set of stable states (the rule of the
+/// module docs). Shared by the online memory and the offline reference, so both segment
+/// alike.
+#[derive(Clone, Debug)]
+pub struct Segmenter {
+    dwell: u32,
+    move_tolerance_rad: f32,
+    confirmed: Option<u8>,
+    candidate: Option<u8>,
+    candidate_ticks: u32,
+    prev_in: Option<u8>,
+    pending: Option<(Departure, f32, f32)>,
+    epoch: u32,
+    generation: u32,
+}
+
+impl Segmenter {
+    /// A segmenter with the dwell and move tolerance of `config`.
+    pub fn new(config: &LearningConfig) -> Self {
+        Self {
+            dwell: config.entry_dwell_ticks.max(1),
+            move_tolerance_rad: config.region_move_tolerance_rad,
+            confirmed: None,
+            candidate: None,
+            candidate_ticks: 0,
+            prev_in: None,
+            pending: None,
+            epoch: 0,
+            generation: 0,
+        }
+    }
+
+    /// The unresolved trial, if any.
+    pub fn pending(&self) -> Option<Departure> {
+        self.pending.map(|(d, _, _)| d)
+    }
+
+    /// The label of the last state theta settled in.
+    pub fn current_state(&self) -> Option<u8> {
+        self.confirmed
+    }
+
+    /// One tick: `theta` in radians, or `None` for a fault frame. At most two events (a drop
+    /// caused by new states, then a departure or an outcome; or a departure and, with a dwell
+    /// of 1 tick, its immediate success).
+    pub fn step(
+        &mut self,
+        tick: u64,
+        theta: Option<f32>,
+        states: &StableStates,
+    ) -> [Option<SegmentEvent>; 2] {
+        let mut out = [None; 2];
+        let mut n = 0usize;
+        let mut emit = |e: SegmentEvent, out: &mut [Option<SegmentEvent>; 2]| {
+            if let Some(slot) = out.get_mut(n) {
+                *slot = Some(e);
+                n += 1;
+            }
+        };
+        if states.epoch() != self.epoch {
+            self.epoch = states.epoch();
+            self.generation = states.generation();
+            self.confirmed = None;
+            self.candidate = None;
+            self.candidate_ticks = 0;
+            self.prev_in = None;
+            if let Some((d, _, _)) = self.pending.take() {
+                emit(SegmentEvent::Dropped(d, DropReason::Relabel), &mut out);
+            }
+        } else if states.generation() != self.generation {
+            self.generation = states.generation();
+            if let Some((d, lo, hi)) = self.pending {
+                let moved = match states.index_of(d.from).and_then(|i| states.get(i)) {
+                    Some(s) => {
+                        libm::fabsf(wrapped_residual(s.lower_rad, lo)) > self.move_tolerance_rad
+                            || libm::fabsf(wrapped_residual(s.upper_rad, hi))
+                                > self.move_tolerance_rad
+                    }
+                    None => true,
+                };
+                if moved {
+                    self.pending = None;
+                    emit(SegmentEvent::Dropped(d, DropReason::RegionMoved), &mut out);
+                }
+            }
+        }
+        let Some(theta) = theta else {
+            self.candidate = None;
+            self.candidate_ticks = 0;
+            self.prev_in = None;
+            if let Some((d, _, _)) = self.pending.take() {
+                emit(SegmentEvent::Dropped(d, DropReason::Fault), &mut out);
+            }
+            return out;
+        };
+        let index = states.classify(theta);
+        let cur = index.and_then(|i| states.get(i)).map(|s| s.label);
+        // Departure: we were in the confirmed state last tick and are not now.
+        if let (None, Some(from)) = (self.pending, self.confirmed)
+            && self.prev_in == Some(from)
+            && cur != Some(from)
+            && states.len() >= 2
+            && let Some(i) = states.index_of(from)
+            && let Some(s) = states.get(i)
+        {
+            let past_upper = arc(s.upper_rad, theta);
+            let before_lower = arc(theta, s.lower_rad);
+            let (direction, j) = if past_upper <= before_lower {
+                (Direction::Next, states.next(i))
+            } else {
+                (Direction::Prev, states.prev(i))
+            };
+            let to = states.get(j).map_or(from, |t| t.label);
+            let d = Departure { tick, from, to, direction };
+            self.pending = Some((d, s.lower_rad, s.upper_rad));
+            emit(SegmentEvent::Departed(d), &mut out);
+        }
+        // Entries count after the dwell.
+        match cur {
+            Some(l) if self.candidate == Some(l) => {
+                self.candidate_ticks = self.candidate_ticks.saturating_add(1)
+            }
+            Some(l) => {
+                self.candidate = Some(l);
+                self.candidate_ticks = 1;
+            }
+            None => {
+                self.candidate = None;
+                self.candidate_ticks = 0;
+            }
+        }
+        if let Some(l) = cur
+            && self.candidate_ticks == self.dwell
+        {
+            if let Some((d, _, _)) = self.pending.take() {
+                let e = if l == d.from {
+                    SegmentEvent::Resolved(d, Outcome::Failure)
+                } else if l == d.to {
+                    SegmentEvent::Resolved(d, Outcome::Success)
+                } else {
+                    SegmentEvent::Dropped(d, DropReason::Skipped)
+                };
+                emit(e, &mut out);
+            }
+            self.confirmed = Some(l);
+        }
+        self.prev_in = cur;
+        out
+    }
+}
+
+/// Counter-clockwise angle from `from` to `to`, in [0, 2 pi).
+fn arc(from: f32, to: f32) -> f32 {
+    let d = to - from;
+    if d < 0.0 { d + core::f32::consts::TAU } else { d }
+}
+
+/// One stored trial: the seed of its 101 command columns and what happened.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trial<const M: usize> {
+    /// Generator state `replay_offset` steps before the window's first column.
+    pub snapshot: GeneratorSnapshot<M>,
+    /// Steps to discard after restoring `snapshot`, in [0, [`SNAPSHOT_STRIDE`]).
+    pub replay_offset: u8,
+    /// Generator step index of the window's first column (t_d - Tm).
+    pub window_start_step: u64,
+    /// The departure.
+    pub departure: Departure,
+    /// The outcome.
+    pub outcome: Outcome,
+}
+
+impl<const M: usize> Trial<M> {
+    const EMPTY: Self = Self {
+        snapshot: GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 },
+        replay_offset: 0,
+        window_start_step: 0,
+        departure: Departure { tick: 0, from: 0, to: 0, direction: Direction::Next },
+        outcome: Outcome::Failure,
+    };
+
+    /// Starts regenerating the window with the exploration parameters `params` (those of the
+    /// controller that recorded it).
+    pub fn replay(&self, params: DriftParams) -> Result<TrialReplay<M>, ParamError> {
+        let mut generator = RandomWalkDrift::new(params, 0)?;
+        generator.restore(&self.snapshot);
+        for _ in 0..self.replay_offset {
+            generator.step();
+        }
+        Ok(TrialReplay { generator, remaining: TRIAL_LEN })
+    }
+}
+
+/// Regenerates a trial's window one column (one tick's M commands) at a time.
+#[derive(Clone, Debug)]
+pub struct TrialReplay<const M: usize> {
+    generator: RandomWalkDrift<M>,
+    remaining: usize,
+}
+
+impl<const M: usize> TrialReplay<M> {
+    /// The next column (t_d - Tm first), or `None` after [`TRIAL_LEN`] columns. O(M).
+    pub fn next_column(&mut self) -> Option<&[f32; M]> {
+        if self.remaining == 0 {
+            return None;
+        }
+        self.remaining -= 1;
+        Some(self.generator.step())
+    }
+}
+
+/// Counts of what the memory dropped or overwrote.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MemoryCounters {
+    /// Trials dropped by a fault in their window or before their outcome.
+    pub dropped_fault: u32,
+    /// Trials dropped because their start region moved.
+    pub dropped_region_moved: u32,
+    /// Trials in flight dropped by a relabelling.
+    pub dropped_relabel: u32,
+    /// Trials dropped because theta entered a non-neighbouring state.
+    pub dropped_skipped: u32,
+    /// Trials whose window would start before the first tick.
+    pub dropped_too_early: u32,
+    /// Trials dropped because [`TRIALS_IN_FLIGHT`] were in flight.
+    pub dropped_in_flight_full: u32,
+    /// Stored trials overwritten by newer ones (capacity reached).
+    pub overwritten: u32,
+    /// Stored trials cleared by a relabelling.
+    pub cleared_on_relabel: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Bank<const M: usize> {
+    trials: [Trial<M>; TRIALS_PER_OUTCOME],
+    len: usize,
+    next: usize,
+}
+
+impl<const M: usize> Bank<M> {
+    const EMPTY: Self = Self { trials: [Trial::EMPTY; TRIALS_PER_OUTCOME], len: 0, next: 0 };
+
+    /// Stores a trial; returns whether an older one was overwritten.
+    fn push(&mut self, t: Trial<M>) -> bool {
+        let overwrote = self.len >= TRIALS_PER_OUTCOME;
+        if let Some(slot) = self.trials.get_mut(self.next) {
+            *slot = t;
+        }
+        self.next = (self.next + 1) % TRIALS_PER_OUTCOME;
+        self.len = (self.len + 1).min(TRIALS_PER_OUTCOME);
+        overwrote
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct InFlight<const M: usize> {
+    trial: Trial<M>,
+    resolved: bool,
+    active: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct RingSlot<const M: usize> {
+    step: u64,
+    valid: bool,
+    snapshot: GeneratorSnapshot<M>,
+}
+
+/// The online transition memory for `M` muscles.
+#[derive(Clone, Debug)]
+pub struct TransitionMemory<const M: usize> {
+    segmenter: Segmenter,
+    ring: [RingSlot<M>; SNAPSHOT_RING],
+    in_flight: [InFlight<M>; TRIALS_IN_FLIGHT],
+    store: [[Bank<M>; 2]; TRANSITIONS],
+    counts: [[u32; 2]; TRANSITIONS],
+    counters: MemoryCounters,
+    steps: u64,
+    last_fault_step: Option<u64>,
+    epoch: u32,
+}
+
+/// The store slot of a transition: start label x 2 + direction.
+fn slot(from: u8, direction: Direction) -> usize {
+    from as usize * 2 + direction as usize
+}
+
+impl<const M: usize> TransitionMemory<M> {
+    /// An empty memory segmenting with `config`'s dwell and tolerances.
+    pub fn new(config: &LearningConfig) -> Self {
+        let empty_snapshot = GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 };
+        Self {
+            segmenter: Segmenter::new(config),
+            ring: [RingSlot { step: 0, valid: false, snapshot: empty_snapshot }; SNAPSHOT_RING],
+            in_flight: [InFlight { trial: Trial::EMPTY, resolved: false, active: false };
+                TRIALS_IN_FLIGHT],
+            store: [[Bank::EMPTY; 2]; TRANSITIONS],
+            counts: [[0; 2]; TRANSITIONS],
+            counters: MemoryCounters::default(),
+            steps: 0,
+            last_fault_step: None,
+            epoch: 0,
+        }
+    }
+
+    /// A good tick, called **before** the generator steps for it: theta of the tick, the
+    /// current states, and the generator whose next step makes this tick's commands.
+    pub fn observe(
+        &mut self,
+        tick: u64,
+        theta: f32,
+        states: &StableStates,
+        generator: &RandomWalkDrift<M>,
+    ) {
+        let step = self.steps;
+        if step.is_multiple_of(SNAPSHOT_STRIDE) {
+            let i = ((step / SNAPSHOT_STRIDE) % SNAPSHOT_RING as u64) as usize;
+            if let Some(s) = self.ring.get_mut(i) {
+                *s = RingSlot { step, valid: true, snapshot: generator.snapshot() };
+            }
+        }
+        self.check_epoch(states);
+        let events = self.segmenter.step(tick, Some(theta), states);
+        for e in events.into_iter().flatten() {
+            self.apply(e, step);
+        }
+        self.commit(step);
+        self.steps = step + 1;
+    }
+
+    /// A fault tick (the generator does not step): drops what is in flight.
+    pub fn fault(&mut self, tick: u64, states: &StableStates) {
+        self.check_epoch(states);
+        let events = self.segmenter.step(tick, None, states);
+        for e in events.into_iter().flatten() {
+            self.apply(e, self.steps);
+        }
+        for f in self.in_flight.iter_mut().filter(|f| f.active) {
+            f.active = false;
+            self.counters.dropped_fault = self.counters.dropped_fault.saturating_add(1);
+        }
+        self.last_fault_step = Some(self.steps);
+    }
+
+    fn check_epoch(&mut self, states: &StableStates) {
+        if states.epoch() == self.epoch {
+            return;
+        }
+        self.epoch = states.epoch();
+        let mut cleared = 0u32;
+        for banks in self.store.iter_mut() {
+            for b in banks.iter_mut() {
+                cleared = cleared.saturating_add(b.len as u32);
+                *b = Bank::EMPTY;
+            }
+        }
+        self.counts = [[0; 2]; TRANSITIONS];
+        for f in self.in_flight.iter_mut().filter(|f| f.active && f.resolved) {
+            f.active = false;
+            self.counters.dropped_relabel = self.counters.dropped_relabel.saturating_add(1);
+        }
+        self.counters.cleared_on_relabel = self.counters.cleared_on_relabel.saturating_add(cleared);
+    }
+
+    fn apply(&mut self, e: SegmentEvent, step: u64) {
+        let c = &mut self.counters;
+        match e {
+            SegmentEvent::Departed(d) => {
+                let Some(start) = step.checked_sub(TRIAL_BEFORE as u64) else {
+                    c.dropped_too_early = c.dropped_too_early.saturating_add(1);
+                    return;
+                };
+                if self.last_fault_step.is_some_and(|f| f > start) {
+                    c.dropped_fault = c.dropped_fault.saturating_add(1);
+                    return;
+                }
+                let base = start - start % SNAPSHOT_STRIDE;
+                let i = ((base / SNAPSHOT_STRIDE) % SNAPSHOT_RING as u64) as usize;
+                let Some(ring) = self.ring.get(i).filter(|r| r.valid && r.step == base) else {
+                    // Unreachable: the ring reaches Tm + a stride back. Counted as too early.
+                    c.dropped_too_early = c.dropped_too_early.saturating_add(1);
+                    return;
+                };
+                let trial = Trial {
+                    snapshot: ring.snapshot,
+                    replay_offset: (start - base) as u8,
+                    window_start_step: start,
+                    departure: d,
+                    outcome: Outcome::Failure,
+                };
+                let slot = match self.in_flight.iter().position(|f| !f.active) {
+                    Some(s) => s,
+                    None => {
+                        // Drop the oldest.
+                        c.dropped_in_flight_full = c.dropped_in_flight_full.saturating_add(1);
+                        let mut oldest = 0;
+                        for (j, f) in self.in_flight.iter().enumerate() {
+                            if let Some(o) = self.in_flight.get(oldest)
+                                && f.trial.window_start_step < o.trial.window_start_step
+                            {
+                                oldest = j;
+                            }
+                        }
+                        oldest
+                    }
+                };
+                if let Some(f) = self.in_flight.get_mut(slot) {
+                    *f = InFlight { trial, resolved: false, active: true };
+                }
+            }
+            SegmentEvent::Resolved(d, outcome) => {
+                if let Some(f) = self
+                    .in_flight
+                    .iter_mut()
+                    .find(|f| f.active && !f.resolved && f.trial.departure == d)
+                {
+                    f.resolved = true;
+                    f.trial.outcome = outcome;
+                }
+            }
+            SegmentEvent::Dropped(d, reason) => {
+                let counter = match reason {
+                    DropReason::Fault => &mut c.dropped_fault,
+                    DropReason::RegionMoved => &mut c.dropped_region_moved,
+                    DropReason::Relabel => &mut c.dropped_relabel,
+                    DropReason::Skipped => &mut c.dropped_skipped,
+                    DropReason::TooEarly => &mut c.dropped_too_early,
+                    DropReason::InFlightFull => &mut c.dropped_in_flight_full,
+                };
+                if let Some(f) =
+                    self.in_flight.iter_mut().find(|f| f.active && f.trial.departure == d)
+                {
+                    f.active = false;
+                    *counter = counter.saturating_add(1);
+                }
+            }
+        }
+    }
+
+    /// Stores resolved trials whose window is complete (this tick's step is its last column).
+    fn commit(&mut self, step: u64) {
+        for f in self.in_flight.iter_mut() {
+            if !(f.active && f.resolved) {
+                continue;
+            }
+            if step < f.trial.window_start_step + (TRIAL_LEN as u64 - 1) {
+                continue;
+            }
+            f.active = false;
+            let t = f.trial;
+            let s = slot(t.departure.from, t.departure.direction);
+            let o = t.outcome as usize;
+            if let Some(n) = self.counts.get_mut(s).and_then(|c| c.get_mut(o)) {
+                *n = n.saturating_add(1);
+            }
+            if let Some(bank) = self.store.get_mut(s).and_then(|b| b.get_mut(o))
+                && bank.push(t)
+            {
+                self.counters.overwritten = self.counters.overwritten.saturating_add(1);
+            }
+        }
+    }
+
+    /// Trials stored for the transition leaving state `from` (label) by `direction`, of one
+    /// outcome, in storage order (a ring: not necessarily oldest first).
+    pub fn trials(&self, from: u8, direction: Direction, outcome: Outcome) -> &[Trial<M>] {
+        self.store
+            .get(slot(from, direction))
+            .and_then(|b| b.get(outcome as usize))
+            .and_then(|b| b.trials.get(..b.len))
+            .unwrap_or(&[])
+    }
+
+    /// Lifetime (since the last relabelling) (success, failure) counts of the transition
+    /// leaving `from` by `direction`.
+    pub fn counts(&self, from: u8, direction: Direction) -> (u32, u32) {
+        self.counts
+            .get(slot(from, direction))
+            .map_or((0, 0), |c| (c.first().copied().unwrap_or(0), c.get(1).copied().unwrap_or(0)))
+    }
+
+    /// Drops and overwrites so far.
+    pub fn counters(&self) -> &MemoryCounters {
+        &self.counters
+    }
+
+    /// The segmentation state (the unresolved trial, the current state).
+    pub fn segmenter(&self) -> &Segmenter {
+        &self.segmenter
+    }
+
+    /// Generator steps observed.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+}
+
+const _: () = assert!(MAX_STATES * 2 == TRANSITIONS);
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+mod tests {
+    use super::*;
+    use crate::density::tests::deg;
+    use crate::states::{Region, label_char};
+
+    fn states(regions: &[(f32, f32, f32)]) -> StableStates {
+        let mut s = StableStates::new(&LearningConfig::default());
+        let r: Vec<Region> = regions
+            .iter()
+            .map(|&(p, l, u)| Region {
+                peak_rad: deg(p),
+                lower_rad: deg(l),
+                upper_rad: deg(u),
+                weight: 0.25,
+            })
+            .collect();
+        s.set_regions(&r).unwrap();
+        s
+    }
+
+    /// Four states like the paper's Fig. 5: A near 0 (wrapping), B, C, D.
+    fn four() -> StableStates {
+        states(&[
+            (0.0, 350.0, 10.0),
+            (80.0, 70.0, 90.0),
+            (180.0, 165.0, 195.0),
+            (280.0, 270.0, 290.0),
+        ])
+    }
+
+    fn name(d: &Departure) -> std::string::String {
+        format!("{}to{}", label_char(d.from), label_char(d.to))
+    }
+
+    /// Runs a path (degrees; NaN = fault) through a segmenter, returning the outcomes.
+    fn run(path: &[f32], dwell: u32, st: &StableStates) -> Vec<std::string::String> {
+        let cfg = LearningConfig { entry_dwell_ticks: dwell, ..LearningConfig::default() };
+        let mut seg = Segmenter::new(&cfg);
+        let mut out = Vec::new();
+        for (t, &p) in path.iter().enumerate() {
+            let theta = if p.is_nan() { None } else { Some(crate::sense::wrap_angle(deg(p))) };
+            for e in seg.step(t as u64, theta, st).into_iter().flatten() {
+                match e {
+                    SegmentEvent::Departed(_) => {}
+                    SegmentEvent::Resolved(d, Outcome::Success) => out.push(name(&d) + " ok"),
+                    SegmentEvent::Resolved(d, Outcome::Failure) => out.push(name(&d) + " fail"),
+                    SegmentEvent::Dropped(d, r) => out.push(format!("{} {r:?}", name(&d))),
+                }
+            }
+        }
+        out
+    }
+
+    /// A path that holds each angle for `hold` ticks.
+    fn path(points: &[f32], hold: usize) -> Vec<f32> {
+        points.iter().flat_map(|&p| std::iter::repeat_n(p, hold)).collect()
+    }
+
+    #[test]
+    fn success_failure_and_wrap_around() {
+        let st = four();
+        // A -> B, back to A (failure of BtoC first: leaves B upwards, returns)...
+        let p = path(
+            &[0.0, 40.0, 80.0, 120.0, 85.0, 180.0, 230.0, 280.0, 320.0, 5.0, 300.0, 280.0],
+            10,
+        );
+        assert_eq!(
+            run(&p, 5, &st),
+            ["AtoB ok", "BtoC fail", "BtoC ok", "CtoD ok", "DtoA ok", "AtoD ok"]
+        );
+        // Going down from A wraps to D; from D up wraps to A.
+        let p = path(&[2.0, 340.0, 3.0], 10);
+        assert_eq!(run(&p, 5, &st), ["AtoD fail"]);
+    }
+
+    #[test]
+    fn fault_in_the_middle_of_a_trial_drops_it() {
+        let st = four();
+        let mut p = path(&[0.0, 40.0], 10);
+        p.push(f32::NAN);
+        p.extend(path(&[80.0, 120.0, 180.0], 10));
+        assert_eq!(run(&p, 5, &st), ["AtoB Fault", "BtoC ok"]);
+    }
+
+    #[test]
+    fn chatter_at_a_boundary_is_one_trial() {
+        let st = four();
+        let mut p = path(&[0.0], 10);
+        // In and out of A's upper bound (10 degrees) every tick, then settle back in A.
+        for _ in 0..20 {
+            p.extend([11.0, 9.0]);
+        }
+        p.extend(path(&[5.0], 10));
+        assert_eq!(run(&p, 5, &st), ["AtoB fail"]);
+        // The paper's literal rule (dwell 1) counts every bounce.
+        assert_eq!(run(&p, 1, &st).len(), 20);
+        // Chatter, then on to B: one success.
+        let mut q = path(&[0.0], 10);
+        for _ in 0..20 {
+            q.extend([11.0, 9.0]);
+        }
+        q.extend(path(&[40.0, 80.0], 10));
+        assert_eq!(run(&q, 5, &st), ["AtoB ok"]);
+    }
+
+    #[test]
+    fn region_moves_and_relabels_drop_the_pending_trial() {
+        let cfg = LearningConfig::default();
+        let mut st = four();
+        let mut seg = Segmenter::new(&cfg);
+        let mut t = 0u64;
+        let mut step = |seg: &mut Segmenter, st: &StableStates, deg_: f32| {
+            t += 1;
+            seg.step(t, Some(deg(deg_)), st)
+        };
+        for _ in 0..10 {
+            step(&mut seg, &st, 0.0);
+        }
+        assert!(matches!(step(&mut seg, &st, 40.0)[0], Some(SegmentEvent::Departed(_))));
+        // A small refinement keeps it.
+        st.set_regions(&[
+            Region { peak_rad: deg(0.5), lower_rad: deg(350.5), upper_rad: deg(10.5), weight: 0.2 },
+            Region { peak_rad: deg(80.0), lower_rad: deg(70.0), upper_rad: deg(90.0), weight: 0.2 },
+            Region {
+                peak_rad: deg(180.0),
+                lower_rad: deg(165.0),
+                upper_rad: deg(195.0),
+                weight: 0.2,
+            },
+            Region {
+                peak_rad: deg(280.0),
+                lower_rad: deg(270.0),
+                upper_rad: deg(290.0),
+                weight: 0.2,
+            },
+        ])
+        .unwrap();
+        assert_eq!(step(&mut seg, &st, 40.0), [None, None]);
+        // A bigger move of A drops it.
+        st.set_regions(&[
+            Region { peak_rad: deg(2.0), lower_rad: deg(350.5), upper_rad: deg(20.0), weight: 0.2 },
+            Region { peak_rad: deg(80.0), lower_rad: deg(70.0), upper_rad: deg(90.0), weight: 0.2 },
+            Region {
+                peak_rad: deg(180.0),
+                lower_rad: deg(165.0),
+                upper_rad: deg(195.0),
+                weight: 0.2,
+            },
+            Region {
+                peak_rad: deg(280.0),
+                lower_rad: deg(270.0),
+                upper_rad: deg(290.0),
+                weight: 0.2,
+            },
+        ])
+        .unwrap();
+        assert!(matches!(
+            step(&mut seg, &st, 40.0)[0],
+            Some(SegmentEvent::Dropped(_, DropReason::RegionMoved))
+        ));
+    }
+
+    proptest::proptest! {
+        /// Every departure is resolved or dropped exactly once, and outcomes only name
+        /// neighbours, on random walks around the circle.
+        #[test]
+        fn every_trial_ends_once(seed in 0u64..1000, dwell in 1u32..6) {
+            let st = four();
+            let cfg = LearningConfig { entry_dwell_ticks: dwell, ..LearningConfig::default() };
+            let mut seg = Segmenter::new(&cfg);
+            let mut rng = crate::rng::rng_from_seed(seed);
+            let mut theta = 0.0f32;
+            let mut open: Option<Departure> = None;
+            for t in 0..3000u64 {
+                theta = crate::sense::wrap_angle(theta + 0.08 * crate::rng::standard_normal(&mut rng));
+                let fault = crate::rng::open_unit_f32(&mut rng) < 0.002;
+                for e in seg.step(t, if fault { None } else { Some(theta) }, &st).into_iter().flatten() {
+                    match e {
+                        SegmentEvent::Departed(d) => {
+                            proptest::prop_assert!(open.is_none());
+                            let i = st.index_of(d.from).unwrap();
+                            let j = st.index_of(d.to).unwrap();
+                            proptest::prop_assert!(j == st.next(i) || j == st.prev(i));
+                            open = Some(d);
+                        }
+                        SegmentEvent::Resolved(d, _) | SegmentEvent::Dropped(d, _) => {
+                            proptest::prop_assert_eq!(open.take(), Some(d));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn memory_size_at_146_muscles() {
+        let size = core::mem::size_of::<TransitionMemory<{ crate::config::MUSCLES }>>();
+        let trial = core::mem::size_of::<Trial<{ crate::config::MUSCLES }>>();
+        std::println!("TransitionMemory<146>: {size} bytes, Trial<146>: {trial} bytes");
+        assert!(trial <= 640, "{trial}");
+        assert!(size < 140_000, "{size}");
+    }
+}

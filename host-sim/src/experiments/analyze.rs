@@ -1,0 +1,476 @@
+//! `rollover analyze DIR`: the paper's section 3.3 on an explore run, online and offline.
+//!
+//! Reads DIR/theta_trace.bin ([`crate::trace_file`]) and writes DIR/analysis.json:
+//! - `stable_states`: the batch reference's states ([`crate::batch`]): `label`, `peak_deg`,
+//!   `lower_deg`, `upper_deg`, `weight`;
+//! - `streaming_states`: the same from the core's online model at the end of the run;
+//! - `mixture`: the batch fit `{k, components, mdl_by_k}` (and `streaming_mixture`);
+//! - `transitions`: per name ("AtoB", ...) `{online: {success, failure}, offline: {...}}`;
+//! - `label_agreement`: the fraction of online trials that the offline segmentation labels
+//!   the same (see below).
+//!
+//! **Online** is the core's streaming learning replayed over the recorded theta, in tick
+//! order, with exactly the calls `Controller::tick` makes (memory, then histogram, then one
+//! bounded work slice; an undefined theta is a fault). Learning does not depend on the
+//! commands, so this reproduces what the controller learned during the run. Online trials are
+//! those of the final labelling epoch (the memory clears on relabelling), labelled with the
+//! online states. **Offline** segments the whole trace with the same rule
+//! ([`rollover_core::memory::Segmenter`]) against the batch states. An online trial agrees
+//! when an offline trial departs within 25 ticks of it with the same start, target and
+//! outcome (online labels mapped to the batch state with the nearest peak).
+//!
+//! Also prints a table like the paper's Table 1 and draws DIR/theta_density.png (histogram,
+//! batch and streaming mixtures, yellow batch stable bands; Fig. 5 and 8).
+
+use crate::batch::{self, BatchResult};
+use crate::figures::{self, Band, Series};
+use crate::output;
+use crate::trace_file::read_trace;
+use anyhow::{Context, Result, bail};
+use plotters::style::RGBColor;
+use rollover_core::config::{HIST_BINS, MAX_COMPONENTS};
+use rollover_core::density::{DensityLearner, LearningConfig};
+use rollover_core::memory::{Direction, Outcome, SegmentEvent, Segmenter, TransitionMemory};
+use rollover_core::states::{Region, StableStates, label_char};
+use rollover_core::{DriftParams, RandomWalkDrift};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `rollover analyze`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The explore run directory (holds theta_trace.bin).
+    pub dir: PathBuf,
+}
+
+/// A state in analysis.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct StateOut {
+    /// "A", "B", ...
+    pub label: String,
+    /// Peak, degrees.
+    pub peak_deg: f64,
+    /// Lower bound, degrees.
+    pub lower_deg: f64,
+    /// Upper bound, degrees.
+    pub upper_deg: f64,
+    /// Probability mass of the region.
+    pub weight: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
+struct Counts {
+    success: u32,
+    failure: u32,
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+struct TransitionOut {
+    online: Counts,
+    offline: Counts,
+}
+
+#[derive(Serialize)]
+struct ComponentOut {
+    weight: f64,
+    mean_deg: f64,
+    sigma_deg: f64,
+}
+
+#[derive(Serialize)]
+struct MixtureOut {
+    k: usize,
+    components: Vec<ComponentOut>,
+    mdl_by_k: Vec<Option<f64>>,
+}
+
+#[derive(Serialize)]
+struct Analysis {
+    ticks: usize,
+    undefined_ticks: usize,
+    tau_ticks: f64,
+    n_eff: f64,
+    stable_states: Vec<StateOut>,
+    streaming_states: Vec<StateOut>,
+    mixture: MixtureOut,
+    streaming_mixture: MixtureOut,
+    transitions: BTreeMap<String, TransitionOut>,
+    online_trials: usize,
+    offline_trials: usize,
+    label_agreement: Option<f64>,
+    peak_differences_deg: Option<Vec<f64>>,
+}
+
+/// One resolved trial: departure tick, from and to labels, outcome.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrialRecord {
+    /// Departure tick (1-based tick index of the trace).
+    pub tick: u64,
+    /// Start label.
+    pub from: u8,
+    /// Target label.
+    pub to: u8,
+    /// Success?
+    pub success: bool,
+}
+
+/// The online model at the end of a replay.
+pub struct Online {
+    /// The density learner.
+    pub density: DensityLearner,
+    /// The stable states.
+    pub states: StableStates,
+    /// Resolved trials of the final epoch.
+    pub trials: Vec<TrialRecord>,
+    /// Stored-trial counts of the memory (per start label and direction).
+    pub memory_counts: Vec<(u8, Direction, u32, u32)>,
+}
+
+/// Replays the core's learning over a theta record (NaN = fault), exactly as the controller
+/// calls it.
+pub fn replay_online(thetas: &[f32]) -> Online {
+    let cfg = LearningConfig::default();
+    let mut density = DensityLearner::new(cfg).expect("default learning config is valid");
+    let mut states = StableStates::new(&cfg);
+    let mut memory = Box::new(TransitionMemory::<1>::new(&cfg));
+    let mut seg = Segmenter::new(&cfg);
+    let mut generator =
+        RandomWalkDrift::<1>::new(DriftParams::PAPER, 1).expect("paper parameters are valid");
+    let mut trials: Vec<(u32, TrialRecord)> = Vec::new();
+    for (i, &t) in thetas.iter().enumerate() {
+        let tick = i as u64 + 1;
+        let theta = if t.is_finite() { Some(t) } else { None };
+        for e in seg.step(tick, theta, &states).into_iter().flatten() {
+            if let SegmentEvent::Resolved(d, o) = e {
+                trials.push((
+                    states.epoch(),
+                    TrialRecord {
+                        tick: d.tick,
+                        from: d.from,
+                        to: d.to,
+                        success: o == Outcome::Success,
+                    },
+                ));
+            }
+        }
+        match theta {
+            Some(theta) => {
+                memory.observe(tick, theta, &states, &generator);
+                generator.step();
+                density.observe(theta);
+                let budget = cfg.evals_per_tick;
+                if states.scanning() {
+                    states.work(budget);
+                } else if density.work(budget)
+                    && let Some(m) = density.mixture()
+                {
+                    states.begin(m);
+                }
+            }
+            None => memory.fault(tick, &states),
+        }
+    }
+    let epoch = states.epoch();
+    let trials = trials.into_iter().filter(|(e, _)| *e == epoch).map(|(_, t)| t).collect();
+    let mut memory_counts = Vec::new();
+    for s in states.states() {
+        for d in [Direction::Next, Direction::Prev] {
+            let (a, b) = memory.counts(s.label, d);
+            memory_counts.push((s.label, d, a, b));
+        }
+    }
+    Online { density, states, trials, memory_counts }
+}
+
+/// Segments a theta record against fixed (batch) states with the core's rule.
+pub fn segment_offline(thetas: &[f32], states: &[batch::State]) -> Vec<TrialRecord> {
+    let cfg = LearningConfig::default();
+    let mut st = StableStates::new(&cfg);
+    let regions: Vec<Region> = states
+        .iter()
+        .map(|s| Region {
+            peak_rad: rollover_core::sense::wrap_angle(s.peak_rad as f32),
+            lower_rad: rollover_core::sense::wrap_angle(s.lower_rad as f32),
+            upper_rad: rollover_core::sense::wrap_angle(s.upper_rad as f32),
+            weight: s.weight as f32,
+        })
+        .collect();
+    if st.set_regions(&regions).is_err() {
+        return Vec::new();
+    }
+    let mut seg = Segmenter::new(&cfg);
+    let mut out = Vec::new();
+    for (i, &t) in thetas.iter().enumerate() {
+        let theta = if t.is_finite() { Some(t) } else { None };
+        for e in seg.step(i as u64 + 1, theta, &st).into_iter().flatten() {
+            if let SegmentEvent::Resolved(d, o) = e {
+                out.push(TrialRecord {
+                    tick: d.tick,
+                    from: d.from,
+                    to: d.to,
+                    success: o == Outcome::Success,
+                });
+            }
+        }
+    }
+    out
+}
+
+fn circ_deg(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(360.0);
+    d.min(360.0 - d)
+}
+
+/// Fraction of online trials that an offline trial matches (same departure within 25 ticks,
+/// same mapped start, target and outcome). `map` sends an online label to a batch label.
+pub fn agreement(
+    online: &[TrialRecord],
+    offline: &[TrialRecord],
+    map: &dyn Fn(u8) -> Option<u8>,
+) -> Option<f64> {
+    if online.is_empty() {
+        return None;
+    }
+    let mut agree = 0usize;
+    for t in online {
+        let near = offline
+            .iter()
+            .filter(|o| o.tick.abs_diff(t.tick) <= 25)
+            .min_by_key(|o| o.tick.abs_diff(t.tick));
+        if let Some(o) = near
+            && map(t.from) == Some(o.from)
+            && map(t.to) == Some(o.to)
+            && t.success == o.success
+        {
+            agree += 1;
+        }
+    }
+    Some(agree as f64 / online.len() as f64)
+}
+
+fn states_out_batch(b: &BatchResult) -> Vec<StateOut> {
+    b.states
+        .iter()
+        .map(|s| StateOut {
+            label: label_char(s.label).to_string(),
+            peak_deg: s.peak_rad.to_degrees(),
+            lower_deg: s.lower_rad.to_degrees(),
+            upper_deg: s.upper_rad.to_degrees(),
+            weight: s.weight,
+        })
+        .collect()
+}
+
+fn states_out_online(s: &StableStates) -> Vec<StateOut> {
+    s.states()
+        .iter()
+        .map(|s| StateOut {
+            label: label_char(s.label).to_string(),
+            peak_deg: (s.peak_rad as f64).to_degrees(),
+            lower_deg: (s.lower_rad as f64).to_degrees(),
+            upper_deg: (s.upper_rad as f64).to_degrees(),
+            weight: s.weight as f64,
+        })
+        .collect()
+}
+
+/// Analyses a theta record (the engine of the command; also used by tests).
+fn analyse(thetas: &[f32]) -> (Analysis, BatchResult, Online) {
+    let b = batch::analyse(thetas, MAX_COMPONENTS);
+    let online = replay_online(thetas);
+    let offline = segment_offline(thetas, &b.states);
+    let on_states = online.states.states();
+    // Online label -> batch label with the nearest peak.
+    let map = |l: u8| -> Option<u8> {
+        let s = on_states.iter().find(|s| s.label == l)?;
+        let p = (s.peak_rad as f64).to_degrees();
+        b.states
+            .iter()
+            .min_by(|x, y| {
+                circ_deg(x.peak_rad.to_degrees(), p)
+                    .total_cmp(&circ_deg(y.peak_rad.to_degrees(), p))
+            })
+            .map(|x| x.label)
+    };
+    let label_agreement = agreement(&online.trials, &offline, &map);
+    let mut transitions: BTreeMap<String, TransitionOut> = BTreeMap::new();
+    let name = |f: u8, t: u8| format!("{}to{}", label_char(f), label_char(t));
+    for t in &offline {
+        let e = transitions.entry(name(t.from, t.to)).or_default();
+        if t.success { e.offline.success += 1 } else { e.offline.failure += 1 }
+    }
+    for t in &online.trials {
+        let e = transitions.entry(name(t.from, t.to)).or_default();
+        if t.success { e.online.success += 1 } else { e.online.failure += 1 }
+    }
+    let peak_differences_deg =
+        (on_states.len() == b.states.len() && !b.states.is_empty()).then(|| {
+            b.states
+                .iter()
+                .map(|s| {
+                    on_states
+                        .iter()
+                        .map(|o| {
+                            circ_deg((o.peak_rad as f64).to_degrees(), s.peak_rad.to_degrees())
+                        })
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect()
+        });
+    let fit = b.best_fit();
+    let mixture = MixtureOut {
+        k: fit.k,
+        components: fit
+            .components
+            .iter()
+            .map(|c| ComponentOut {
+                weight: c.weight,
+                mean_deg: c.mean_rad.to_degrees(),
+                sigma_deg: c.sigma_rad.to_degrees(),
+            })
+            .collect(),
+        mdl_by_k: b.fits.iter().map(|f| f.mdl.is_finite().then_some(f.mdl)).collect(),
+    };
+    let sm = online.density.mixture();
+    let streaming_mixture = MixtureOut {
+        k: sm.map_or(0, |m| m.k()),
+        components: sm
+            .map(|m| {
+                m.components()
+                    .iter()
+                    .map(|c| ComponentOut {
+                        weight: c.weight as f64,
+                        mean_deg: (c.mean_rad as f64).to_degrees(),
+                        sigma_deg: (c.sigma_rad as f64).to_degrees(),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+        mdl_by_k: online
+            .density
+            .fits()
+            .iter()
+            .map(|f| (f.k > 0 && f.mdl.is_finite()).then_some(f.mdl as f64))
+            .collect(),
+    };
+    let analysis = Analysis {
+        ticks: thetas.len(),
+        undefined_ticks: thetas.iter().filter(|t| !t.is_finite()).count(),
+        tau_ticks: b.tau_ticks,
+        n_eff: b.n_eff,
+        stable_states: states_out_batch(&b),
+        streaming_states: states_out_online(&online.states),
+        mixture,
+        streaming_mixture,
+        transitions,
+        online_trials: online.trials.len(),
+        offline_trials: offline.len(),
+        label_agreement,
+        peak_differences_deg,
+    };
+    (analysis, b, online)
+}
+
+fn draw(path: &Path, thetas: &[f32], b: &BatchResult, online: &Online) -> Result<()> {
+    let hist = batch::histogram(thetas);
+    let n: u64 = hist.iter().sum::<u64>().max(1);
+    let bin_deg = 360.0 / HIST_BINS as f64;
+    // Density per degree; the raw 0.1-degree histogram is summed into 1-degree bins to read.
+    let raw: Vec<(f64, f64)> = hist
+        .chunks(10)
+        .enumerate()
+        .map(|(i, c)| (i as f64 + 0.5, c.iter().sum::<u64>() as f64 / n as f64 / (10.0 * bin_deg)))
+        .collect();
+    let per_deg = std::f64::consts::PI / 180.0;
+    let curve: Vec<(f64, f64)> = (0..720)
+        .map(|i| {
+            let d = i as f64 * 0.5;
+            (d, batch::density_and_slope(&b.best_fit().components, d.to_radians()).0 * per_deg)
+        })
+        .collect();
+    let stream: Vec<(f64, f64)> = match online.density.mixture() {
+        Some(m) => (0..720)
+            .map(|i| {
+                let d = i as f64 * 0.5;
+                (d, m.density((d as f32).to_radians()) as f64 * per_deg)
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let top = raw.iter().chain(&curve).map(|p| p.1).fold(0.0, f64::max).max(1e-9) * 1.15;
+    let labels: Vec<String> = b.states.iter().map(|s| label_char(s.label).to_string()).collect();
+    let bands: Vec<Band<'_>> = b
+        .states
+        .iter()
+        .zip(&labels)
+        .map(|(s, l)| Band { x: (s.lower_rad.to_degrees(), s.upper_rad.to_degrees()), label: l })
+        .collect();
+    let series = [
+        Series { label: "histogram (1 deg bins)", points: &raw, color: RGBColor(214, 39, 40) },
+        Series { label: "mixture (batch)", points: &curve, color: RGBColor(31, 119, 180) },
+        Series { label: "mixture (streaming)", points: &stream, color: RGBColor(44, 160, 44) },
+    ];
+    figures::line_chart(
+        path,
+        &format!("Density of theta, K = {} ({} stable states)", b.best_fit().k, b.states.len()),
+        "floor direction from face direction theta [deg] (0 = face down)",
+        "probability density [1/deg]",
+        (0.0, 360.0),
+        (0.0, top),
+        &series,
+        &bands,
+    )
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let dir = &args.dir;
+    if !dir.is_dir() {
+        bail!("{} is not a run directory", dir.display());
+    }
+    let trace_path = dir.join("theta_trace.bin");
+    let bytes = std::fs::read(&trace_path)
+        .with_context(|| format!("cannot read {}", trace_path.display()))?;
+    let trace = read_trace(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", trace_path.display()))?;
+    let thetas: Vec<f32> = trace.ticks.iter().map(|&(_, t)| t).collect();
+    if thetas.iter().filter(|t| t.is_finite()).count() < 2 {
+        bail!("{}: no theta samples", trace_path.display());
+    }
+    let (analysis, b, online) = analyse(&thetas);
+    output::write_json(&dir.join("analysis.json"), &analysis).context("writing analysis.json")?;
+    draw(&dir.join("theta_density.png"), &thetas, &b, &online)?;
+    println!(
+        "{} ticks, tau {:.0} ticks, n_eff {:.0}; batch K = {}, {} states; streaming {} states",
+        analysis.ticks,
+        analysis.tau_ticks,
+        analysis.n_eff,
+        analysis.mixture.k,
+        analysis.stable_states.len(),
+        analysis.streaming_states.len()
+    );
+    for (name, s) in [("batch", &analysis.stable_states), ("streaming", &analysis.streaming_states)]
+    {
+        let list: Vec<String> = s
+            .iter()
+            .map(|x| {
+                format!("{} {:.1} [{:.1}, {:.1}]", x.label, x.peak_deg, x.lower_deg, x.upper_deg)
+            })
+            .collect();
+        println!("  {name:9} {}", list.join("; "));
+    }
+    println!("{:<8} {:>16} {:>16}", "", "online s/f", "offline s/f");
+    for (name, t) in &analysis.transitions {
+        println!(
+            "{name:<8} {:>16} {:>16}",
+            format!("{}/{}", t.online.success, t.online.failure),
+            format!("{}/{}", t.offline.success, t.offline.failure)
+        );
+    }
+    match analysis.label_agreement {
+        Some(a) => println!("label agreement {a:.3} over {} online trials", analysis.online_trials),
+        None => println!("label agreement: no online trials"),
+    }
+    println!("wrote {}", dir.join("analysis.json").display());
+    Ok(())
+}

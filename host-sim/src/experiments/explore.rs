@@ -1,0 +1,653 @@
+//! `rollover explore`: the exploration experiment of the paper's section 3.2, host-in-the-loop.
+//!
+//! The core's [`Controller`] runs in the loop with the [`InfantPlant`]: each 20 ms tick the
+//! plant's sensor frame goes in, the random walk's 146 commands come out and drive the body.
+//! With `--commands shuffled` the body is driven instead by the same seed's random-walk series
+//! shuffled in time (one random permutation of the ticks: the same marginal distribution, no
+//! time correlation; the paper's control, Fig. 7-8); the controller still runs, for theta.
+//!
+//! Writes, in DIR:
+//! - `theta_trace.bin`: the per-tick theta and posture keyframes ([`crate::trace_file`]);
+//! - `theta_histogram.csv`: 3600 bins over [0, 360) degrees, `bin_center_deg,count`;
+//! - `theta_density.png`: the density over theta (0 = face down), raw and smoothed, the
+//!   detected peaks' regions shaded (like the paper's Fig. 5);
+//! - `postures.png`: the body at a moment in each of the most visited regions (Fig. 6);
+//! - `summary.json`, written last and atomically: a run without it did not finish. A run
+//!   stopped by a plant failure writes `summary.json` with `"complete": false` and the error.
+//!
+//! Peaks here are a plain, documented detector on the 3600-bin histogram (circular Gaussian
+//! smoothing of [`SMOOTHING_DEG`], local maxima with prominence at least
+//! [`MIN_PROMINENCE_FRACTION`] of their height, at least [`MIN_PEAK_SEPARATION_DEG`] apart);
+//! the paper's mixture-of-Gaussians density and MDL live in the core.
+
+use crate::body::{Body, BodyParams};
+use crate::figures::{self, Band, Series, Solid};
+use crate::output;
+use crate::plant::{InfantPlant, LinkPose, PlantConfig, PlantError};
+use crate::trace_file::{TraceHeader, TraceWriter};
+use anyhow::{Context, Result, anyhow};
+use plotters::style::RGBColor;
+use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
+use rollover_core::sense::head_direction;
+use rollover_core::{Controller, ControllerConfig, DriftParams, Fault, FaultCounters, RandomWalkDrift, SensorFrame};
+use serde::Serialize;
+use std::io::BufWriter;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What drives the body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommandKind {
+    /// The controller's random walk with a drift (eq. 1-3).
+    RandomWalk,
+    /// The same seed's random-walk series, shuffled in time.
+    Shuffled,
+}
+
+impl CommandKind {
+    /// The name used on the command line and in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            CommandKind::RandomWalk => "random-walk",
+            CommandKind::Shuffled => "shuffled",
+        }
+    }
+}
+
+/// Parses an age in months in [0, 12].
+pub fn parse_age(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number of months"))?;
+    if !(0.0..=12.0).contains(&v) {
+        return Err(format!("age must be within 0-12 months, got {s}"));
+    }
+    Ok(v)
+}
+
+/// Arguments of `rollover explore`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Age of the infant model in months, 0-12.
+    #[arg(long, default_value_t = 5.0, value_parser = parse_age)]
+    pub age_months: f32,
+    /// Simulated seconds (> 0).
+    #[arg(long, default_value_t = 3000.0, value_parser = super::commands::parse_seconds)]
+    pub seconds: f64,
+    /// Seed of the controller's generator (and of the shuffle).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// What drives the body.
+    #[arg(long, value_enum, default_value_t = CommandKind::RandomWalk)]
+    pub commands: CommandKind,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Factor on every muscle's maximum force (1 = the body's table).
+    #[arg(long, default_value_t = 1.0)]
+    pub strength: f32,
+    /// Do not draw a progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Ticks between posture keyframes in the trace: 25 (0.5 s), so that every stay in a stable
+/// state (seconds long) has several, at 28 bytes x 11 links each (0.6 KB/s).
+pub const KEYFRAME_INTERVAL: u32 = 25;
+/// Histogram bins over theta (the paper: 3600).
+pub const BINS: usize = 3600;
+/// Width of the circular Gaussian used to smooth the histogram before peak detection, deg.
+pub const SMOOTHING_DEG: f64 = 4.0;
+/// A peak must rise above the higher of its two flanking minima by this fraction of its height.
+pub const MIN_PROMINENCE_FRACTION: f64 = 0.3;
+/// Peaks closer than this are one peak (the "at least 30 degrees apart"), deg.
+pub const MIN_PEAK_SEPARATION_DEG: f64 = 30.0;
+/// A peak's smoothed density must be at least this fraction of the uniform density
+/// (1/360 per degree): tiny bumps in never-visited ranges are noise, not stable states.
+pub const MIN_PEAK_HEIGHT_FRACTION: f64 = 0.25;
+/// Most postures drawn.
+pub const MAX_POSTURES: usize = 6;
+
+/// The command series of the shuffled control: the random walk of `seed` for `ticks` ticks,
+/// its ticks permuted (Fisher-Yates with a SplitMix64 stream of the seed).
+pub struct ShuffledSeries {
+    frames: Vec<[f32; MUSCLES]>,
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a small, well-mixed stream for the permutation.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, n) (Lemire's multiply-shift; the bias is below 2^-32 for n < 2^32).
+    fn below(&mut self, n: u64) -> u64 {
+        ((self.next() >> 32) * n) >> 32
+    }
+}
+
+impl ShuffledSeries {
+    /// Generates and shuffles. Memory: 584 bytes per tick (88 MB for 3000 s).
+    pub fn new(seed: u64, ticks: u64) -> Result<Self> {
+        let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, seed)
+            .map_err(|e| anyhow!("random walk: {e}"))?;
+        let n = usize::try_from(ticks).context("too many ticks")?;
+        let mut frames = Vec::with_capacity(n);
+        for _ in 0..n {
+            frames.push(*g.step());
+        }
+        let mut rng = SplitMix64(seed ^ 0x5348_5546_464C_4544);
+        for i in (1..n).rev() {
+            let j = rng.below(i as u64 + 1) as usize;
+            frames.swap(i, j);
+        }
+        Ok(Self { frames })
+    }
+
+    /// The commands of tick `t` (0-based); the last frame repeats past the end.
+    pub fn get(&self, t: u64) -> &[f32; MUSCLES] {
+        let i = (t as usize).min(self.frames.len().saturating_sub(1));
+        &self.frames[i]
+    }
+}
+
+/// The controller and the plant in the loop.
+pub struct Explorer {
+    plant: InfantPlant,
+    controller: Controller<MUSCLES>,
+    shuffled: Option<ShuffledSeries>,
+    frame: SensorFrame,
+}
+
+impl Explorer {
+    /// A new run on a fresh plant. `ticks` sizes the shuffled series (ignored for the random
+    /// walk).
+    pub fn new(body: &Body, config: PlantConfig, seed: u64, kind: CommandKind, ticks: u64) -> Result<Self> {
+        let plant = InfantPlant::new(body, config).map_err(|e| anyhow!("{e}"))?;
+        let controller = Controller::new(ControllerConfig { seed, drift: DriftParams::PAPER, ..ControllerConfig::default() })
+            .map_err(|e| anyhow!("controller: {e}"))?;
+        let shuffled = match kind {
+            CommandKind::RandomWalk => None,
+            CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
+        };
+        let frame = plant.sense();
+        Ok(Self { plant, controller, shuffled, frame })
+    }
+
+    /// One tick: the controller answers the last frame, the body moves. Returns theta of the
+    /// new frame in rad (NaN when undefined).
+    pub fn step(&mut self) -> Result<f32, PlantError> {
+        let t = self.plant.ticks();
+        let out = self.controller.tick(&self.frame);
+        let command = match &self.shuffled {
+            Some(series) => series.get(t),
+            None => &out.activation,
+        };
+        self.frame = self.plant.tick(command)?;
+        Ok(head_direction(self.frame.gravity_head).unwrap_or(f32::NAN))
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &InfantPlant {
+        &self.plant
+    }
+
+    /// The controller's fault counters.
+    pub fn faults(&self) -> FaultCounters {
+        *self.controller.faults()
+    }
+}
+
+/// A detected peak of the theta density.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Peak {
+    /// Position, deg in [0, 360).
+    pub center_deg: f64,
+    /// Smoothed density at the peak, per degree.
+    pub density_per_deg: f64,
+    /// Prominence over the higher flanking minimum, per degree.
+    pub prominence_per_deg: f64,
+    /// Region: from `lo_deg` to `hi_deg` (going up, wrapping at 360): where the smoothed
+    /// density stays above half the peak, at most halfway to the neighbouring peaks.
+    pub lo_deg: f64,
+    /// Upper end of the region, deg.
+    pub hi_deg: f64,
+}
+
+/// Histogram of theta (rad) over `BINS` bins of [0, 2 pi); NaN samples are skipped.
+pub fn histogram(thetas: &[f32]) -> Vec<u64> {
+    let mut h = vec![0u64; BINS];
+    for &t in thetas {
+        if t.is_finite() {
+            let b = ((t as f64 / std::f64::consts::TAU * BINS as f64) as usize).min(BINS - 1);
+            h[b] += 1;
+        }
+    }
+    h
+}
+
+/// Density per degree from counts, smoothed with a circular Gaussian of `sigma_deg`.
+pub fn smoothed_density(hist: &[u64], sigma_deg: f64) -> Vec<f64> {
+    let n = hist.len();
+    let total: u64 = hist.iter().sum();
+    let bin_deg = 360.0 / n as f64;
+    let raw: Vec<f64> = hist.iter().map(|&c| c as f64 / total.max(1) as f64 / bin_deg).collect();
+    let s = sigma_deg / bin_deg;
+    let half = (4.0 * s).ceil() as isize;
+    let kernel: Vec<f64> = (-half..=half).map(|k| (-0.5 * (k as f64 / s).powi(2)).exp()).collect();
+    let ksum: f64 = kernel.iter().sum();
+    let mut out = vec![0.0; n];
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for (k, w) in kernel.iter().enumerate() {
+            let j = (i as isize + k as isize - half).rem_euclid(n as isize) as usize;
+            acc += w * raw[j];
+        }
+        *o = acc / ksum;
+    }
+    out
+}
+
+/// Peaks of a circular density (per degree, `n` bins over 360 degrees), sorted by position.
+pub fn find_peaks(density: &[f64]) -> Vec<Peak> {
+    let n = density.len();
+    if n < 3 {
+        return Vec::new();
+    }
+    let bin_deg = 360.0 / n as f64;
+    let at = |i: isize| density[i.rem_euclid(n as isize) as usize];
+    let floor = MIN_PEAK_HEIGHT_FRACTION / 360.0;
+    let mut cands: Vec<(usize, f64)> = Vec::new();
+    for i in 0..n as isize {
+        let v = at(i);
+        if !(v > at(i - 1) && v >= at(i + 1)) || v < floor {
+            continue;
+        }
+        // Prominence: walk each way until a higher value (or all the way round).
+        let (mut min_l, mut min_r) = (v, v);
+        for k in 1..n as isize {
+            let w = at(i - k);
+            if w > v {
+                break;
+            }
+            min_l = min_l.min(w);
+        }
+        for k in 1..n as isize {
+            let w = at(i + k);
+            if w > v {
+                break;
+            }
+            min_r = min_r.min(w);
+        }
+        let prom = v - min_l.max(min_r);
+        if prom >= MIN_PROMINENCE_FRACTION * v {
+            cands.push((i as usize, prom));
+        }
+    }
+    // Highest first; drop any within the separation of a kept one.
+    cands.sort_by(|a, b| density[b.0].total_cmp(&density[a.0]));
+    let mut kept: Vec<(usize, f64)> = Vec::new();
+    for c in cands {
+        let close = kept.iter().any(|k| {
+            let d = (c.0 as f64 - k.0 as f64).abs() * bin_deg;
+            d.min(360.0 - d) < MIN_PEAK_SEPARATION_DEG
+        });
+        if !close {
+            kept.push(c);
+        }
+    }
+    kept.sort_by_key(|k| k.0);
+    let m = kept.len();
+    let mut peaks = Vec::with_capacity(m);
+    for (idx, &(i, prom)) in kept.iter().enumerate() {
+        let v = density[i];
+        let dist_to = |j: usize, forward: bool| -> usize {
+            if m < 2 {
+                return n / 2;
+            }
+            let d = if forward { (j + n - i) % n } else { (i + n - j) % n };
+            d / 2
+        };
+        let next = kept[(idx + 1) % m.max(1)].0;
+        let prev = kept[(idx + m - 1) % m.max(1)].0;
+        let max_up = dist_to(next, true).max(1);
+        let max_down = dist_to(prev, false).max(1);
+        let mut up = 0usize;
+        while up < max_up && at(i as isize + up as isize + 1) >= 0.5 * v {
+            up += 1;
+        }
+        let mut down = 0usize;
+        while down < max_down && at(i as isize - down as isize - 1) >= 0.5 * v {
+            down += 1;
+        }
+        let wrap = |b: f64| b.rem_euclid(360.0);
+        peaks.push(Peak {
+            center_deg: (i as f64 + 0.5) * bin_deg,
+            density_per_deg: v,
+            prominence_per_deg: prom,
+            lo_deg: wrap((i as f64 - down as f64) * bin_deg),
+            hi_deg: wrap((i as f64 + up as f64 + 1.0) * bin_deg),
+        });
+    }
+    peaks
+}
+
+/// Whether `deg` lies in the region [lo, hi] going up from lo (wrapping).
+fn in_region(deg: f64, p: &Peak) -> bool {
+    if p.lo_deg <= p.hi_deg { (p.lo_deg..=p.hi_deg).contains(&deg) } else { deg >= p.lo_deg || deg <= p.hi_deg }
+}
+
+/// The region (index into `peaks`) containing theta (rad), if any.
+pub fn region_of(theta: f32, peaks: &[Peak]) -> Option<usize> {
+    if !theta.is_finite() {
+        return None;
+    }
+    let deg = (theta as f64).to_degrees().rem_euclid(360.0);
+    peaks.iter().position(|p| in_region(deg, p))
+}
+
+/// Moves between the peaks' regions: how often theta enters a region other than the last one
+/// it was in (time outside every region does not count as a region).
+pub fn region_transitions(thetas: &[f32], peaks: &[Peak]) -> u64 {
+    let mut last: Option<usize> = None;
+    let mut n = 0;
+    for &t in thetas {
+        if let Some(r) = region_of(t, peaks) {
+            if last.is_some_and(|l| l != r) {
+                n += 1;
+            }
+            last = Some(r);
+        }
+    }
+    n
+}
+
+#[derive(Serialize)]
+struct FaultSummary {
+    total: u64,
+    non_finite: u32,
+    zero_gravity: u32,
+    axis_aligned: u32,
+    sequence_gap: u32,
+    sequence_repeat: u32,
+}
+
+impl From<FaultCounters> for FaultSummary {
+    fn from(f: FaultCounters) -> Self {
+        Self {
+            total: f.total(),
+            non_finite: f.get(Fault::NonFinite),
+            zero_gravity: f.get(Fault::ZeroGravity),
+            axis_aligned: f.get(Fault::AxisAligned),
+            sequence_gap: f.get(Fault::SequenceGap),
+            sequence_repeat: f.get(Fault::SequenceRepeat),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Summary {
+    complete: bool,
+    error: Option<String>,
+    age_months: f32,
+    seconds: f64,
+    seed: u64,
+    commands: CommandKind,
+    ticks: u64,
+    wall_seconds: f64,
+    real_time_factor: f64,
+    faults: FaultSummary,
+    mass_kg: f32,
+    height_m: f32,
+    muscles: usize,
+    dof: usize,
+    physics_step_s: f32,
+    strength: f32,
+    peak_count: usize,
+    peaks: Vec<Peak>,
+    region_transitions: u64,
+    max_joint_separation_m: f32,
+    max_link_speed_m_s: f32,
+    histogram_smoothing_deg: f64,
+}
+
+/// The solids of a posture for drawing: trunk grey, head skin, left limbs blue, right red.
+pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
+    use crate::body::segments::Shape;
+    body.placed_shapes(poses)
+        .into_iter()
+        .map(|p| {
+            let color = if p.segment == "head" {
+                RGBColor(240, 200, 160)
+            } else if p.segment.starts_with("left") {
+                RGBColor(90, 130, 220)
+            } else if p.segment.starts_with("right") {
+                RGBColor(220, 100, 90)
+            } else {
+                RGBColor(170, 170, 170)
+            };
+            match p.shape {
+                Shape::Ball { center, radius } => Solid::Ball { center: center.into(), radius, color },
+                Shape::Capsule { a, b, radius } => Solid::Capsule { a: a.into(), b: b.into(), radius, color },
+            }
+        })
+        .collect()
+}
+
+/// Peak labels, in theta order like the paper's A, B, C, D.
+const LABELS: [&str; 12] = ["A", "B", "C", "D", "E", "F", "G", "H", "I", "J", "K", "L"];
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let body = Body::new(BodyParams { strength: args.strength, ..BodyParams::at_age(args.age_months) })
+        .map_err(|e| anyhow!("{e}"))?;
+    let dir = output::prepare_dir(&args.out)?;
+    let summary_path = dir.join("summary.json");
+    if summary_path.exists() {
+        // A stale summary would make this run look complete if it is interrupted.
+        std::fs::remove_file(&summary_path)
+            .with_context(|| format!("cannot remove the old {}", summary_path.display()))?;
+    }
+    let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
+    let config = PlantConfig::default();
+    let mut explorer = Explorer::new(&body, config, args.seed, args.commands, ticks)?;
+    let trace_path = dir.join("theta_trace.bin");
+    let partial_trace = dir.join(".theta_trace.bin.partial");
+    let file = std::fs::File::create(&partial_trace)
+        .with_context(|| format!("cannot write {}", partial_trace.display()))?;
+    let header = TraceHeader {
+        links: body.links.len() as u16,
+        keyframe_interval: KEYFRAME_INTERVAL as u16,
+        tick_s: TICK_S,
+        age_months: args.age_months,
+        seed: args.seed,
+        command_kind: match args.commands {
+            CommandKind::RandomWalk => 0,
+            CommandKind::Shuffled => 1,
+        },
+    };
+    let mut trace = TraceWriter::new(BufWriter::new(file), &header).context("writing the trace")?;
+
+    let bar = if args.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(ticks) };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40.cyan/blue} {percent:>3}% {msg} ETA {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let start = Instant::now();
+    let mut thetas: Vec<f32> = Vec::with_capacity(ticks as usize);
+    let mut keyframes: Vec<(u32, Vec<LinkPose>)> = Vec::new();
+    let mut max_sep = 0f32;
+    let mut max_speed = 0f32;
+    let mut failure: Option<PlantError> = None;
+    for t in 1..=ticks {
+        let theta = match explorer.step() {
+            Ok(th) => th,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        };
+        thetas.push(theta);
+        let tick = t as u32;
+        trace.tick(tick, theta).context("writing the trace")?;
+        if tick % KEYFRAME_INTERVAL == 0 {
+            let poses = explorer.plant().link_poses();
+            trace.keyframe(tick, &poses).context("writing the trace")?;
+            keyframes.push((tick, poses));
+            max_sep = max_sep.max(explorer.plant().max_joint_separation());
+            max_speed = max_speed.max(explorer.plant().max_link_speed());
+        }
+        if t % TICKS_PER_SECOND as u64 == 0 {
+            let wall = start.elapsed().as_secs_f64().max(1e-9);
+            let sim = t as f64 * TICK_S as f64;
+            bar.set_position(t);
+            bar.set_message(format!("{sim:.0}/{:.0} s simulated, {:.1}x real time", args.seconds, sim / wall));
+        }
+    }
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let done = thetas.len() as u64;
+    let sim = done as f64 * TICK_S as f64;
+    let hist = histogram(&thetas);
+    let density = smoothed_density(&hist, SMOOTHING_DEG);
+    let peaks = find_peaks(&density);
+    let transitions = region_transitions(&thetas, &peaks);
+    let summary = Summary {
+        complete: failure.is_none(),
+        error: failure.as_ref().map(|e| e.to_string()),
+        age_months: args.age_months,
+        seconds: sim,
+        seed: args.seed,
+        commands: args.commands,
+        ticks: done,
+        wall_seconds: wall,
+        real_time_factor: sim / wall.max(1e-9),
+        faults: explorer.faults().into(),
+        mass_kg: body.mass(),
+        height_m: body.crown_heel_length(),
+        muscles: body.muscles.len(),
+        dof: body.dof(),
+        physics_step_s: config.physics_step_s,
+        strength: args.strength,
+        peak_count: peaks.len(),
+        peaks: peaks.clone(),
+        region_transitions: transitions,
+        max_joint_separation_m: max_sep,
+        max_link_speed_m_s: max_speed,
+        histogram_smoothing_deg: SMOOTHING_DEG,
+    };
+    if let Some(e) = failure {
+        // Keep what was simulated, clearly marked incomplete, and fail.
+        output::write_json(&summary_path, &summary)?;
+        let _ = std::fs::remove_file(&partial_trace);
+        return Err(anyhow!("{e}"));
+    }
+    let writer = trace.finish().context("writing the trace")?;
+    let file = writer.into_inner().map_err(|e| anyhow!("writing the trace: {}", e.error()))?;
+    file.sync_all().context("syncing the trace")?;
+    std::fs::rename(&partial_trace, &trace_path).context("moving the trace into place")?;
+
+    let mut csv = String::from("bin_center_deg,count\n");
+    for (i, c) in hist.iter().enumerate() {
+        csv.push_str(&format!("{:.2},{}\n", (i as f64 + 0.5) * 360.0 / BINS as f64, c));
+    }
+    output::write_atomic(&dir.join("theta_histogram.csv"), csv.as_bytes())?;
+
+    let total = done.max(1) as f64;
+    let bin_deg = 360.0 / BINS as f64;
+    let raw: Vec<(f64, f64)> =
+        hist.iter().enumerate().map(|(i, &c)| ((i as f64 + 0.5) * bin_deg, c as f64 / total / bin_deg)).collect();
+    let smooth: Vec<(f64, f64)> =
+        density.iter().enumerate().map(|(i, &d)| ((i as f64 + 0.5) * bin_deg, d)).collect();
+    let top = raw.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-9);
+    let labels: Vec<String> = peaks
+        .iter()
+        .enumerate()
+        .map(|(i, p)| format!("{} {:.0}", LABELS.get(i).copied().unwrap_or("?"), p.center_deg))
+        .collect();
+    let bands: Vec<Band<'_>> =
+        peaks.iter().zip(&labels).map(|(p, l)| Band { x: (p.lo_deg, p.hi_deg), label: l }).collect();
+    figures::line_chart(
+        &dir.join("theta_density.png"),
+        &format!(
+            "Floor direction from the face, {} months, {} commands, {:.0} s, seed {}",
+            args.age_months,
+            args.commands.name(),
+            sim,
+            args.seed
+        ),
+        "theta [deg] (0 = face down, 90 = left side down, 180 = face up)",
+        "probability density [1/deg]",
+        (0.0, 360.0),
+        (0.0, top * 1.1),
+        &[
+            Series { label: "3600-bin histogram", points: &raw, color: RGBColor(220, 40, 40) },
+            Series {
+                label: "smoothed (4 deg Gaussian)",
+                points: &smooth,
+                color: RGBColor(31, 119, 180),
+            },
+        ],
+        &bands,
+    )?;
+
+    // Postures: for the most visited regions, the keyframe nearest the peak whose
+    // neighbourhood moved least.
+    let mut by_height: Vec<(usize, &Peak)> = peaks.iter().enumerate().collect();
+    by_height.sort_by(|a, b| b.1.density_per_deg.total_cmp(&a.1.density_per_deg));
+    let mut posture_labels = Vec::new();
+    let mut posture_solids_list = Vec::new();
+    for (i, p) in by_height.into_iter().take(MAX_POSTURES) {
+        let best = keyframes
+            .iter()
+            .filter_map(|(tick, poses)| {
+                let th = *thetas.get(*tick as usize - 1)?;
+                if region_of(th, std::slice::from_ref(p)).is_none() {
+                    return None;
+                }
+                let deg = (th as f64).to_degrees();
+                let d = (deg - p.center_deg).rem_euclid(360.0);
+                let off = d.min(360.0 - d);
+                let later = thetas.get(*tick as usize + KEYFRAME_INTERVAL as usize - 1).copied().unwrap_or(th);
+                let moved = ((later - th) as f64).to_degrees().abs();
+                Some((off + moved, tick, poses))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, tick, poses)) = best {
+            posture_labels.push(format!(
+                "{} ({:.0} deg) t = {:.1} s",
+                LABELS.get(i).copied().unwrap_or("?"),
+                p.center_deg,
+                *tick as f64 * TICK_S as f64
+            ));
+            posture_solids_list.push(posture_solids(&body, poses));
+        }
+    }
+    let postures: Vec<figures::Posture<'_>> = posture_labels
+        .iter()
+        .zip(&posture_solids_list)
+        .map(|(l, s)| figures::Posture { label: l, solids: s })
+        .collect();
+    figures::posture_panels(
+        &dir.join("postures.png"),
+        "Postures at the stable states (most visited head directions)",
+        &postures,
+    )?;
+
+    output::write_json(&summary_path, &summary).context("writing summary.json")?;
+    println!(
+        "{:.0} s simulated in {:.1} s ({:.1}x real time); {} peaks at [{}] deg; {} region transitions; wrote {}",
+        sim,
+        wall,
+        summary.real_time_factor,
+        peaks.len(),
+        peaks.iter().map(|p| format!("{:.0}", p.center_deg)).collect::<Vec<_>>().join(", "),
+        transitions,
+        dir.display()
+    );
+    Ok(())
+}

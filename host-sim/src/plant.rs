@@ -1,0 +1,595 @@
+//! The plant: the infant body in a rapier3d world behind the 20 ms tick.
+//!
+//! [`InfantPlant::tick`] takes the 146 commands of one controller tick, holds them for 20 ms
+//! of simulated time while the physics advances in [`PlantConfig::physics_step_s`] steps
+//! (2 ms: the probe measured the same rolling statistics at 1 and 2 ms, at twice the speed),
+//! and answers with the next [`SensorFrame`]: the sequence number +1 and gravity in the head
+//! frame (x anterior, y the head's left, z cranial; see `rollover_core::sense`). The head rides
+//! on the chest (the neck is fixed), so its frame is the chest link's: at the build pose the
+//! chest's local +y is anterior, +z the infant's left and +x cranial.
+//!
+//! Every physics step: each muscle's activation advances (activation dynamics), its path
+//! length and lengthening velocity are read from the two links, and its Hill force is applied
+//! at both attachment points, equal and opposite along the line (rapier's user forces persist,
+//! so they are reset first). Passive joint viscoelasticity is rapier's force-based joint
+//! motor towards the neutral pose, limits are rapier joint limits.
+//!
+//! Determinism: rapier is built with `enhanced-determinism` (workspace `Cargo.toml`) and
+//! nothing here depends on time, threads or hash order, so the same body, commands and steps
+//! give the same bits on one machine.
+//!
+//! Health, checked after every tick: every position and velocity finite, no link faster than
+//! [`PlantConfig::max_speed_m_s`] or spinning faster than [`PlantConfig::max_spin_rad_s`], no
+//! joint's two anchors further apart than [`PlantConfig::max_joint_separation_m`]. A failure is
+//! a [`PlantError`] naming the tick and the body part; the plant is then not to be ticked
+//! again.
+
+use crate::body::Body;
+use crate::body::joints::JointKind;
+use crate::body::muscles::{MUSCLE_COUNT, activation_step};
+use crate::body::segments::MassModel;
+use crate::body::segments::{Shape, link};
+use rapier3d::prelude::*;
+use rollover_core::config::TICK_S;
+use rollover_core::{CommandFrame, SensorFrame};
+
+/// Standard gravity, m/s^2.
+pub const GRAVITY: f32 = 9.81;
+
+/// How the plant integrates and what it tolerates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantConfig {
+    /// Physics step, s; must divide the 20 ms tick.
+    pub physics_step_s: f32,
+    /// Solver iterations per step (rapier's default is 4; the probe's joints separated by
+    /// under 5 mm with it).
+    pub solver_iterations: usize,
+    /// Largest tolerated distance between a joint's two anchors, m (2 cm: the probe's worst
+    /// was 5 mm; more means the joint is coming apart).
+    pub max_joint_separation_m: f32,
+    /// Largest tolerated link speed, m/s (20 m/s: a kicking infant's foot reaches 1-2 m/s,
+    /// the probe's worst link 7 m/s; beyond 20 the integration has blown up).
+    pub max_speed_m_s: f32,
+    /// Largest tolerated link angular speed, rad/s (300 rad/s, ten times any limb's
+    /// plausible rate).
+    pub max_spin_rad_s: f32,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            physics_step_s: 0.002,
+            solver_iterations: 4,
+            max_joint_separation_m: 0.02,
+            max_speed_m_s: 20.0,
+            max_spin_rad_s: 300.0,
+        }
+    }
+}
+
+/// What went wrong in the plant.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlantError {
+    /// The configuration is unusable.
+    Config(String),
+    /// A command was NaN or infinite (muscle index).
+    BadCommand {
+        /// Tick that received it.
+        tick: u64,
+        /// Muscle index.
+        muscle: usize,
+    },
+    /// A position or velocity became NaN or infinite.
+    NonFinite {
+        /// Tick at which it was detected.
+        tick: u64,
+        /// Link name.
+        part: String,
+    },
+    /// A joint's anchors drifted apart.
+    JointSeparated {
+        /// Tick.
+        tick: u64,
+        /// Joint name.
+        part: String,
+        /// Separation, m.
+        separation_m: f32,
+    },
+    /// A link moved implausibly fast.
+    Runaway {
+        /// Tick.
+        tick: u64,
+        /// Link name.
+        part: String,
+        /// Speed (m/s) or spin (rad/s).
+        speed: f32,
+        /// "m/s" or "rad/s".
+        unit: &'static str,
+    },
+}
+
+impl std::fmt::Display for PlantError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlantError::Config(s) => write!(f, "plant configuration: {s}"),
+            PlantError::BadCommand { tick, muscle } => {
+                write!(f, "tick {tick}: command of muscle {muscle} is not finite")
+            }
+            PlantError::NonFinite { tick, part } => {
+                write!(f, "tick {tick}: {part} has a NaN or infinite position or velocity")
+            }
+            PlantError::JointSeparated { tick, part, separation_m } => write!(
+                f,
+                "tick {tick}: {part} joint came apart ({:.1} mm between its anchors)",
+                separation_m * 1e3
+            ),
+            PlantError::Runaway { tick, part, speed, unit } => {
+                write!(f, "tick {tick}: {part} runaway at {speed:.1} {unit}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for PlantError {}
+
+pub use crate::body::segments::LinkPose;
+
+/// A complete, restorable state of the plant: the rapier sets (bodies with their velocities,
+/// colliders, joints, contacts with their warm-start impulses, broad phase and islands), the
+/// muscle activations and the counters. Restoring it and applying the same commands
+/// reproduces the same ticks.
+#[derive(Clone)]
+pub struct PlantState {
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    ccd_solver: CCDSolver,
+    activation: Vec<f32>,
+    seq: u32,
+    tick: u64,
+}
+
+impl PlantState {
+    /// The tick count at which it was taken.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
+/// A muscle resolved to rapier handles.
+#[derive(Clone, Copy, Debug)]
+struct MuscleRt {
+    origin: RigidBodyHandle,
+    origin_point: Vector,
+    insertion: RigidBodyHandle,
+    insertion_point: Vector,
+}
+
+/// A joint resolved to rapier handles, for the health check.
+#[derive(Clone, Debug)]
+struct JointRt {
+    name: String,
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    anchor1: Vector,
+    anchor2: Vector,
+}
+
+/// The infant in its rapier world.
+pub struct InfantPlant {
+    body: Body,
+    config: PlantConfig,
+    world: PhysicsWorld,
+    links: Vec<RigidBodyHandle>,
+    joints: Vec<JointRt>,
+    muscles: Vec<MuscleRt>,
+    activation: Vec<f32>,
+    steps_per_tick: u32,
+    seq: u32,
+    tick: u64,
+}
+
+impl InfantPlant {
+    /// Puts `body` on the floor, supine, at its neutral pose, at rest, all muscles relaxed.
+    pub fn new(body: &Body, config: PlantConfig) -> Result<Self, PlantError> {
+        let steps = TICK_S / config.physics_step_s;
+        let steps_per_tick = steps.round();
+        if !(config.physics_step_s > 0.0 && (steps - steps_per_tick).abs() < 1e-3)
+            || steps_per_tick < 1.0
+        {
+            return Err(PlantError::Config(format!(
+                "physics step {} s does not divide the {TICK_S} s tick",
+                config.physics_step_s
+            )));
+        }
+        if config.solver_iterations == 0 {
+            return Err(PlantError::Config("solver iterations must be >= 1".into()));
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, -GRAVITY, 0.0);
+        world.integration_parameters.dt = config.physics_step_s;
+        world.integration_parameters.num_solver_iterations = config.solver_iterations;
+
+        // Group 2: the floor; group 1: the body. Body parts collide with the floor and with
+        // each other; the pairs joined by a joint are excluded by `contacts_enabled(false)`.
+        let floor_groups =
+            InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+        let body_groups = InteractionGroups::new(
+            Group::GROUP_1,
+            Group::GROUP_1 | Group::GROUP_2,
+            InteractionTestMode::And,
+        );
+        let friction = body.params.friction;
+        world.insert(
+            RigidBodyBuilder::fixed().translation(Vector::new(0.0, -0.5, 0.0)),
+            ColliderBuilder::cuboid(50.0, 0.5, 50.0)
+                .friction(friction)
+                .collision_groups(floor_groups),
+        );
+
+        let mut links = Vec::with_capacity(body.links.len());
+        for l in &body.links {
+            let mut rb = RigidBodyBuilder::dynamic()
+                .translation(l.origin)
+                .can_sleep(false)
+                .angular_damping(0.0);
+            for s in &l.segments {
+                if let MassModel::SolidBox { center, extents } = s.mass_model {
+                    let e2 = extents * extents;
+                    let inertia =
+                        Vector::new(e2.y + e2.z, e2.x + e2.z, e2.x + e2.y) * (s.mass / 12.0);
+                    rb =
+                        rb.additional_mass_properties(MassProperties::new(center, s.mass, inertia));
+                }
+            }
+            let h = world.insert_body(rb);
+            for s in &l.segments {
+                let shape_mass = match s.mass_model {
+                    MassModel::Shapes => s.mass / s.shapes.len().max(1) as f32,
+                    MassModel::SolidBox { .. } => 0.0,
+                };
+                for shape in &s.shapes {
+                    let shared = match *shape {
+                        Shape::Ball { radius, .. } => SharedShape::ball(radius),
+                        Shape::Capsule { a, b, radius } => SharedShape::capsule(a, b, radius),
+                    };
+                    let position = match *shape {
+                        Shape::Ball { center, .. } => Pose::from_translation(center),
+                        Shape::Capsule { .. } => Pose::IDENTITY,
+                    };
+                    let mut c = ColliderBuilder::new(shared)
+                        .position(position)
+                        .friction(friction)
+                        .collision_groups(body_groups);
+                    c = if shape_mass > 0.0 { c.mass(shape_mass) } else { c.density(0.0) };
+                    world.insert_collider(c, Some(h));
+                }
+            }
+            links.push(h);
+        }
+
+        let mut joints = Vec::with_capacity(body.joints.len());
+        for j in &body.joints {
+            let (Some(&hp), Some(&hc)) = (links.get(j.parent), links.get(j.child)) else {
+                return Err(PlantError::Config(format!(
+                    "joint {} refers to a missing link",
+                    j.name
+                )));
+            };
+            let a1 = j.anchor - body.links[j.parent].origin;
+            let a2 = j.anchor - body.links[j.child].origin;
+            let (k, d) = (j.stiffness, j.damping);
+            let data: GenericJoint = match j.kind {
+                JointKind::Ball { limits } => {
+                    let mut b = SphericalJointBuilder::new()
+                        .local_anchor1(a1)
+                        .local_anchor2(a2)
+                        .contacts_enabled(false);
+                    for (i, ax) in
+                        [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ].into_iter().enumerate()
+                    {
+                        b = b
+                            .limits(ax, limits[i])
+                            .motor_model(ax, MotorModel::ForceBased)
+                            .motor_position(ax, 0.0, k, d);
+                    }
+                    b.into()
+                }
+                JointKind::Hinge { axis, limits } => RevoluteJointBuilder::new(axis)
+                    .local_anchor1(a1)
+                    .local_anchor2(a2)
+                    .limits(limits)
+                    .contacts_enabled(false)
+                    .motor_model(MotorModel::ForceBased)
+                    .motor_position(0.0, k, d)
+                    .into(),
+            };
+            world.impulse_joints.insert(hp, hc, data, true);
+            joints.push(JointRt {
+                name: j.name.clone(),
+                parent: hp,
+                child: hc,
+                anchor1: a1,
+                anchor2: a2,
+            });
+        }
+
+        let mut muscles = Vec::with_capacity(body.muscles.len());
+        for m in &body.muscles {
+            let (o, i) = (m.origin(), m.insertion());
+            let (Some(&ho), Some(&hi)) = (links.get(o.link), links.get(i.link)) else {
+                return Err(PlantError::Config(format!(
+                    "muscle {} refers to a missing link",
+                    m.name
+                )));
+            };
+            muscles.push(MuscleRt {
+                origin: ho,
+                origin_point: o.point,
+                insertion: hi,
+                insertion_point: i.point,
+            });
+        }
+        Ok(Self {
+            body: body.clone(),
+            config,
+            world,
+            links,
+            joints,
+            muscles,
+            activation: vec![0.0; body.muscles.len()],
+            steps_per_tick: steps_per_tick as u32,
+            seq: 0,
+            tick: 0,
+        })
+    }
+
+    /// The body it simulates.
+    pub fn body(&self) -> &Body {
+        &self.body
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlantConfig {
+        &self.config
+    }
+
+    /// Ticks simulated so far.
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.tick as f64 * TICK_S as f64
+    }
+
+    /// The sensor frame of the current state (sequence number of the last tick, 0 before the
+    /// first).
+    pub fn sense(&self) -> SensorFrame {
+        SensorFrame { seq: self.seq, gravity_head: self.gravity_head() }
+    }
+
+    /// Gravity in the head frame (x anterior, y left, z cranial), m/s^2.
+    pub fn gravity_head(&self) -> [f32; 3] {
+        let q = *self.world.bodies[self.links[link::CHEST]].rotation();
+        let g = q.inverse() * Vector::new(0.0, -GRAVITY, 0.0);
+        // Chest local axes: +y anterior, +z left, +x cranial.
+        [g.y, g.z, g.x]
+    }
+
+    /// One 20 ms tick with the commands of `frame`.
+    pub fn tick_frame(
+        &mut self,
+        frame: &CommandFrame<MUSCLE_COUNT>,
+    ) -> Result<SensorFrame, PlantError> {
+        self.tick(&frame.activation)
+    }
+
+    /// One 20 ms tick: holds `command` (each in [0, 1]; values outside are clipped) over the
+    /// tick's physics steps, then checks health and senses.
+    pub fn tick(&mut self, command: &[f32; MUSCLE_COUNT]) -> Result<SensorFrame, PlantError> {
+        let next_tick = self.tick + 1;
+        if let Some(muscle) = command.iter().position(|u| !u.is_finite()) {
+            return Err(PlantError::BadCommand { tick: next_tick, muscle });
+        }
+        let dt = self.config.physics_step_s;
+        for _ in 0..self.steps_per_tick {
+            self.apply_muscles(command, dt);
+            self.world.step();
+        }
+        self.tick = next_tick;
+        self.seq = self.seq.wrapping_add(1);
+        self.check_health()?;
+        Ok(self.sense())
+    }
+
+    /// Advances activations by `dt` and applies every muscle's force for the next step.
+    fn apply_muscles(&mut self, command: &[f32; MUSCLE_COUNT], dt: f32) {
+        for &h in &self.links {
+            if let Some(rb) = self.world.bodies.get_mut(h) {
+                // add_force_at_point accumulates into both the force and the torque, and
+                // reset_forces clears only the force.
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+            }
+        }
+        for (i, m) in self.muscles.iter().enumerate() {
+            let u = command[i].clamp(0.0, 1.0);
+            let a = activation_step(self.activation[i], u, dt);
+            self.activation[i] = a;
+            let (po, vo) = {
+                let rb = &self.world.bodies[m.origin];
+                let p = rb.position().transform_point(m.origin_point);
+                (p, rb.velocity_at_point(p))
+            };
+            let (pi, vi) = {
+                let rb = &self.world.bodies[m.insertion];
+                let p = rb.position().transform_point(m.insertion_point);
+                (p, rb.velocity_at_point(p))
+            };
+            let e = pi - po;
+            let length = e.length();
+            if length <= 1e-6 {
+                continue;
+            }
+            let dir = e / length;
+            let velocity = (vi - vo).dot(dir);
+            let spec = &self.body.muscles[i];
+            let f = spec.force(a, length, velocity);
+            if let Some(rb) = self.world.bodies.get_mut(m.origin) {
+                rb.add_force_at_point(dir * f, po, false);
+            }
+            if let Some(rb) = self.world.bodies.get_mut(m.insertion) {
+                rb.add_force_at_point(-dir * f, pi, false);
+            }
+        }
+    }
+
+    fn check_health(&self) -> Result<(), PlantError> {
+        let tick = self.tick;
+        for (li, &h) in self.links.iter().enumerate() {
+            let rb = &self.world.bodies[h];
+            let name = || self.body.links[li].name.clone();
+            let (t, v, w) = (rb.translation(), rb.linvel(), rb.angvel());
+            let q = *rb.rotation();
+            if !(t.is_finite() && v.is_finite() && w.is_finite() && q.is_finite()) {
+                return Err(PlantError::NonFinite { tick, part: name() });
+            }
+            let speed = v.length();
+            if speed > self.config.max_speed_m_s {
+                return Err(PlantError::Runaway { tick, part: name(), speed, unit: "m/s" });
+            }
+            let spin = w.length();
+            if spin > self.config.max_spin_rad_s {
+                return Err(PlantError::Runaway { tick, part: name(), speed: spin, unit: "rad/s" });
+            }
+        }
+        for j in &self.joints {
+            let p1 = self.world.bodies[j.parent].position().transform_point(j.anchor1);
+            let p2 = self.world.bodies[j.child].position().transform_point(j.anchor2);
+            let sep = (p1 - p2).length();
+            if sep > self.config.max_joint_separation_m {
+                return Err(PlantError::JointSeparated {
+                    tick,
+                    part: j.name.clone(),
+                    separation_m: sep,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Largest distance between the two anchors of any joint now, m.
+    pub fn max_joint_separation(&self) -> f32 {
+        self.joints
+            .iter()
+            .map(|j| {
+                let p1 = self.world.bodies[j.parent].position().transform_point(j.anchor1);
+                let p2 = self.world.bodies[j.child].position().transform_point(j.anchor2);
+                (p1 - p2).length()
+            })
+            .fold(0.0, f32::max)
+    }
+
+    /// Largest link speed now, m/s.
+    pub fn max_link_speed(&self) -> f32 {
+        self.links.iter().map(|&h| self.world.bodies[h].linvel().length()).fold(0.0, f32::max)
+    }
+
+    /// Total mass of the simulated links as rapier computed it, kg.
+    pub fn simulated_mass(&self) -> f32 {
+        self.links.iter().map(|&h| self.world.bodies[h].mass()).sum()
+    }
+
+    /// Pose of every link, in [`link`] order.
+    pub fn link_poses(&self) -> Vec<LinkPose> {
+        self.links
+            .iter()
+            .map(|&h| {
+                let p = self.world.bodies[h].position();
+                let t = p.translation;
+                let r = p.rotation;
+                LinkPose { translation: [t.x, t.y, t.z], rotation: [r.x, r.y, r.z, r.w] }
+            })
+            .collect()
+    }
+
+    /// Joint angles relative to the neutral pose, rad: ball joints as the rotation vector of
+    /// the child relative to the parent (parent frame), hinges as the angle about their axis.
+    /// One entry per DOF, in joint-table order.
+    pub fn joint_angles(&self) -> Vec<f32> {
+        let mut out = Vec::with_capacity(22);
+        for (j, spec) in self.joints.iter().zip(&self.body.joints) {
+            let qp = *self.world.bodies[j.parent].rotation();
+            let qc = *self.world.bodies[j.child].rotation();
+            let rel = qp.inverse() * qc;
+            let rv = rel.to_scaled_axis();
+            match spec.kind {
+                JointKind::Ball { .. } => out.extend([rv.x, rv.y, rv.z]),
+                JointKind::Hinge { axis, .. } => out.push(rv.dot(axis)),
+            }
+        }
+        out
+    }
+
+    /// Current length (m) and lengthening velocity (m/s) of every muscle path.
+    pub fn muscle_lengths(&self) -> Vec<(f32, f32)> {
+        self.muscles
+            .iter()
+            .map(|m| {
+                let ro = &self.world.bodies[m.origin];
+                let ri = &self.world.bodies[m.insertion];
+                let po = ro.position().transform_point(m.origin_point);
+                let pi = ri.position().transform_point(m.insertion_point);
+                let e = pi - po;
+                let l = e.length();
+                let v = (ri.velocity_at_point(pi) - ro.velocity_at_point(po)).dot(e / l.max(1e-9));
+                (l, v)
+            })
+            .collect()
+    }
+
+    /// Current muscle activations, [0, 1].
+    pub fn activations(&self) -> &[f32] {
+        &self.activation
+    }
+
+    /// A restorable copy of the whole state.
+    pub fn snapshot(&self) -> PlantState {
+        PlantState {
+            bodies: self.world.bodies.clone(),
+            colliders: self.world.colliders.clone(),
+            impulse_joints: self.world.impulse_joints.clone(),
+            multibody_joints: self.world.multibody_joints.clone(),
+            islands: self.world.islands.clone(),
+            broad_phase: self.world.broad_phase.clone(),
+            narrow_phase: self.world.narrow_phase.clone(),
+            ccd_solver: self.world.ccd_solver.clone(),
+            activation: self.activation.clone(),
+            seq: self.seq,
+            tick: self.tick,
+        }
+    }
+
+    /// Returns to a state taken from this plant (or one built from the same body) with
+    /// [`snapshot`](Self::snapshot).
+    pub fn restore(&mut self, state: &PlantState) {
+        self.world.bodies = state.bodies.clone();
+        self.world.colliders = state.colliders.clone();
+        self.world.impulse_joints = state.impulse_joints.clone();
+        self.world.multibody_joints = state.multibody_joints.clone();
+        self.world.islands = state.islands.clone();
+        self.world.broad_phase = state.broad_phase.clone();
+        self.world.narrow_phase = state.narrow_phase.clone();
+        self.world.ccd_solver = state.ccd_solver.clone();
+        self.world.physics_pipeline = PhysicsPipeline::new();
+        self.activation.clone_from(&state.activation);
+        self.seq = state.seq;
+        self.tick = state.tick;
+    }
+}
