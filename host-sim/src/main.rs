@@ -25,6 +25,8 @@ enum Command {
     Bench(experiments::bench::Args),
     /// Stable states, transitions and their labels of an explore run (paper, section 3.3).
     Analyze(experiments::analyze::Args),
+    /// Replay a recorded trace on a fresh controller and compare every output bit.
+    Replay(experiments::replay::Args),
 }
 
 fn main() -> ExitCode {
@@ -36,6 +38,7 @@ fn main() -> ExitCode {
         Command::Explore(args) => experiments::explore::run(&args),
         Command::Bench(args) => experiments::bench::run(&args),
         Command::Analyze(args) => experiments::analyze::run(&args),
+        Command::Replay(args) => experiments::replay::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,3 +5,4 @@ pub mod bench;
 pub mod body;
 pub mod commands;
 pub mod explore;
+pub mod replay;
