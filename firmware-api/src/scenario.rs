@@ -118,6 +118,20 @@ pub struct Report {
     pub error: i32,
 }
 
+/// Marker for instruction counting under QEMU (`scripts/m4f-insns.sh`): entered right before
+/// each `rollover_tick`. Never inlined, and its body differs from the end marker's so the two
+/// are not merged.
+#[inline(never)]
+pub fn marker_tick_start() {
+    core::hint::black_box(0x5a5a_0001u32);
+}
+
+/// Marker entered right after each `rollover_tick` returns.
+#[inline(never)]
+pub fn marker_tick_end() {
+    core::hint::black_box(0xa5a5_0002u32);
+}
+
 /// A fault injected in place of the plant's frame.
 #[derive(Clone, Copy)]
 enum Injection {
@@ -239,7 +253,9 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
             }
         }
         // SAFETY: `sent` and `out` are valid and live for the call.
+        marker_tick_start();
         let status = unsafe { rollover_tick(core::hint::black_box(&sent), &mut out) };
+        marker_tick_end();
         if status < 0 {
             report.error = status;
             return report;
