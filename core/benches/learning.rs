@@ -6,6 +6,9 @@
 //! `Instant` over 20,000 calls, while the refit is fitting K = K_max) and printed as
 //! `worst-case ...` lines.
 
+// Benchmarks are not shipped code: unwrap on a constant configuration is fine here.
+#![allow(missing_docs, clippy::unwrap_used)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use rollover_core::config::{MAX_COMPONENTS, MUSCLES};
 use rollover_core::density::{Component, DensityLearner, LearningConfig, Mixture, Phase};

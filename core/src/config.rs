@@ -80,3 +80,35 @@ const _: () = assert!(MAX_STATES >= 1 && MAX_STATES <= 26, "states are labelled 
 const _: () =
     assert!(SNAPSHOT_RING as u64 * SNAPSHOT_STRIDE > TRIAL_BEFORE as u64 + SNAPSHOT_STRIDE);
 const _: () = assert!(SNAPSHOT_STRIDE >= 1 && SNAPSHOT_STRIDE <= 255);
+
+// ---- Motor primitives (Fisher weight maps, primitives, executor, consolidation) ----
+
+/// Most trials of one class (success or failure) a Fisher weight map takes. At least
+/// [`TRIALS_PER_OUTCOME`] (all a transition stores) and at least 16, so that host tools and
+/// the consolidation benchmark can run the paper's 16-17 trials of a kind (Table 1). Each
+/// trial costs its lock-step generator (16 + 4 M + 20 bytes) and a row of x = H' w (4 T
+/// bytes) in the [`crate::fisher::FisherWorkspace`].
+pub const FISHER_TRIALS_PER_CLASS: usize =
+    if TRIALS_PER_OUTCOME > 16 { TRIALS_PER_OUTCOME } else { 16 };
+
+/// Most trials a Fisher weight map takes in all (both classes).
+pub const FISHER_MAX_TRIALS: usize = 2 * FISHER_TRIALS_PER_CLASS;
+
+/// Words of a [`crate::primitive::MuscleMask`] bitset: 32 muscles each, enough for
+/// [`MUSCLES`] (5 words = 160 muscles at M = 146).
+pub const MASK_WORDS: usize = MUSCLES.div_ceil(32);
+
+/// Most muscles a [`crate::primitive::MuscleMask`] holds.
+pub const MASK_CAPACITY: usize = 32 * MASK_WORDS;
+
+/// Primitives in a library: one per transition.
+pub const MAX_PRIMITIVES: usize = TRANSITIONS;
+
+/// Most steps of an executor chain. The paper chains two (CtoB, BtoC: Fig. 15) and six (all
+/// primitives, Fig. 16); 8 leaves room for a round trip over four states. Each step holds a
+/// copy of its primitive (about 4 M + 60 bytes).
+pub const MAX_CHAIN_STEPS: usize = 8;
+
+const _: () = assert!(FISHER_TRIALS_PER_CLASS >= TRIALS_PER_OUTCOME);
+const _: () = assert!(FISHER_MAX_TRIALS <= 255, "trial indices are u8");
+const _: () = assert!(MAX_PRIMITIVES <= 255);

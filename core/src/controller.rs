@@ -401,4 +401,29 @@ mod tests {
         std::println!("checked {checked} trials; {counters:?}");
         assert!(checked >= 10, "only {checked} trials");
     }
+
+    /// Bad input never corrupts learning: fault frames between good ones leave the density,
+    /// the states and the stored trials exactly as without them.
+    #[test]
+    fn faults_do_not_touch_the_density() {
+        let thetas = crate::density::tests::correlated_stream(8, 6_000);
+        let mut clean = controller();
+        let mut faulty = controller();
+        let mut seq = 0u32;
+        for (i, &t) in thetas.iter().enumerate() {
+            let g = [libm::cosf(t), libm::sinf(t), 0.0];
+            clean.tick(&frame(i as u32, g));
+            if i % 500 == 250 {
+                faulty.tick(&frame(seq, [0.0, 0.0, 0.0]));
+                seq += 1;
+            }
+            faulty.tick(&frame(seq, g));
+            seq += 1;
+        }
+        assert_eq!(faulty.faults().get(Fault::ZeroGravity), 12);
+        assert_eq!(clean.density().histogram(), faulty.density().histogram());
+        assert_eq!(clean.density().mixture(), faulty.density().mixture());
+        assert_eq!(clean.states().states(), faulty.states().states());
+        assert!(faulty.memory().counters().dropped_fault > 0 || faulty.memory().steps() > 0);
+    }
 }

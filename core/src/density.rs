@@ -48,9 +48,11 @@ use core::f32::consts::{PI, TAU};
 /// Width of one histogram bin in radians (2 pi / 3600, 0.1 degree).
 pub const BIN_WIDTH_RAD: f32 = TAU / HIST_BINS as f32;
 
-/// Smallest component sigma in radians (0.5 degree, 5 bins): keeps a component from
-/// collapsing onto one bin (where the binned likelihood grows without bound).
-pub const SIGMA_MIN_RAD: f32 = 0.5 * PI / 180.0;
+/// Smallest component sigma in radians (3 degrees, 30 bins). Keeps a component from
+/// collapsing onto one bin (where the binned likelihood grows without bound) and onto the
+/// near-constant theta of a body lying still, which makes sub-degree spikes in the histogram
+/// (seen in the host-sim runs): a stable state is a posture, resolved to a few degrees.
+pub const SIGMA_MIN_RAD: f32 = 3.0 * PI / 180.0;
 
 /// Largest component sigma in radians. Beyond 1.5 rad a wrapped normal is within 1 % of
 /// uniform, and the three-image sum stays exact to [`IMAGE_TRUNCATION_BOUND`].
@@ -222,10 +224,12 @@ pub struct LearningConfig {
     /// Samples in the histogram before the first refit starts. Default 1000 (20 s).
     /// Range >= 1.
     pub min_samples: u32,
-    /// Largest number of EM passes per K in a refit. Default 60. Range 1..=10_000.
+    /// Largest number of EM passes per K in a refit. Default 150. Range 1..=10_000.
     pub em_max_passes: u32,
-    /// EM stops for a K when a pass improves n_eff * (mean log-likelihood) by less than this,
-    /// in nats (MDL units). Default 0.05. Must be finite and > 0.
+    /// EM stops for a K when a pass improves the mean log-likelihood per sample by less than
+    /// this, in nats. Default 2e-6 (a few f32 ulps of the mean, about -8 nats): tight enough
+    /// that a sharp peak's sigma converges like the batch reference's (a looser test scaled by
+    /// n_eff stopped 0.6 degrees short on a body run). Must be finite and > 0.
     pub em_tolerance_nats: f32,
     /// Prior correlation time of theta in ticks, used until two batches of
     /// [`TAU_BATCH_TICKS`] exist. Default 50 (1 s). Must be finite and >= 1.
@@ -248,8 +252,8 @@ impl Default for LearningConfig {
         Self {
             evals_per_tick: 720,
             min_samples: 1000,
-            em_max_passes: 60,
-            em_tolerance_nats: 0.05,
+            em_max_passes: 150,
+            em_tolerance_nats: 2.0e-6,
             default_tau_ticks: 50.0,
             entry_dwell_ticks: 5,
             label_tolerance_rad: 20.0 * PI / 180.0,
@@ -772,7 +776,7 @@ impl DensityLearner {
     fn end_pass(&mut self) -> bool {
         let count = self.pass.count;
         let mean_ll = if count > 0.0 { self.pass.ll / count } else { f32::NEG_INFINITY };
-        let improvement = (mean_ll - self.pass.prev_mean_ll) * self.n_eff;
+        let improvement = mean_ll - self.pass.prev_mean_ll;
         let before = self.pass.comps;
         let ok = self.pass.m_step();
         self.pass.passes += 1;
@@ -1059,5 +1063,33 @@ pub(crate) mod tests {
         let size = core::mem::size_of::<DensityLearner>();
         std::println!("DensityLearner: {size} bytes");
         assert!(size < HIST_BINS * 4 + 2048, "{size}");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(12))]
+        /// The slicing is invisible: any budget gives the same mixture bits (bins are visited
+        /// in the same order), and a published mixture is a valid one.
+        #[test]
+        fn budget_does_not_change_the_fit(seed in 0u64..1000, budget in 8u32..5000) {
+            let mut rng = rng_from_seed(seed);
+            let truth = [(0.5, 30.0, 10.0), (0.5, 200.0, 20.0)];
+            let mut a = DensityLearner::new(LearningConfig::default()).unwrap();
+            let mut b = a.clone();
+            for _ in 0..5000 {
+                let t = draw(&mut rng, &truth);
+                a.observe(t);
+                b.observe(t);
+            }
+            proptest::prop_assert!(a.finish_cycle(budget, 10_000_000));
+            proptest::prop_assert!(b.finish_cycle(100_000, 10_000_000));
+            let (ma, mb) = (a.mixture().unwrap(), b.mixture().unwrap());
+            proptest::prop_assert_eq!(ma, mb);
+            let total: f32 = ma.components().iter().map(|c| c.weight).sum();
+            proptest::prop_assert!((total - 1.0).abs() < 1e-5);
+            for c in ma.components() {
+                proptest::prop_assert!((0.0..TAU).contains(&c.mean_rad));
+                proptest::prop_assert!((SIGMA_MIN_RAD..=SIGMA_MAX_RAD).contains(&c.sigma_rad));
+            }
+        }
     }
 }

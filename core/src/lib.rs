@@ -14,6 +14,11 @@
 //! - [`sense::head_direction`]: theta, the floor direction seen from the face, in [0, 2 pi);
 //! - [`command`]: the [`RandomWalkDrift`] generator (eq. 1-3) gives the M muscle commands,
 //!   drawn with [`rng`]'s f32 ziggurat so that the bits are the same on every target;
+//! - [`memory`]: departures from stable states become trials (success or failure, Fig. 10),
+//!   stored as generator snapshots that regenerate their 101 command columns bit for bit;
+//! - [`density`]: theta enters a 3600-bin histogram; a wrapped-normal mixture is refitted by
+//!   EM with MDL model order, a bounded slice per tick;
+//! - [`states`]: the mixture's peaks, regions and labels (A, B, C, ...), scanned in slices;
 //! - [`trace`]: outputs can be digested for bit-exact comparisons.
 //!
 //! ## Guarantees
@@ -31,9 +36,13 @@
 
 pub mod command;
 pub mod config;
+pub mod consolidate;
 pub mod controller;
 pub mod density;
+pub mod executor;
+pub mod fisher;
 pub mod memory;
+pub mod primitive;
 pub mod rng;
 pub mod sense;
 pub mod states;

@@ -8,7 +8,8 @@
 //! (the zero of p' between them, linearly interpolated). Region i runs from the steepest
 //! ascent before peak i (argmax p' on that ascent, eq. 4) to the steepest descent after it
 //! (argmin p' on the following descent: the paper's eq. 5 writes argmax, DESIGN.md's erratum).
-//! An isolated Gaussian peak's region is therefore mu +- sigma. Points where p' is exactly 0
+//! An isolated Gaussian peak's region is therefore mu +- sigma. A peak that rises less than
+//! [`PEAK_MIN_PROMINENCE`] above its higher neighbouring valley is not a state (counted). Points where p' is exactly 0
 //! (the density underflowed far from every component) keep the sign of the run they are in.
 //!
 //! States are kept sorted by peak theta; neighbours wrap (the last state's next is the
@@ -21,6 +22,12 @@
 use crate::config::{HIST_BINS, MAX_STATES};
 use crate::density::{BIN_WIDTH_RAD, LearningConfig, Mixture, wrapped_residual};
 use core::f32::consts::TAU;
+
+/// A peak counts as a stable state only if it rises at least this fraction of its height above
+/// the higher of its two neighbouring valleys (0.1: 10 %). Keeps the shallow local maximum a
+/// broad background component can leave beside a sharp peak from becoming a "state"; a peak of
+/// the paper's kind (Fig. 5) rises far more.
+pub const PEAK_MIN_PROMINENCE: f32 = 0.1;
 
 /// Most slope runs a scan records (two per peak); a density with more sign changes than
 /// this is not a usable set of states and the scan is discarded (counted).
@@ -321,11 +328,24 @@ impl StableStates {
             [Region { peak_rad: 0.0, lower_rad: 0.0, upper_rad: 0.0, weight: 0.0 }; MAX_RUNS];
         let mut heights = [0.0f32; MAX_RUNS];
         let mut count = 0usize;
+        // The highest peak is always a state (the prominence test below is local).
+        let highest =
+            runs.iter().filter(|r| r.positive).map(|r| r.end_density).fold(0.0, libm::fmaxf);
         for (i, r) in runs.iter().enumerate() {
             let Some(next) = runs.get((i + 1) % n.max(1)) else {
                 continue;
             };
             if !r.positive || next.positive || n < 2 {
+                continue;
+            }
+            // Prominence: the peak must rise PEAK_MIN_PROMINENCE above the higher of the
+            // valleys on either side (the end of the descent after it and of the one before).
+            let before = runs.get((i + n - 1) % n).map_or(0.0, |v| v.end_density);
+            let valley = libm::fmaxf(before, next.end_density);
+            if r.end_density < highest
+                && r.end_density - valley < PEAK_MIN_PROMINENCE * r.end_density
+            {
+                self.peaks_dropped = self.peaks_dropped.wrapping_add(1);
                 continue;
             }
             let mut mass = next.ext_cum - r.ext_cum;
@@ -491,7 +511,13 @@ fn scan_point(scan: &mut Scan, theta: f32, p: f32, dp: f32) {
                 scan.prev_dp,
                 dp,
             ));
-            done.end_density = libm::fmaxf(scan.prev_p, p);
+            // p at the zero of p': the larger of the two points at a peak, the smaller at a
+            // valley.
+            done.end_density = if done.positive {
+                libm::fmaxf(scan.prev_p, p)
+            } else {
+                libm::fminf(scan.prev_p, p)
+            };
             if let Some(slot) = scan.runs.get_mut(scan.n_runs) {
                 *slot = done;
                 scan.n_runs += 1;
@@ -622,5 +648,35 @@ mod tests {
         let r = Region { peak_rad: f32::NAN, ..r };
         assert_eq!(s.set_regions(&[r]), Err(StatesError::BadRegion));
         assert!(s.is_empty());
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// For random mixtures: peaks sorted, each peak inside its own region, regions
+        /// disjoint, labels a permutation, and a peak classifies as its own state.
+        #[test]
+        fn regions_are_ordered_and_disjoint(
+            comps in proptest::collection::vec((0.05f32..1.0, 0.0f32..360.0, 3.5f32..60.0), 1..=6)
+        ) {
+            let s = states_of(&mix(&comps));
+            let st = s.states();
+            proptest::prop_assert!(!st.is_empty() && st.len() <= comps.len());
+            for (i, a) in st.iter().enumerate() {
+                proptest::prop_assert!(a.contains(a.peak_rad));
+                proptest::prop_assert_eq!(s.classify(a.peak_rad), Some(i));
+                proptest::prop_assert!((0.0..=1.0).contains(&a.weight));
+                if let Some(b) = st.get(i + 1) {
+                    proptest::prop_assert!(a.peak_rad < b.peak_rad);
+                }
+                for (j, b) in st.iter().enumerate() {
+                    if i != j {
+                        proptest::prop_assert!(!b.contains(a.lower_rad) && !b.contains(a.upper_rad));
+                    }
+                }
+            }
+            let mut labels: Vec<u8> = st.iter().map(|x| x.label).collect();
+            labels.sort_unstable();
+            proptest::prop_assert_eq!(labels, (0..st.len() as u8).collect::<Vec<u8>>());
+        }
     }
 }

@@ -221,9 +221,9 @@ fn split(hist: &[u64], fit: &[Component]) -> Vec<Component> {
     let mut best = (f64::NEG_INFINITY, 0usize);
     for b0 in (0..HIST_BINS).step_by(block) {
         let mut r = 0.0;
-        for b in b0..b0 + block {
+        for (b, &c) in hist.iter().enumerate().skip(b0).take(block) {
             let p = density_and_slope(fit, (b as f64 + 0.5) * BIN).0;
-            r += hist[b] as f64 - total * BIN * p;
+            r += c as f64 - total * BIN * p;
         }
         if r > best.0 {
             best = (r, b0);
@@ -283,24 +283,29 @@ pub fn stable_states(comps: &[Component]) -> Vec<State> {
         ext: f64,
         ext_pos: f64,
         end: f64,
+        end_p: f64,
     }
     let mut runs: Vec<Run> = Vec::new();
     let mut cur: Option<Run> = None;
     let mut prev_dp = 0.0;
-    for &(t, _, dp) in &pts {
+    let mut prev_p = 0.0;
+    for &(t, p, dp) in &pts {
         if dp == 0.0 {
             continue;
         }
         let pos = dp > 0.0;
         match cur.as_mut() {
-            None => cur = Some(Run { positive: pos, ext: dp.abs(), ext_pos: t, end: 0.0 }),
+            None => {
+                cur = Some(Run { positive: pos, ext: dp.abs(), ext_pos: t, end: 0.0, end_p: 0.0 })
+            }
             Some(r) if r.positive != pos => {
                 let f = prev_dp / (prev_dp - dp);
                 let mut done = std::mem::replace(
                     r,
-                    Run { positive: pos, ext: dp.abs(), ext_pos: t, end: 0.0 },
+                    Run { positive: pos, ext: dp.abs(), ext_pos: t, end: 0.0, end_p: 0.0 },
                 );
                 done.end = wrap(t - h + f * h);
+                done.end_p = if done.positive { p.max(prev_p) } else { p.min(prev_p) };
                 runs.push(done);
             }
             Some(r) => {
@@ -311,6 +316,7 @@ pub fn stable_states(comps: &[Component]) -> Vec<State> {
             }
         }
         prev_dp = dp;
+        prev_p = p;
     }
     let Some(last) = cur else { return Vec::new() };
     if runs.is_empty() {
@@ -324,6 +330,7 @@ pub fn stable_states(comps: &[Component]) -> Vec<State> {
     } else {
         let mut l = last;
         l.end = 0.0;
+        l.end_p = density_and_slope(comps, 0.0).0;
         runs.push(l);
     }
     let m = runs.len();
@@ -334,8 +341,18 @@ pub fn stable_states(comps: &[Component]) -> Vec<State> {
         (0..steps).map(|i| density_and_slope(comps, a + (i as f64 + 0.5) * h).0 * h).sum::<f64>()
             / total
     };
+    let highest = runs.iter().filter(|r| r.positive).map(|r| r.end_p).fold(0.0, f64::max);
     let mut states: Vec<State> = (0..m)
         .filter(|&i| runs[i].positive && !runs[(i + 1) % m].positive)
+        .filter(|&i| {
+            // The core's prominence rule (the highest peak always counts).
+            if runs[i].end_p >= highest {
+                return true;
+            }
+            let valley = runs[(i + m - 1) % m].end_p.max(runs[(i + 1) % m].end_p);
+            runs[i].end_p - valley
+                >= rollover_core::states::PEAK_MIN_PROMINENCE as f64 * runs[i].end_p
+        })
         .map(|i| {
             let (lo, hi) = (runs[i].ext_pos, runs[(i + 1) % m].ext_pos);
             State {
@@ -364,10 +381,10 @@ pub fn analyse(thetas: &[f32], k_max: usize) -> BatchResult {
     let mut fits: Vec<Fit> = Vec::new();
     for k in 1..=k_max {
         let mut starts = vec![quantile_start(&hist, k)];
-        if let Some(prev) = fits.last() {
-            if !prev.components.is_empty() {
-                starts.push(split(&hist, &prev.components));
-            }
+        if let Some(prev) = fits.last()
+            && !prev.components.is_empty()
+        {
+            starts.push(split(&hist, &prev.components));
         }
         let best =
             starts.iter().filter_map(|s| em(&hist, s, n_eff)).max_by(|a, b| a.1.total_cmp(&b.1));

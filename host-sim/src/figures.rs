@@ -202,8 +202,8 @@ pub struct Posture<'a> {
     pub solids: &'a [Solid],
 }
 
-/// Pixels per metre in posture drawings: a 62 cm infant spans about 400 px.
-const POSTURE_PX_PER_M: f64 = 650.0;
+/// Pixels per metre in posture drawings: a 62 cm infant spans about 280 px.
+const POSTURE_PX_PER_M: f64 = 450.0;
 
 /// Draws postures side by side, each as two orthographic views: from above (image up =
 /// world +x, right = +z) and from the feet (image up = +y, right = +z, the floor drawn as a
@@ -212,7 +212,7 @@ pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Res
     init_fonts();
     let n = postures.len().max(1) as u32;
     let panel_w = 300u32;
-    let (w, h) = (panel_w * n, 760u32);
+    let (w, h) = ((panel_w * n).max(720), 760u32);
     let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;

@@ -8,4 +8,5 @@ pub mod figures;
 pub mod logging;
 pub mod output;
 pub mod plant;
+pub mod run_trace;
 pub mod trace_file;

@@ -33,6 +33,11 @@ use rapier3d::prelude::*;
 use rollover_core::config::TICK_S;
 use rollover_core::{CommandFrame, SensorFrame};
 
+/// Largest velocity (m/s, or rad/s for angular limits) rapier may use to correct a joint or
+/// contact violation: 20, about half the fastest a muscle can swing a limb (v_max L_opt / rho
+/// = 10 x 0.08 / 0.02 = 40 rad/s). With rapier's default 3, limits were passed by up to 1 rad.
+pub const MAX_CORRECTIVE_VELOCITY: f32 = 20.0;
+
 /// Standard gravity, m/s^2.
 pub const GRAVITY: f32 = 9.81;
 
@@ -41,8 +46,8 @@ pub const GRAVITY: f32 = 9.81;
 pub struct PlantConfig {
     /// Physics step, s; must divide the 20 ms tick.
     pub physics_step_s: f32,
-    /// Solver iterations per step (rapier's default is 4; the probe's joints separated by
-    /// under 5 mm with it).
+    /// Solver iterations per step (rapier's default is 4). 3 keeps joint separation under
+    /// 2 mm (`rollover bench` prints it) at 30 % more speed than 4.
     pub solver_iterations: usize,
     /// Largest tolerated distance between a joint's two anchors, m (2 cm: the probe's worst
     /// was 5 mm; more means the joint is coming apart).
@@ -59,7 +64,7 @@ impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             physics_step_s: 0.002,
-            solver_iterations: 4,
+            solver_iterations: 3,
             max_joint_separation_m: 0.02,
             max_speed_m_s: 20.0,
             max_spin_rad_s: 300.0,
@@ -213,6 +218,11 @@ impl InfantPlant {
         world.gravity = Vector::new(0.0, -GRAVITY, 0.0);
         world.integration_parameters.dt = config.physics_step_s;
         world.integration_parameters.num_solver_iterations = config.solver_iterations;
+        // Joint limits are solver constraints whose position correction rapier caps at
+        // 3 m/s (rad/s for angles) by default; a light limb driven by infant-range torques
+        // swings faster than that, and hips then passed their limits by up to a radian.
+        // MAX_CORRECTIVE_VELOCITY lets the limits catch up within a step or two.
+        world.integration_parameters.normalized_max_corrective_velocity = MAX_CORRECTIVE_VELOCITY;
 
         // Group 2: the floor; group 1: the body. Body parts collide with the floor and with
         // each other; the pairs joined by a joint are excluded by `contacts_enabled(false)`.
@@ -224,11 +234,11 @@ impl InfantPlant {
             InteractionTestMode::And,
         );
         let friction = body.params.friction;
+        // The floor is a half-space (y <= 0): an unbounded plane whose contacts with the
+        // body's capsules and spheres are cheaper to compute than a large box's.
         world.insert(
-            RigidBodyBuilder::fixed().translation(Vector::new(0.0, -0.5, 0.0)),
-            ColliderBuilder::cuboid(50.0, 0.5, 50.0)
-                .friction(friction)
-                .collision_groups(floor_groups),
+            RigidBodyBuilder::fixed(),
+            ColliderBuilder::new(SharedShape::halfspace(Vector::Y)).friction(friction).collision_groups(floor_groups),
         );
 
         let mut links = Vec::with_capacity(body.links.len());
@@ -519,19 +529,25 @@ impl InfantPlant {
             .collect()
     }
 
-    /// Joint angles relative to the neutral pose, rad: ball joints as the rotation vector of
-    /// the child relative to the parent (parent frame), hinges as the angle about their axis.
-    /// One entry per DOF, in joint-table order.
+    /// Joint angles relative to the neutral pose, rad, measured as rapier's limits measure
+    /// them: for each DOF axis `n`, `2 atan2(q_v . n, q_w)` of the child's rotation relative to
+    /// the parent (`q`, taken with `q_w >= 0`). One entry per DOF, in joint-table order.
     pub fn joint_angles(&self) -> Vec<f32> {
         let mut out = Vec::with_capacity(22);
         for (j, spec) in self.joints.iter().zip(&self.body.joints) {
             let qp = *self.world.bodies[j.parent].rotation();
             let qc = *self.world.bodies[j.child].rotation();
-            let rel = qp.inverse() * qc;
-            let rv = rel.to_scaled_axis();
+            let mut rel = qp.inverse() * qc;
+            if rel.w < 0.0 {
+                rel = -rel;
+            }
+            let v = Vector::new(rel.x, rel.y, rel.z);
+            let angle = |n: Vector| 2.0 * v.dot(n).atan2(rel.w);
             match spec.kind {
-                JointKind::Ball { .. } => out.extend([rv.x, rv.y, rv.z]),
-                JointKind::Hinge { axis, .. } => out.push(rv.dot(axis)),
+                JointKind::Ball { .. } => {
+                    out.extend([angle(Vector::X), angle(Vector::Y), angle(Vector::Z)])
+                }
+                JointKind::Hinge { axis, .. } => out.push(angle(axis)),
             }
         }
         out

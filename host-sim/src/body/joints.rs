@@ -91,18 +91,21 @@ pub struct Joint {
 }
 
 /// Passive stiffness at 5 months, N m/rad, per joint family. Low on purpose (see the module
-/// doc); the probe rolled with hip stiffness 0.1-0.2 N m/rad.
+/// doc): with these Hill muscles, stiffness three times higher (hip 0.15 N m/rad, the probe's
+/// value) kept the body within 60 degrees of supine; at these values it rolls to both sides and
+/// to prone. They are a few per cent of the joints' peak torques per radian, in line with the
+/// small passive resistance of relaxed infant limbs.
 pub mod stiffness_5mo {
     /// Thoracic and lumbar, each DOF.
-    pub const TRUNK: f32 = 0.30;
+    pub const TRUNK: f32 = 0.09;
     /// Shoulder.
-    pub const SHOULDER: f32 = 0.10;
+    pub const SHOULDER: f32 = 0.03;
     /// Elbow.
-    pub const ELBOW: f32 = 0.06;
+    pub const ELBOW: f32 = 0.018;
     /// Hip.
-    pub const HIP: f32 = 0.15;
+    pub const HIP: f32 = 0.045;
     /// Knee.
-    pub const KNEE: f32 = 0.10;
+    pub const KNEE: f32 = 0.03;
 }
 
 /// Damping as a fraction of stiffness, s: 0.1 s, which critically damps a 0.2 kg forearm

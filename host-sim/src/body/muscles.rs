@@ -182,29 +182,34 @@ impl Muscle {
 /// years, e.g. the isokinetic norms of Molnar & Alexander 1973 and later paediatric
 /// dynamometry) scale with body mass x stature, which is about 5 times smaller at 5 months
 /// (7 kg x 0.62 m against 20 kg x 1.1 m): about 5-8 N m at the knee and 1.5-2.5 N m at the
-/// elbow. The values below stay at or under those, and at the probe's rolling values
-/// (DESIGN.md: hips and trunk about 4, shoulders 2.7, knees 2, elbows 1.3 N m).
+/// elbow. The knee and elbow values below are within those ranges. Hips and trunk are about
+/// twice the probe's rolling values (DESIGN.md: hips and trunk about 4, shoulders 2.7, knees
+/// 2, elbows 1.3 N m, one torque actuator per direction): here each action is shared by two
+/// to four independently driven muscles, whose random-walk fluctuations average out (the
+/// summed torque's fluctuation falls as 1/sqrt(n) at equal peak), and DESIGN.md's advice is to
+/// size strengths for that averaging. With half these values (and stiffer joints) the body
+/// stayed within 60 degrees of supine.
 pub mod peak_torque_5mo {
     /// Trunk flexion or extension, per trunk joint (both sides together).
-    pub const TRUNK_FLEXION: f32 = 4.0;
+    pub const TRUNK_FLEXION: f32 = 10.0;
     /// Trunk lateral bend to one side, per trunk joint.
-    pub const TRUNK_LATERAL: f32 = 3.0;
+    pub const TRUNK_LATERAL: f32 = 7.5;
     /// Trunk axial rotation to one side, per trunk joint.
-    pub const TRUNK_TWIST: f32 = 2.5;
+    pub const TRUNK_TWIST: f32 = 6.25;
     /// Shoulder bending (flexion, extension, abduction, adduction).
-    pub const SHOULDER_BEND: f32 = 2.5;
+    pub const SHOULDER_BEND: f32 = 6.0;
     /// Shoulder internal or external rotation.
-    pub const SHOULDER_TWIST: f32 = 1.2;
+    pub const SHOULDER_TWIST: f32 = 3.0;
     /// Elbow flexion or extension.
-    pub const ELBOW: f32 = 1.8;
+    pub const ELBOW: f32 = 3.0;
     /// Hip flexion or extension.
-    pub const HIP_FLEXION: f32 = 4.0;
+    pub const HIP_FLEXION: f32 = 10.0;
     /// Hip abduction or adduction.
-    pub const HIP_AB_ADDUCTION: f32 = 3.0;
+    pub const HIP_AB_ADDUCTION: f32 = 7.5;
     /// Hip internal or external rotation.
-    pub const HIP_TWIST: f32 = 1.5;
+    pub const HIP_TWIST: f32 = 3.75;
     /// Knee flexion or extension.
-    pub const KNEE: f32 = 2.5;
+    pub const KNEE: f32 = 5.0;
 }
 
 /// The side of the bone a bending muscle lies on (and bends the distal link towards).
@@ -280,8 +285,6 @@ pub fn build_muscles(
     use peak_torque_5mo as pt;
     let d = |x: f32| x.to_radians();
     let mut out = Vec::with_capacity(MUSCLE_COUNT);
-    // Joint indices in `joints` (see joints::build_joints): lumbar, thoracic, then per side
-    // shoulder, elbow, then per side hip, knee.
     let idx = |name: &str| joints.iter().position(|j| j.name == name);
     for (side, side_name) in [(1.0f32, "left"), (-1.0f32, "right")] {
         // Trunk: each side carries its half of flexion/extension, its own lateral bend and
@@ -435,13 +438,12 @@ pub fn build_muscles(
             let Some(ji) = idx(&format!("{side_name} {jname}")) else { continue };
             let j = &joints[ji];
             for a in actions.iter() {
-                let a = Action { names: a.names, ..*a };
                 push_action(
                     &mut out,
                     links,
                     j,
                     ji,
-                    &a,
+                    a,
                     *reach,
                     length_scale,
                     torque_scale,
@@ -616,7 +618,9 @@ fn push_action(
                     t * 2.0 * a.spread
                 };
                 let offset = rotate(acting, bone, angle) * rho;
-                let o = center + offset;
+                // The origin sits GEOMETRIC_NEUTRAL_SETBACK = rho^2 / L_i behind the joint
+                // level: then co-contraction neither stiffens nor buckles the joint.
+                let o = center - bone * (rho * rho / ins) + offset;
                 let i = center + bone * ins + offset;
                 (o, i, bone.cross(acting))
             }

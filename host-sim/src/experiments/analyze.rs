@@ -99,6 +99,7 @@ struct Analysis {
     online_trials: usize,
     offline_trials: usize,
     label_agreement: Option<f64>,
+    agreement_breakdown: Agreement,
     peak_differences_deg: Option<Vec<f64>>,
 }
 
@@ -129,14 +130,15 @@ pub struct Online {
 
 /// Replays the core's learning over a theta record (NaN = fault), exactly as the controller
 /// calls it.
-pub fn replay_online(thetas: &[f32]) -> Online {
+pub fn replay_online(thetas: &[f32]) -> Result<Online> {
     let cfg = LearningConfig::default();
-    let mut density = DensityLearner::new(cfg).expect("default learning config is valid");
+    let mut density =
+        DensityLearner::new(cfg).map_err(|e| anyhow::anyhow!("learning parameters: {e}"))?;
     let mut states = StableStates::new(&cfg);
     let mut memory = Box::new(TransitionMemory::<1>::new(&cfg));
     let mut seg = Segmenter::new(&cfg);
-    let mut generator =
-        RandomWalkDrift::<1>::new(DriftParams::PAPER, 1).expect("paper parameters are valid");
+    let mut generator = RandomWalkDrift::<1>::new(DriftParams::PAPER, 1)
+        .map_err(|e| anyhow::anyhow!("random walk: {e}"))?;
     let mut trials: Vec<(u32, TrialRecord)> = Vec::new();
     for (i, &t) in thetas.iter().enumerate() {
         let tick = i as u64 + 1;
@@ -180,7 +182,7 @@ pub fn replay_online(thetas: &[f32]) -> Online {
             memory_counts.push((s.label, d, a, b));
         }
     }
-    Online { density, states, trials, memory_counts }
+    Ok(Online { density, states, trials, memory_counts })
 }
 
 /// Segments a theta record against fixed (batch) states with the core's rule.
@@ -228,25 +230,44 @@ pub fn agreement(
     online: &[TrialRecord],
     offline: &[TrialRecord],
     map: &dyn Fn(u8) -> Option<u8>,
-) -> Option<f64> {
-    if online.is_empty() {
-        return None;
-    }
-    let mut agree = 0usize;
+) -> Agreement {
+    let mut a = Agreement::default();
     for t in online {
-        let near = offline
-            .iter()
-            .filter(|o| o.tick.abs_diff(t.tick) <= 25)
-            .min_by_key(|o| o.tick.abs_diff(t.tick));
-        if let Some(o) = near
-            && map(t.from) == Some(o.from)
-            && map(t.to) == Some(o.to)
-            && t.success == o.success
-        {
-            agree += 1;
+        let window = || offline.iter().filter(|o| o.tick.abs_diff(t.tick) <= 25);
+        let same = |o: &&TrialRecord| {
+            map(t.from) == Some(o.from) && map(t.to) == Some(o.to) && t.success == o.success
+        };
+        if window().any(|o| same(&o)) {
+            a.same += 1;
+            continue;
+        }
+        match window().min_by_key(|o| o.tick.abs_diff(t.tick)) {
+            None => a.no_offline_trial += 1,
+            Some(o) if map(t.from) != Some(o.from) || map(t.to) != Some(o.to) => {
+                a.different_transition += 1
+            }
+            Some(_) => a.different_outcome += 1,
         }
     }
-    Some(agree as f64 / online.len() as f64)
+    let n = online.len();
+    a.fraction = (n > 0).then(|| a.same as f64 / n as f64);
+    a
+}
+
+/// How the online trials compare with the offline segmentation.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Agreement {
+    /// Online trials labelled the same offline.
+    pub same: usize,
+    /// Online trials with no offline trial departing within 25 ticks.
+    pub no_offline_trial: usize,
+    /// No offline trial within 25 ticks agrees; the nearest has another start or target.
+    pub different_transition: usize,
+    /// No offline trial within 25 ticks agrees; the nearest has the same transition and the
+    /// other outcome.
+    pub different_outcome: usize,
+    /// same / online trials (`None` without online trials).
+    pub fraction: Option<f64>,
 }
 
 fn states_out_batch(b: &BatchResult) -> Vec<StateOut> {
@@ -276,9 +297,9 @@ fn states_out_online(s: &StableStates) -> Vec<StateOut> {
 }
 
 /// Analyses a theta record (the engine of the command; also used by tests).
-fn analyse(thetas: &[f32]) -> (Analysis, BatchResult, Online) {
+fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
     let b = batch::analyse(thetas, MAX_COMPONENTS);
-    let online = replay_online(thetas);
+    let online = replay_online(thetas)?;
     let offline = segment_offline(thetas, &b.states);
     let on_states = online.states.states();
     // Online label -> batch label with the nearest peak.
@@ -293,7 +314,8 @@ fn analyse(thetas: &[f32]) -> (Analysis, BatchResult, Online) {
             })
             .map(|x| x.label)
     };
-    let label_agreement = agreement(&online.trials, &offline, &map);
+    let agreement_breakdown = agreement(&online.trials, &offline, &map);
+    let label_agreement = agreement_breakdown.fraction;
     let mut transitions: BTreeMap<String, TransitionOut> = BTreeMap::new();
     let name = |f: u8, t: u8| format!("{}to{}", label_char(f), label_char(t));
     for t in &offline {
@@ -367,9 +389,10 @@ fn analyse(thetas: &[f32]) -> (Analysis, BatchResult, Online) {
         online_trials: online.trials.len(),
         offline_trials: offline.len(),
         label_agreement,
+        agreement_breakdown,
         peak_differences_deg,
     };
-    (analysis, b, online)
+    Ok((analysis, b, online))
 }
 
 fn draw(path: &Path, thetas: &[f32], b: &BatchResult, online: &Online) -> Result<()> {
@@ -437,7 +460,7 @@ pub fn run(args: &Args) -> Result<()> {
     if thetas.iter().filter(|t| t.is_finite()).count() < 2 {
         bail!("{}: no theta samples", trace_path.display());
     }
-    let (analysis, b, online) = analyse(&thetas);
+    let (analysis, b, online) = analyse(&thetas)?;
     output::write_json(&dir.join("analysis.json"), &analysis).context("writing analysis.json")?;
     draw(&dir.join("theta_density.png"), &thetas, &b, &online)?;
     println!(

@@ -24,27 +24,34 @@ pub struct Args {
     /// Seed of the controller.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Solver iterations per physics step (the plant's default is 4).
+    #[arg(long, default_value_t = PlantConfig::default().solver_iterations)]
+    pub solver_iterations: usize,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let body = Body::new(BodyParams::at_age(args.age_months)).map_err(|e| anyhow!("{e}"))?;
-    let config = PlantConfig::default();
+    let config = PlantConfig { solver_iterations: args.solver_iterations, ..PlantConfig::default() };
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
     let mut explorer = Explorer::new(&body, config, args.seed, CommandKind::RandomWalk, ticks)?;
     let start = Instant::now();
+    let mut max_sep = 0f32;
     for _ in 0..ticks {
         explorer.step().map_err(|e| anyhow!("{e}"))?;
+        max_sep = max_sep.max(explorer.plant().max_joint_separation());
     }
     let wall = start.elapsed().as_secs_f64();
     let sim = ticks as f64 * TICK_S as f64;
     let steps = ticks as f64 * (TICK_S / config.physics_step_s) as f64;
     println!(
-        "bench: {sim:.1} s simulated in {wall:.2} s wall on one thread: {:.1}x real time ({:.1} us per {} ms physics step, {} muscles)",
+        "bench: {sim:.1} s simulated in {wall:.2} s wall on one thread: {:.1}x real time ({:.1} us per {} ms physics step, {} muscles, {} solver iterations, max joint separation {:.2} mm)",
         sim / wall.max(1e-9),
         wall * 1e6 / steps,
         config.physics_step_s * 1e3,
-        body.muscles.len()
+        body.muscles.len(),
+        config.solver_iterations,
+        max_sep * 1e3
     );
     Ok(())
 }

@@ -416,8 +416,22 @@ struct Summary {
 }
 
 /// The solids of a posture for drawing: trunk grey, head skin, left limbs blue, right red.
+/// The body is turned about the vertical so that its pelvis-to-chest heading points along +x
+/// (the drawing's "from the feet" view then looks along the body whatever its yaw on the
+/// floor).
 pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
-    use crate::body::segments::Shape;
+    use crate::body::segments::{Shape, link};
+    let (p, c) = match (poses.get(link::PELVIS), poses.get(link::CHEST)) {
+        (Some(p), Some(c)) => (p.translation, c.translation),
+        _ => ([0.0; 3], [1.0, 0.0, 0.0]),
+    };
+    let yaw = (c[2] - p[2]).atan2(c[0] - p[0]);
+    let (s, co) = yaw.sin_cos();
+    // Rotation taking the heading (cos yaw, sin yaw) in the x-z plane to +x.
+    let turn = |v: rapier3d::prelude::Vector| -> [f32; 3] {
+        let (x, z) = (v.x - p[0], v.z - p[2]);
+        [x * co + z * s, v.y, -x * s + z * co]
+    };
     body.placed_shapes(poses)
         .into_iter()
         .map(|p| {
@@ -431,8 +445,8 @@ pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
                 RGBColor(170, 170, 170)
             };
             match p.shape {
-                Shape::Ball { center, radius } => Solid::Ball { center: center.into(), radius, color },
-                Shape::Capsule { a, b, radius } => Solid::Capsule { a: a.into(), b: b.into(), radius, color },
+                Shape::Ball { center, radius } => Solid::Ball { center: turn(center), radius, color },
+                Shape::Capsule { a, b, radius } => Solid::Capsule { a: turn(a), b: turn(b), radius, color },
             }
         })
         .collect()

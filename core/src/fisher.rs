@@ -1,0 +1,1777 @@
+//! `FisherWeightMap`: the muscles that discriminate successful from failed trials of one
+//! transition (paper, section 3.4.1, eq. 6-12, after Shinohara & Otsu 2004), the 2-class
+//! discriminant on x = H' w, and the representative successful trial, computed as a
+//! resumable state machine that does a bounded slice of work per call.
+//!
+//! ## The problem
+//! Each trial is a data matrix H (M x T: M muscles, T = [`TRIAL_LEN`] = 101 columns, eq. 7).
+//! With N_s successes, N_f failures and N = N_s + N_f:
+//! - S_W = (1/N) { sum_s (H - Hbar_s)(H - Hbar_s)' + sum_f (H - Hbar_f)(H - Hbar_f)' } (eq. 10);
+//! - S_B = ((N_s^2 + N_f^2) / (2 N^2)) D D', D = Hbar_s - Hbar_f (M x T) (eq. 11 expanded);
+//! - w maximises w' S_B w / w' S_W w: S_B w = lambda S_W w with the largest lambda (eq. 8, 12).
+//!
+//! ## How it is computed
+//! 1. **Scatter, in lock-step.** The trials are regenerated from their generator snapshots
+//!    ("trials are seeds", DESIGN.md), all N at once, one time column at a time. At column t
+//!    the class means of that column are exact (all N columns are at hand), so S_W is
+//!    accumulated from centred columns (no M x T buffer per trial, no cancellation of raw
+//!    moments), and column t of D is stored.
+//! 2. **Regularisation** (S_W is ill-conditioned: the columns of a trial are strongly
+//!    correlated in time, so ~30 trials carry only ~100 independent samples for M = 146):
+//!    - a muscle whose within-class variance S_W,ii is at most [`ACTIVE_VARIANCE_FLOOR`]
+//!      times the mean muscle's (tr S_W / M) is *never active* (e.g. clipped at 0 in every
+//!      trial). It is dropped: its row and column of S_W and its row of D become those of an
+//!      identity (so it cannot move w), and w_i = 0. Its Fisher ratio would otherwise be 0/0
+//!      or unbounded. [`FisherMap::active`] lists the kept muscles;
+//!    - the kept ones are **standardised and shrunk**: S_W,reg = S_W + gamma diag(S_W), gamma =
+//!      [`FisherConfig::shrinkage`]. This is exactly the ridge R + gamma I on the correlation
+//!      matrix R of the standardised muscles, mapped back to command units (so w stays in
+//!      command units and eq. 13 compares muscles directly; the paper notes that every
+//!      muscle's commands share one distribution). The condition number of the standardised
+//!      problem is at most (M + gamma) / gamma, which keeps the f32 Cholesky accurate
+//!      (gamma >= [`MIN_SHRINKAGE`]).
+//! 3. **Reduction to T x T** (DESIGN.md, numerics): S_W,reg = L L' (Cholesky), B = L^-1 D
+//!    (M x T), G = B' B (T x T). The largest eigenpair (mu, u) of G (Householder
+//!    tridiagonalisation and implicit QL, EISPACK tred2/tql2 as in JAMA, at most
+//!    [`QL_MAX_ITERATIONS`] iterations per eigenvalue) gives y = B u / |B u|, w = L^-T y and
+//!    lambda = ((N_s^2 + N_f^2) / (2 N^2)) |B u|^2.
+//! 4. **Normalisation and sign.** w' S_W,reg w = y' y = 1 (the constraint eq. 9, with the
+//!    regularised S_W that was actually solved). The sign makes the successful mean project
+//!    above the failed one on average over the window: sum_t (D' w)_t > 0 (D' w is
+//!    proportional to u, so the sign of sum_t u_t decides).
+//! 5. **Discriminant** (eq. 6): a second lock-step pass computes x = H' w (T values per
+//!    trial). Their within-class scatter S_x (T x T) has rank <= N - 2 < T, so it is
+//!    regularised the same way (S_x + beta diag(S_x), beta =
+//!    [`FisherConfig::discriminant_shrinkage`]; components with no within-class variance
+//!    dropped). The discriminant axis a = S_x,reg^-1 (xbar_s - xbar_f), scaled so that
+//!    a' S_x,reg a = 1, gives one score z = a' x per trial (the 2-class discriminant space
+//!    is one axis; z is in units of its pooled within-class deviation).
+//! 6. **Representative**: the successful trial farthest from the failed trials' mean score,
+//!    |z_i - zbar_f| (ties: the first stored).
+//!
+//! ## Work and memory
+//! [`FisherWeightMap::work`] does whole units until its budget of *ops* is spent; one op is
+//! about one f32 multiply-add with its loads (about 4 Cortex-M4F instructions), and a normal
+//! draw of the generator counts [`DRAW_OPS`]. Every unit is O(M) or O(T): a generator step
+//! (with the dot product of x = H' w in the second pass), a row of a Cholesky factor, an
+//! outer-product row, or a chunk of [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the
+//! EISPACK loops are split so that no unit is O(T^2)). [`max_unit_ops`] bounds a unit (1,906
+//! ops at M = 146), so a call costs at most `budget + max_unit_ops::<M>()` ops plus N for the
+//! input check. The total at M = 146 and 16 + 16 trials is about 55 M ops, mostly the S_W
+//! accumulation (N T M (M + 1) / 2 = 34.7 M) and the two regenerations (2 N T M draws); see
+//! BENCHMARKS.md.
+//!
+//! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
+//! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
+//! time. At M = 146: S_W and L (M x M, 85 KB), D and B (T x M, 59 KB), G, its eigenvectors
+//! and later S_x (T x T, 41 KB), the lock-step generators (620 B per trial) and x (404 B per
+//! trial); `size_of::<FisherWorkspace<146>>()` = 222,408 bytes (pinned by a test).
+//!
+//! Errors are explicit ([`FisherError`]): no pivot is ever divided by zero silently, and a
+//! non-finite value anywhere ends the computation with [`FisherError::NonFinite`].
+
+use crate::command::{DriftParams, ParamError, RandomWalkDrift};
+use crate::config::{FISHER_MAX_TRIALS, FISHER_TRIALS_PER_CLASS, TRIAL_LEN};
+use crate::memory::Trial;
+use crate::primitive::MuscleMask;
+
+const T: usize = TRIAL_LEN;
+
+/// Ops charged for one normal draw of the generator (one muscle of one generator step),
+/// relative to one f32 multiply-add: the f32 ziggurat takes about 47 Cortex-M4F instructions
+/// per draw (6,950 per 146-muscle step, DESIGN.md), a multiply-add with its loads about 4.
+pub const DRAW_OPS: u32 = 12;
+
+/// A muscle (or a discriminant component) whose within-class variance is at most this
+/// fraction of the mean one is treated as never active and dropped (module docs, step 2).
+pub const ACTIVE_VARIANCE_FLOOR: f32 = 1e-6;
+
+/// Smallest accepted shrinkage (gamma or beta): bounds the condition number of the
+/// standardised within-class scatter by (M + gamma) / gamma, about 1.5e5 at M = 146.
+pub const MIN_SHRINKAGE: f32 = 1e-3;
+
+/// Largest accepted shrinkage.
+pub const MAX_SHRINKAGE: f32 = 1e3;
+
+/// Implicit QL iterations allowed per eigenvalue of G (EISPACK's limit is 30; typically 1-3
+/// are needed). Exceeding it is [`FisherError::NoConvergence`].
+pub const QL_MAX_ITERATIONS: u32 = 30;
+
+/// Columns per unit in the split tred2 loops (each column about 2 T ops), and twice the
+/// Givens rotations per unit of a QL iteration (each 4 T ops): about 1,700 ops per unit.
+pub const EIG_CHUNK: usize = 8;
+
+/// Regularisation of the Fisher weight map and of the discriminant (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FisherConfig {
+    /// gamma: S_W,reg = S_W + gamma diag(S_W), in [[`MIN_SHRINKAGE`], [`MAX_SHRINKAGE`]].
+    /// Default 0.1 (a shrinkage intensity gamma / (1 + gamma) = 9 % towards the diagonal, a
+    /// mild value for ~100 effective samples in 146 dimensions).
+    pub shrinkage: f32,
+    /// beta: S_x,reg = S_x + beta diag(S_x), same range. Default 0.5: S_x has rank <= N - 2
+    /// (about 30) in T = 101 dimensions, so it needs strong shrinkage (33 % intensity).
+    pub discriminant_shrinkage: f32,
+}
+
+impl Default for FisherConfig {
+    fn default() -> Self {
+        Self { shrinkage: 0.1, discriminant_shrinkage: 0.5 }
+    }
+}
+
+impl FisherConfig {
+    /// Checks both shrinkages are finite and in range.
+    pub fn validate(&self) -> Result<(), FisherError> {
+        let ok = |v: f32| v.is_finite() && (MIN_SHRINKAGE..=MAX_SHRINKAGE).contains(&v);
+        if ok(self.shrinkage) && ok(self.discriminant_shrinkage) {
+            Ok(())
+        } else {
+            Err(FisherError::BadConfig)
+        }
+    }
+}
+
+/// Why a Fisher weight map could not be computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FisherError {
+    /// A shrinkage is out of range ([`FisherConfig::validate`]).
+    BadConfig,
+    /// The random-walk parameters to regenerate the trials are invalid.
+    Params(ParamError),
+    /// Fewer than one trial of a class, or fewer than three in all (S_W would be 0).
+    TooFewTrials,
+    /// More than [`FISHER_TRIALS_PER_CLASS`] trials of a class.
+    TooManyTrials,
+    /// The trial slices given to [`FisherWeightMap::work`] are not those given to
+    /// [`FisherWeightMap::begin`] (the memory changed in between).
+    InputsChanged,
+    /// No muscle varies within the classes (every command constant in every trial).
+    NoActiveMuscles,
+    /// A Cholesky pivot was not positive (cannot happen with the diagonal loading unless the
+    /// data are extreme; reported rather than divided by).
+    NotPositiveDefinite,
+    /// The class means are equal (D = 0, or x's means equal): nothing to discriminate.
+    NoSeparation,
+    /// The eigenvalue iteration did not converge within [`QL_MAX_ITERATIONS`].
+    NoConvergence,
+    /// A NaN or infinity appeared.
+    NonFinite,
+}
+
+impl core::fmt::Display for FisherError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::BadConfig => f.write_str("a Fisher shrinkage is out of range"),
+            Self::Params(e) => write!(f, "cannot regenerate the trials: {e}"),
+            Self::TooFewTrials => {
+                f.write_str("a Fisher map needs >= 1 trial per class, >= 3 in all")
+            }
+            Self::TooManyTrials => {
+                f.write_str("more trials of a class than FISHER_TRIALS_PER_CLASS")
+            }
+            Self::InputsChanged => f.write_str("the trials changed during the Fisher computation"),
+            Self::NoActiveMuscles => f.write_str("no muscle varies within the classes"),
+            Self::NotPositiveDefinite => {
+                f.write_str("a regularised scatter matrix is not positive definite")
+            }
+            Self::NoSeparation => f.write_str("successful and failed trials have equal means"),
+            Self::NoConvergence => f.write_str("the eigenvalue iteration did not converge"),
+            Self::NonFinite => f.write_str("a NaN or infinity appeared in the Fisher computation"),
+        }
+    }
+}
+
+impl core::error::Error for FisherError {}
+
+/// What a bounded call did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Progress {
+    /// Ops spent in this call (at most the budget plus one unit).
+    pub spent_ops: u32,
+    /// Whether the computation is complete.
+    pub done: bool,
+}
+
+/// The result for one transition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FisherMap<const M: usize> {
+    /// w, the Fisher weight map (command units^-1), w' S_W,reg w = 1, sign as in the module
+    /// docs; 0 for dropped muscles.
+    pub weights: [f32; M],
+    /// lambda, the largest generalised eigenvalue (the Fisher ratio of w).
+    pub eigenvalue: f32,
+    /// The muscles kept in the problem (nonzero within-class variance).
+    pub active: MuscleMask,
+    /// Successful trials used.
+    pub successes: u8,
+    /// Failed trials used.
+    pub failures: u8,
+    /// Discriminant score z of each trial: successes first (in the order given), then
+    /// failures; unused entries are 0.
+    pub scores: [f32; FISHER_MAX_TRIALS],
+    /// Mean score of the failed trials.
+    pub failure_mean: f32,
+    /// Mean score of the successful trials (> `failure_mean`).
+    pub success_mean: f32,
+    /// Index (into the successes given) of the representative successful trial.
+    pub representative: u8,
+    /// |z - failure_mean| of the representative.
+    pub representative_distance: f32,
+}
+
+impl<const M: usize> FisherMap<M> {
+    /// A placeholder (all zeros) for fixed-capacity storage.
+    pub const EMPTY: Self = Self {
+        weights: [0.0; M],
+        eigenvalue: 0.0,
+        active: MuscleMask::EMPTY,
+        successes: 0,
+        failures: 0,
+        scores: [0.0; FISHER_MAX_TRIALS],
+        failure_mean: 0.0,
+        success_mean: 0.0,
+        representative: 0,
+        representative_distance: 0.0,
+    };
+
+    /// Number of muscles kept in the problem.
+    pub fn active_count(&self) -> u32 {
+        self.active.count()
+    }
+}
+
+/// The large buffers of a Fisher computation (module docs: about 222 KB at M = 146). Keep it
+/// in a `static` or a `Box`; [`new`](Self::new) is `const` so that a `static` needs no stack.
+#[derive(Clone, Debug)]
+pub struct FisherWorkspace<const M: usize> {
+    /// S_W, then L in its lower triangle.
+    sw: [[f32; M]; M],
+    /// Column t of D, then of B.
+    d: [[f32; M]; T],
+    /// G = B'B (full), then its eigenvectors (columns); later S_x and its Cholesky.
+    g: [[f32; T]; T],
+    gens: [Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS],
+    x: [[f32; T]; FISHER_MAX_TRIALS],
+    mean_s: [f32; M],
+    mean_f: [f32; M],
+    cen: [f32; M],
+    /// y, then w.
+    y: [f32; M],
+    ed: [f32; T],
+    ee: [f32; T],
+    /// xbar_s - xbar_f, then the forward solution, then a.
+    dx: [f32; T],
+    mxs: [f32; T],
+    mxf: [f32; T],
+    xactive: [bool; T],
+}
+
+impl<const M: usize> FisherWorkspace<M> {
+    /// Zeroed buffers.
+    pub const fn new() -> Self {
+        Self {
+            sw: [[0.0; M]; M],
+            d: [[0.0; M]; T],
+            g: [[0.0; T]; T],
+            gens: [const { None }; FISHER_MAX_TRIALS],
+            x: [[0.0; T]; FISHER_MAX_TRIALS],
+            mean_s: [0.0; M],
+            mean_f: [0.0; M],
+            cen: [0.0; M],
+            y: [0.0; M],
+            ed: [0.0; T],
+            ee: [0.0; T],
+            dx: [0.0; T],
+            mxs: [0.0; T],
+            mxf: [0.0; T],
+            xactive: [false; T],
+        }
+    }
+}
+
+impl<const M: usize> Default for FisherWorkspace<M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The largest ops one unit of work can cost (so a call costs at most budget + this).
+pub const fn max_unit_ops<const M: usize>() -> u32 {
+    // A chunk of the tred2 loops or of QL rotations; a generator step with the dot of x = H'w;
+    // a Cholesky element or a substitution row (<= 2 M); the per-vector O(T) steps.
+    let tred = (EIG_CHUNK * (2 * T + 4)) as u32 + 1;
+    let ql = (EIG_CHUNK / 2 * (4 * T + 12)) as u32 + 1;
+    let step = (M as u32) * (DRAW_OPS + 1) + 8;
+    let row = 2 * (M as u32) + 2 * T as u32 + 16;
+    let mut m = tred;
+    if ql > m {
+        m = ql;
+    }
+    if step > m {
+        m = step;
+    }
+    if row > m {
+        m = row;
+    }
+    m
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Clear,
+    InitGens,
+    Fetch,
+    Means,
+    Outer,
+    Trace,
+    Active,
+    Scale,
+    ZeroD,
+    Chol,
+    Forward,
+    Gram,
+    Tred,
+    TredAccum,
+    TredFinish,
+    QlStart,
+    QlFind,
+    QlIter,
+    Project,
+    Normalize,
+    Back,
+    XInit,
+    XFetch,
+    XMeans,
+    XScatter,
+    XActive,
+    XScale,
+    XChol,
+    XForward,
+    XBack,
+    XNormalize,
+    Scores,
+    Select,
+    Done,
+}
+
+/// One Fisher weight map in progress (small: the buffers are in the [`FisherWorkspace`]).
+#[derive(Clone, Copy, Debug)]
+pub struct FisherWeightMap<const M: usize> {
+    params: DriftParams,
+    config: FisherConfig,
+    ns: usize,
+    nf: usize,
+    fingerprint: [u64; FISHER_MAX_TRIALS],
+    phase: Phase,
+    error: Option<FisherError>,
+    /// Cursors (meaning per phase).
+    i: usize,
+    j: usize,
+    t: usize,
+    second: bool,
+    trace: f32,
+    floor: f32,
+    // QL state.
+    ql_l: usize,
+    ql_m: usize,
+    ql_iter: u32,
+    ql_f: f32,
+    ql_tst1: f32,
+    top: usize,
+    norm2: f32,
+    /// Sub-step of a split tred2 / tql2 step, and the scalars it carries.
+    sub: u8,
+    eig: EigScalars,
+    result: FisherMap<M>,
+}
+
+/// The scalars a tred2 step or a tql2 iteration carries between its units.
+#[derive(Clone, Copy, Debug, Default)]
+struct EigScalars {
+    h: f32,
+    p: f32,
+    c: f32,
+    c2: f32,
+    c3: f32,
+    s: f32,
+    s2: f32,
+    el1: f32,
+    dl1: f32,
+    rot: usize,
+}
+
+/// The generator of trial j at the window's first column.
+fn start_generator<const M: usize>(
+    trial: &Trial<M>,
+    params: DriftParams,
+) -> Result<RandomWalkDrift<M>, ParamError> {
+    // Mirrors `Trial::replay` (pinned by the test `lockstep_matches_trial_replay`); the
+    // generator itself is kept so that its current column stays readable.
+    let mut g = RandomWalkDrift::new(params, 0)?;
+    g.restore(&trial.snapshot);
+    Ok(g)
+}
+
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut s = 0.0f32;
+    for (x, y) in a.iter().zip(b) {
+        s += x * y;
+    }
+    s
+}
+
+fn at<const N: usize>(m: &[[f32; N]], i: usize, j: usize) -> f32 {
+    m.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0)
+}
+
+fn set<const N: usize>(m: &mut [[f32; N]], i: usize, j: usize, v: f32) {
+    if let Some(x) = m.get_mut(i).and_then(|r| r.get_mut(j)) {
+        *x = v;
+    }
+}
+
+fn vget(v: &[f32], i: usize) -> f32 {
+    v.get(i).copied().unwrap_or(0.0)
+}
+
+fn vset(v: &mut [f32], i: usize, x: f32) {
+    if let Some(e) = v.get_mut(i) {
+        *e = x;
+    }
+}
+
+/// Rows i (mutable) and j < i (shared) of a matrix.
+fn rows_mut<const N: usize>(
+    m: &mut [[f32; N]],
+    i: usize,
+    j: usize,
+) -> Option<(&mut [f32; N], &[f32; N])> {
+    let (lo, hi) = m.split_at_mut_checked(i)?;
+    Some((hi.first_mut()?, lo.get(j)?))
+}
+
+/// One element (i, j <= i) of an in-place Cholesky-Banachiewicz factorisation of the lower
+/// triangle of `a`. Returns the ops spent.
+fn chol_unit<const N: usize>(a: &mut [[f32; N]], i: usize, j: usize) -> Result<u32, FisherError> {
+    if i == j {
+        let Some(row) = a.get_mut(i) else { return Ok(1) };
+        let head = row.get(..i).unwrap_or(&[]);
+        let s = vget(row, i) - dot(head, head);
+        if !s.is_finite() {
+            return Err(FisherError::NonFinite);
+        }
+        if s <= 0.0 {
+            return Err(FisherError::NotPositiveDefinite);
+        }
+        vset(row, i, libm::sqrtf(s));
+    } else {
+        let Some((ri, rj)) = rows_mut(a, i, j) else { return Ok(1) };
+        let pivot = vget(rj, j);
+        let s = vget(ri, j) - dot(ri.get(..j).unwrap_or(&[]), rj.get(..j).unwrap_or(&[]));
+        if pivot.is_nan() || pivot <= 0.0 {
+            return Err(FisherError::NotPositiveDefinite);
+        }
+        let v = s / pivot;
+        if !v.is_finite() {
+            return Err(FisherError::NonFinite);
+        }
+        vset(ri, j, v);
+    }
+    Ok(j as u32 + 1)
+}
+
+/// Row i of the forward substitution L b = b (in place, rows < i done).
+fn forward_unit<const N: usize>(l: &[[f32; N]], b: &mut [f32], i: usize) -> u32 {
+    let Some(row) = l.get(i) else { return 1 };
+    let Some((head, tail)) = b.split_at_mut_checked(i) else { return 1 };
+    if let Some(bi) = tail.first_mut() {
+        let s = *bi - dot(row.get(..i).unwrap_or(&[]), head);
+        *bi = s / vget(row, i);
+    }
+    i as u32 + 1
+}
+
+/// Row i of the back substitution L' w = w (in place, rows > i done).
+fn back_unit<const N: usize>(l: &[[f32; N]], w: &mut [f32], i: usize) -> u32 {
+    let mut s = vget(w, i);
+    for (row, wk) in l.iter().zip(w.iter()).skip(i + 1) {
+        s -= vget(row, i) * wk;
+    }
+    vset(w, i, s / at(l, i, i));
+    (N - i) as u32
+}
+
+impl<const M: usize> FisherWeightMap<M> {
+    /// Starts a map for these trials (each class in storage order), regenerated with the
+    /// exploration parameters `params`. Checks the counts; no work is done yet.
+    pub fn begin(
+        params: DriftParams,
+        config: FisherConfig,
+        successes: &[Trial<M>],
+        failures: &[Trial<M>],
+    ) -> Result<Self, FisherError> {
+        const { assert!(M >= 1 && M <= crate::config::MASK_CAPACITY) };
+        config.validate()?;
+        params.validate().map_err(FisherError::Params)?;
+        let (ns, nf) = (successes.len(), failures.len());
+        if ns > FISHER_TRIALS_PER_CLASS || nf > FISHER_TRIALS_PER_CLASS {
+            return Err(FisherError::TooManyTrials);
+        }
+        if ns < 1 || nf < 1 || ns + nf < 3 {
+            return Err(FisherError::TooFewTrials);
+        }
+        let mut fingerprint = [0u64; FISHER_MAX_TRIALS];
+        for (f, t) in fingerprint.iter_mut().zip(successes.iter().chain(failures)) {
+            *f = t.window_start_step;
+        }
+        let mut result = FisherMap::EMPTY;
+        result.successes = ns as u8;
+        result.failures = nf as u8;
+        Ok(Self {
+            params,
+            config,
+            ns,
+            nf,
+            fingerprint,
+            phase: Phase::Clear,
+            error: None,
+            i: 0,
+            j: 0,
+            t: 0,
+            second: false,
+            trace: 0.0,
+            floor: 0.0,
+            ql_l: 0,
+            ql_m: 0,
+            ql_iter: 0,
+            ql_f: 0.0,
+            ql_tst1: 0.0,
+            top: 0,
+            norm2: 0.0,
+            sub: 0,
+            eig: EigScalars::default(),
+            result,
+        })
+    }
+
+    /// Whether the map is complete.
+    pub fn is_done(&self) -> bool {
+        self.phase == Phase::Done
+    }
+
+    /// The result, once [`work`](Self::work) reported `done`.
+    pub fn result(&self) -> Option<&FisherMap<M>> {
+        (self.phase == Phase::Done).then_some(&self.result)
+    }
+
+    /// Does whole units of work until `budget_ops` are spent (at least one unit, at most
+    /// `budget_ops + max_unit_ops::<M>()` plus N for the input check) or the map is complete. `successes` and `failures` must be the slices given to
+    /// [`begin`](Self::begin) (checked: [`FisherError::InputsChanged`]). After an error, every
+    /// call returns it again.
+    pub fn work(
+        &mut self,
+        ws: &mut FisherWorkspace<M>,
+        successes: &[Trial<M>],
+        failures: &[Trial<M>],
+        budget_ops: u32,
+    ) -> Result<Progress, FisherError> {
+        if let Some(e) = self.error {
+            return Err(e);
+        }
+        if self.phase == Phase::Done {
+            return Ok(Progress { spent_ops: 0, done: true });
+        }
+        let same = successes.len() == self.ns
+            && failures.len() == self.nf
+            && successes
+                .iter()
+                .chain(failures)
+                .zip(self.fingerprint.iter())
+                .all(|(t, &f)| t.window_start_step == f);
+        if !same {
+            self.error = Some(FisherError::InputsChanged);
+            return Err(FisherError::InputsChanged);
+        }
+        // At least one unit per call, so that any budget makes progress.
+        let mut spent = (self.ns + self.nf) as u32;
+        loop {
+            match self.unit(ws, successes, failures) {
+                Ok(ops) => spent = spent.saturating_add(ops.max(1)),
+                Err(e) => {
+                    self.error = Some(e);
+                    return Err(e);
+                }
+            }
+            if spent >= budget_ops || self.phase == Phase::Done {
+                break;
+            }
+        }
+        Ok(Progress { spent_ops: spent, done: self.phase == Phase::Done })
+    }
+
+    fn n(&self) -> usize {
+        self.ns + self.nf
+    }
+
+    /// One unit of work; returns its ops.
+    fn unit(
+        &mut self,
+        ws: &mut FisherWorkspace<M>,
+        successes: &[Trial<M>],
+        failures: &[Trial<M>],
+    ) -> Result<u32, FisherError> {
+        let n = self.n();
+        let ns = self.ns;
+        let m_ops = M as u32;
+        match self.phase {
+            Phase::Clear => {
+                // Row i of S_W, then column i - M of D.
+                if let Some(r) = ws.sw.get_mut(self.i) {
+                    *r = [0.0; M];
+                } else if let Some(c) = ws.d.get_mut(self.i - M) {
+                    *c = [0.0; M];
+                }
+                self.i += 1;
+                if self.i >= M + T {
+                    self.i = 0;
+                    self.j = 0;
+                    self.phase = Phase::InitGens;
+                }
+                Ok(m_ops)
+            }
+            Phase::InitGens | Phase::XInit => {
+                // Trial j: restore (i = 0), then its replay offset steps (i = 1..).
+                let trial = successes.iter().chain(failures).nth(self.j);
+                let Some(trial) = trial else { return Ok(1) };
+                let slot = ws.gens.get_mut(self.j);
+                let mut ops = 8;
+                if self.i == 0 {
+                    let g = start_generator(trial, self.params).map_err(FisherError::Params)?;
+                    if let Some(s) = slot {
+                        *s = Some(g);
+                    }
+                    ops += 4 * m_ops;
+                } else if let Some(Some(g)) = slot {
+                    g.step();
+                    ops += m_ops * DRAW_OPS;
+                }
+                self.i += 1;
+                if self.i > trial.replay_offset as usize {
+                    self.i = 0;
+                    self.j += 1;
+                    if self.j >= n {
+                        self.j = 0;
+                        self.t = 0;
+                        self.phase = if self.phase == Phase::InitGens {
+                            Phase::Fetch
+                        } else {
+                            Phase::XFetch
+                        };
+                    }
+                }
+                Ok(ops)
+            }
+            Phase::Fetch => {
+                if let Some(Some(g)) = ws.gens.get_mut(self.j) {
+                    g.step();
+                }
+                self.j += 1;
+                if self.j >= n {
+                    self.j = 0;
+                    self.i = 0;
+                    self.phase = Phase::Means;
+                }
+                Ok(m_ops * DRAW_OPS)
+            }
+            Phase::Means => {
+                // Muscle i's class means at column t, and D[t][i].
+                let i = self.i;
+                let mut s = 0.0f32;
+                let mut f = 0.0f32;
+                for (k, g) in ws.gens.iter().take(n).enumerate() {
+                    let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
+                    if k < ns {
+                        s += v;
+                    } else {
+                        f += v;
+                    }
+                }
+                let ms = s / ns as f32;
+                let mf = f / self.nf as f32;
+                vset(&mut ws.mean_s, i, ms);
+                vset(&mut ws.mean_f, i, mf);
+                if let Some(col) = ws.d.get_mut(self.t) {
+                    vset(col, i, ms - mf);
+                }
+                self.i += 1;
+                if self.i >= M {
+                    self.i = 0;
+                    self.j = 0;
+                    self.phase = Phase::Outer;
+                }
+                Ok(n as u32 + 4)
+            }
+            Phase::Outer => {
+                // Row i of trial j's centred outer product at column t.
+                let (i, j) = (self.i, self.j);
+                let mut ops = i as u32 + 1;
+                if i == 0 {
+                    let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
+                    if let Some(Some(g)) = ws.gens.get(j) {
+                        for ((c, &h), &mu) in ws.cen.iter_mut().zip(g.commands()).zip(mean) {
+                            *c = h - mu;
+                        }
+                    }
+                    ops += m_ops;
+                }
+                let ci = vget(&ws.cen, i);
+                if let Some(row) = ws.sw.get_mut(i) {
+                    for (s, &c) in row.iter_mut().zip(ws.cen.iter()).take(i + 1) {
+                        *s += ci * c;
+                    }
+                }
+                self.i += 1;
+                if self.i >= M {
+                    self.i = 0;
+                    self.j += 1;
+                    if self.j >= n {
+                        self.j = 0;
+                        self.t += 1;
+                        self.phase = if self.t >= T { Phase::Trace } else { Phase::Fetch };
+                    }
+                }
+                Ok(ops)
+            }
+            Phase::Trace => {
+                let mut tr = 0.0f32;
+                for (i, row) in ws.sw.iter().enumerate() {
+                    tr += vget(row, i) / n as f32;
+                }
+                if !tr.is_finite() {
+                    return Err(FisherError::NonFinite);
+                }
+                if tr <= 0.0 {
+                    return Err(FisherError::NoActiveMuscles);
+                }
+                self.trace = tr;
+                self.floor = ACTIVE_VARIANCE_FLOOR * tr / M as f32;
+                self.phase = Phase::Active;
+                Ok(m_ops)
+            }
+            Phase::Active => {
+                let mut active = MuscleMask::EMPTY;
+                for (i, row) in ws.sw.iter().enumerate() {
+                    if vget(row, i) / n as f32 > self.floor {
+                        active.insert(i);
+                    }
+                }
+                if active.count() == 0 {
+                    return Err(FisherError::NoActiveMuscles);
+                }
+                self.result.active = active;
+                self.i = 0;
+                self.phase = Phase::Scale;
+                Ok(m_ops)
+            }
+            Phase::Scale => {
+                // Row i: 1/N, drop inactive, diagonal loading.
+                let i = self.i;
+                let active = self.result.active;
+                let ai = active.contains(i);
+                let gamma = self.config.shrinkage;
+                if let Some(row) = ws.sw.get_mut(i) {
+                    for (k, v) in row.iter_mut().enumerate().take(i + 1) {
+                        *v = if k == i {
+                            if ai { *v / n as f32 * (1.0 + gamma) } else { 1.0 }
+                        } else if ai && active.contains(k) {
+                            *v / n as f32
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+                self.i += 1;
+                if self.i >= M {
+                    self.t = 0;
+                    self.phase = Phase::ZeroD;
+                }
+                Ok(i as u32 + 1)
+            }
+            Phase::ZeroD => {
+                let active = self.result.active;
+                if let Some(col) = ws.d.get_mut(self.t) {
+                    for (i, v) in col.iter_mut().enumerate() {
+                        if !active.contains(i) {
+                            *v = 0.0;
+                        }
+                    }
+                }
+                self.t += 1;
+                if self.t >= T {
+                    self.i = 0;
+                    self.j = 0;
+                    self.phase = Phase::Chol;
+                }
+                Ok(m_ops)
+            }
+            Phase::Chol => {
+                let ops = chol_unit(&mut ws.sw, self.i, self.j)?;
+                self.j += 1;
+                if self.j > self.i {
+                    self.j = 0;
+                    self.i += 1;
+                    if self.i >= M {
+                        self.i = 0;
+                        self.t = 0;
+                        self.phase = Phase::Forward;
+                    }
+                }
+                Ok(ops)
+            }
+            Phase::Forward => {
+                let ops = match ws.d.get_mut(self.t) {
+                    Some(col) => forward_unit(&ws.sw, col, self.i),
+                    None => 1,
+                };
+                self.i += 1;
+                if self.i >= M {
+                    self.i = 0;
+                    self.t += 1;
+                    if self.t >= T {
+                        self.i = 0;
+                        self.j = 0;
+                        self.phase = Phase::Gram;
+                    }
+                }
+                Ok(ops)
+            }
+            Phase::Gram => {
+                // G[i][j] = G[j][i] = b_i . b_j, j <= i.
+                let (i, j) = (self.i, self.j);
+                let v = match (ws.d.get(i), ws.d.get(j)) {
+                    (Some(a), Some(b)) => dot(a, b),
+                    _ => 0.0,
+                };
+                if !v.is_finite() {
+                    return Err(FisherError::NonFinite);
+                }
+                set(&mut ws.g, i, j, v);
+                set(&mut ws.g, j, i, v);
+                self.j += 1;
+                if self.j > self.i {
+                    self.j = 0;
+                    self.i += 1;
+                    if self.i >= T {
+                        let mut tr = 0.0f32;
+                        for (k, row) in ws.g.iter().enumerate() {
+                            tr += vget(row, k);
+                        }
+                        if tr.is_nan() || tr <= 0.0 {
+                            return Err(FisherError::NoSeparation);
+                        }
+                        // tred2 starts with d = the last row.
+                        if let Some(last) = ws.g.last() {
+                            ws.ed = *last;
+                        }
+                        self.i = T - 1;
+                        self.phase = Phase::Tred;
+                    }
+                }
+                Ok(m_ops)
+            }
+            Phase::Tred => self.tred_unit(ws),
+            Phase::TredAccum => self.accum_unit(ws),
+            Phase::TredFinish => {
+                if let Some(last) = ws.g.last_mut() {
+                    ws.ed = *last;
+                    *last = [0.0; T];
+                    vset(last, T - 1, 1.0);
+                }
+                vset(&mut ws.ee, 0, 0.0);
+                self.phase = Phase::QlStart;
+                Ok(T as u32)
+            }
+            Phase::QlStart => {
+                for k in 1..T {
+                    let v = vget(&ws.ee, k);
+                    vset(&mut ws.ee, k - 1, v);
+                }
+                vset(&mut ws.ee, T - 1, 0.0);
+                self.ql_f = 0.0;
+                self.ql_tst1 = 0.0;
+                self.ql_l = 0;
+                self.phase = Phase::QlFind;
+                Ok(T as u32)
+            }
+            Phase::QlFind => {
+                let l = self.ql_l;
+                self.ql_tst1 = libm::fmaxf(
+                    self.ql_tst1,
+                    libm::fabsf(vget(&ws.ed, l)) + libm::fabsf(vget(&ws.ee, l)),
+                );
+                let mut m = l;
+                while m < T {
+                    if libm::fabsf(vget(&ws.ee, m)) <= f32::EPSILON * self.ql_tst1 {
+                        break;
+                    }
+                    m += 1;
+                }
+                let ops = (m - l + 1) as u32;
+                if m > l && m < T {
+                    self.ql_m = m;
+                    self.ql_iter = 0;
+                    self.sub = 0;
+                    self.phase = Phase::QlIter;
+                } else {
+                    self.ql_finish_eigenvalue(ws);
+                }
+                Ok(ops)
+            }
+            Phase::QlIter => self.ql_unit(ws),
+            Phase::Project => {
+                // y_i = sum_t B[t][i] u_t, u = column `top` of the eigenvectors.
+                let i = self.i;
+                let mut s = 0.0f32;
+                for (col, row) in ws.d.iter().zip(ws.g.iter()) {
+                    s += vget(col, i) * vget(row, self.top);
+                }
+                vset(&mut ws.y, i, s);
+                self.norm2 += s * s;
+                self.i += 1;
+                if self.i >= M {
+                    self.phase = Phase::Normalize;
+                }
+                Ok(T as u32)
+            }
+            Phase::Normalize => {
+                let norm2 = self.norm2;
+                if !norm2.is_finite() {
+                    return Err(FisherError::NonFinite);
+                }
+                if norm2.is_nan() || norm2 <= 0.0 {
+                    return Err(FisherError::NoSeparation);
+                }
+                // Sign: sum_t u_t > 0 (the successful mean projects above the failed one).
+                let mut su = 0.0f32;
+                for row in ws.g.iter() {
+                    su += vget(row, self.top);
+                }
+                let scale = if su < 0.0 { -1.0 } else { 1.0 } / libm::sqrtf(norm2);
+                for v in ws.y.iter_mut() {
+                    *v *= scale;
+                }
+                let (ns, nf, nn) = (self.ns as f32, self.nf as f32, n as f32);
+                self.result.eigenvalue = (ns * ns + nf * nf) / (2.0 * nn * nn) * norm2;
+                self.i = M;
+                self.phase = Phase::Back;
+                Ok(2 * m_ops + T as u32)
+            }
+            Phase::Back => {
+                self.i -= 1;
+                let ops = back_unit(&ws.sw, &mut ws.y, self.i);
+                if self.i == 0 {
+                    if ws.y.iter().any(|v| !v.is_finite()) {
+                        return Err(FisherError::NonFinite);
+                    }
+                    // All-zero w with a positive norm cannot happen (L is regular); keep
+                    // exact zeros for the dropped muscles.
+                    let active = self.result.active;
+                    for (k, (w, &y)) in self.result.weights.iter_mut().zip(ws.y.iter()).enumerate()
+                    {
+                        *w = if active.contains(k) { y } else { 0.0 };
+                    }
+                    self.i = 0;
+                    self.j = 0;
+                    self.second = true;
+                    self.phase = Phase::XInit;
+                }
+                Ok(ops)
+            }
+            Phase::XFetch => {
+                let j = self.j;
+                if let Some(Some(g)) = ws.gens.get_mut(j) {
+                    let h = g.step();
+                    let v = dot(h, &self.result.weights);
+                    if let Some(row) = ws.x.get_mut(j) {
+                        vset(row, self.t, v);
+                    }
+                }
+                self.j += 1;
+                if self.j >= n {
+                    self.j = 0;
+                    self.t += 1;
+                    if self.t >= T {
+                        self.t = 0;
+                        self.phase = Phase::XMeans;
+                    }
+                }
+                Ok(m_ops * (DRAW_OPS + 1))
+            }
+            Phase::XMeans => {
+                let t = self.t;
+                let (mut s, mut f) = (0.0f32, 0.0f32);
+                for (k, row) in ws.x.iter().take(n).enumerate() {
+                    if k < ns {
+                        s += vget(row, t);
+                    } else {
+                        f += vget(row, t);
+                    }
+                }
+                let (ms, mf) = (s / ns as f32, f / self.nf as f32);
+                vset(&mut ws.mxs, t, ms);
+                vset(&mut ws.mxf, t, mf);
+                vset(&mut ws.dx, t, ms - mf);
+                self.t += 1;
+                if self.t >= T {
+                    self.i = 0;
+                    self.j = 0;
+                    self.phase = Phase::XScatter;
+                }
+                Ok(n as u32 + 4)
+            }
+            Phase::XScatter => {
+                let (i, j) = (self.i, self.j);
+                let mut s = 0.0f32;
+                for (k, row) in ws.x.iter().take(n).enumerate() {
+                    let mean = if k < ns { &ws.mxs } else { &ws.mxf };
+                    s += (vget(row, i) - vget(mean, i)) * (vget(row, j) - vget(mean, j));
+                }
+                let v = s / n as f32;
+                set(&mut ws.g, i, j, v);
+                set(&mut ws.g, j, i, v);
+                self.j += 1;
+                if self.j > self.i {
+                    self.j = 0;
+                    self.i += 1;
+                    if self.i >= T {
+                        self.phase = Phase::XActive;
+                    }
+                }
+                Ok(2 * n as u32)
+            }
+            Phase::XActive => {
+                let mut tr = 0.0f32;
+                for (k, row) in ws.g.iter().enumerate() {
+                    tr += vget(row, k);
+                }
+                if !tr.is_finite() {
+                    return Err(FisherError::NonFinite);
+                }
+                if tr.is_nan() || tr <= 0.0 {
+                    return Err(FisherError::NoSeparation);
+                }
+                let floor = ACTIVE_VARIANCE_FLOOR * tr / T as f32;
+                for (k, (a, row)) in ws.xactive.iter_mut().zip(ws.g.iter()).enumerate() {
+                    *a = vget(row, k) > floor;
+                    if !*a {
+                        vset(&mut ws.dx, k, 0.0);
+                    }
+                }
+                self.i = 0;
+                self.phase = Phase::XScale;
+                Ok(2 * T as u32)
+            }
+            Phase::XScale => {
+                let i = self.i;
+                let ai = ws.xactive.get(i).copied().unwrap_or(false);
+                let beta = self.config.discriminant_shrinkage;
+                if let Some(row) = ws.g.get_mut(i) {
+                    for (k, v) in row.iter_mut().enumerate().take(i + 1) {
+                        let ak = ws.xactive.get(k).copied().unwrap_or(false);
+                        *v = if k == i {
+                            if ai { *v * (1.0 + beta) } else { 1.0 }
+                        } else if ai && ak {
+                            *v
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+                self.i += 1;
+                if self.i >= T {
+                    self.i = 0;
+                    self.j = 0;
+                    self.phase = Phase::XChol;
+                }
+                Ok(i as u32 + 1)
+            }
+            Phase::XChol => {
+                let ops = chol_unit(&mut ws.g, self.i, self.j)?;
+                self.j += 1;
+                if self.j > self.i {
+                    self.j = 0;
+                    self.i += 1;
+                    if self.i >= T {
+                        // Forward and back substitution in ee (a copy of dx).
+                        ws.ee = ws.dx;
+                        self.i = 0;
+                        self.phase = Phase::XForward;
+                    }
+                }
+                Ok(ops)
+            }
+            Phase::XForward => {
+                let ops = forward_unit(&ws.g, &mut ws.ee, self.i);
+                self.i += 1;
+                if self.i >= T {
+                    self.i = T;
+                    self.phase = Phase::XBack;
+                }
+                Ok(ops)
+            }
+            Phase::XBack => {
+                self.i -= 1;
+                let ops = back_unit(&ws.g, &mut ws.ee, self.i);
+                if self.i == 0 {
+                    self.phase = Phase::XNormalize;
+                }
+                Ok(ops)
+            }
+            Phase::XNormalize => {
+                let q = dot(&ws.ee, &ws.dx);
+                if !q.is_finite() {
+                    return Err(FisherError::NonFinite);
+                }
+                if q.is_nan() || q <= 0.0 {
+                    return Err(FisherError::NoSeparation);
+                }
+                let s = 1.0 / libm::sqrtf(q);
+                for v in ws.ee.iter_mut() {
+                    *v *= s;
+                }
+                self.j = 0;
+                self.phase = Phase::Scores;
+                Ok(2 * T as u32)
+            }
+            Phase::Scores => {
+                let z = ws.x.get(self.j).map_or(0.0, |row| dot(row, &ws.ee));
+                if !z.is_finite() {
+                    return Err(FisherError::NonFinite);
+                }
+                vset(&mut self.result.scores, self.j, z);
+                self.j += 1;
+                if self.j >= n {
+                    self.phase = Phase::Select;
+                }
+                Ok(T as u32)
+            }
+            Phase::Select => {
+                let scores = &self.result.scores;
+                let zs = scores.iter().take(ns).sum::<f32>() / ns as f32;
+                let zf = scores.iter().skip(ns).take(self.nf).sum::<f32>() / self.nf as f32;
+                let mut best = 0usize;
+                let mut best_d = -1.0f32;
+                for (k, &z) in scores.iter().take(ns).enumerate() {
+                    let dist = libm::fabsf(z - zf);
+                    if dist > best_d {
+                        best = k;
+                        best_d = dist;
+                    }
+                }
+                self.result.success_mean = zs;
+                self.result.failure_mean = zf;
+                self.result.representative = best as u8;
+                self.result.representative_distance = best_d;
+                // Free the generators (they are large and belong to this map only).
+                for g in ws.gens.iter_mut() {
+                    *g = None;
+                }
+                self.phase = Phase::Done;
+                Ok(2 * n as u32)
+            }
+            Phase::Done => Ok(1),
+        }
+    }
+
+    /// d[l] is an eigenvalue: record it, go to the next l (or pick the largest when done).
+    fn ql_finish_eigenvalue(&mut self, ws: &mut FisherWorkspace<M>) {
+        let l = self.ql_l;
+        let v = vget(&ws.ed, l) + self.ql_f;
+        vset(&mut ws.ed, l, v);
+        vset(&mut ws.ee, l, 0.0);
+        self.ql_l += 1;
+        if self.ql_l >= T {
+            // The largest eigenvalue (first index on ties).
+            let mut top = 0usize;
+            let mut best = f32::NEG_INFINITY;
+            for (k, &d) in ws.ed.iter().enumerate() {
+                if d > best {
+                    best = d;
+                    top = k;
+                }
+            }
+            self.top = top;
+            self.norm2 = 0.0;
+            self.i = 0;
+            self.phase = Phase::Project;
+        } else {
+            self.phase = Phase::QlFind;
+        }
+    }
+
+    /// One unit of tred2's Householder reduction, step i (T - 1 down to 1), split into a
+    /// head (O(i)), the similarity transformation in chunks of [`EIG_CHUNK`] columns, a
+    /// normalisation (O(i)) and the rank-2 update in chunks (JAMA's tred2, loop by loop).
+    fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
+        let i = self.i;
+        let (v, d, e) = (&mut ws.g, &mut ws.ed, &mut ws.ee);
+        let mut ops = i as u32 + 4;
+        let mut step_done = false;
+        match self.sub {
+            0 => {
+                let mut scale = 0.0f32;
+                for dk in d.iter().take(i) {
+                    scale += libm::fabsf(*dk);
+                }
+                if scale == 0.0 {
+                    vset(e, i, vget(d, i - 1));
+                    for j in 0..i {
+                        vset(d, j, at(v, i - 1, j));
+                        set(v, i, j, 0.0);
+                        set(v, j, i, 0.0);
+                    }
+                    vset(d, i, 0.0);
+                    step_done = true;
+                } else {
+                    let mut h = 0.0f32;
+                    for dk in d.iter_mut().take(i) {
+                        *dk /= scale;
+                        h += *dk * *dk;
+                    }
+                    let f = vget(d, i - 1);
+                    let mut g = libm::sqrtf(h);
+                    if f > 0.0 {
+                        g = -g;
+                    }
+                    vset(e, i, scale * g);
+                    h -= f * g;
+                    vset(d, i - 1, f - g);
+                    for ej in e.iter_mut().take(i) {
+                        *ej = 0.0;
+                    }
+                    self.eig.h = h;
+                    self.j = 0;
+                    self.sub = 1;
+                }
+            }
+            1 => {
+                let end = (self.j + EIG_CHUNK).min(i);
+                for j in self.j..end {
+                    let f = vget(d, j);
+                    set(v, j, i, f);
+                    let mut g = vget(e, j) + at(v, j, j) * f;
+                    for k in j + 1..i {
+                        let vkj = at(v, k, j);
+                        g += vkj * vget(d, k);
+                        let ek = vget(e, k);
+                        vset(e, k, ek + vkj * f);
+                    }
+                    vset(e, j, g);
+                }
+                ops = ((end - self.j) * (2 * i + 4)) as u32 + 1;
+                self.j = end;
+                if self.j >= i {
+                    self.sub = 2;
+                }
+            }
+            2 => {
+                let h = self.eig.h;
+                let mut f = 0.0f32;
+                for (ej, dj) in e.iter_mut().zip(d.iter()).take(i) {
+                    *ej /= h;
+                    f += *ej * dj;
+                }
+                let hh = f / (h + h);
+                for (ej, dj) in e.iter_mut().zip(d.iter()).take(i) {
+                    *ej -= hh * dj;
+                }
+                self.j = 0;
+                self.sub = 3;
+                ops = 3 * i as u32 + 4;
+            }
+            _ => {
+                let end = (self.j + EIG_CHUNK).min(i);
+                for j in self.j..end {
+                    let f = vget(d, j);
+                    let g = vget(e, j);
+                    for k in j..i {
+                        let x = at(v, k, j) - (f * vget(e, k) + g * vget(d, k));
+                        set(v, k, j, x);
+                    }
+                    vset(d, j, at(v, i - 1, j));
+                    set(v, i, j, 0.0);
+                }
+                ops = ((end - self.j) * (2 * i + 4)) as u32 + 1;
+                self.j = end;
+                if self.j >= i {
+                    vset(d, i, self.eig.h);
+                    step_done = true;
+                }
+            }
+        }
+        if step_done {
+            self.sub = 0;
+            if self.i <= 1 {
+                self.i = 0;
+                self.phase = Phase::TredAccum;
+            } else {
+                self.i -= 1;
+            }
+        }
+        Ok(ops)
+    }
+
+    /// One unit of tred2's accumulation of the transformations, step i (0 to T - 2): head,
+    /// columns in chunks of [`EIG_CHUNK`], tail.
+    fn accum_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
+        let i = self.i;
+        let (v, d) = (&mut ws.g, &mut ws.ed);
+        let ops;
+        match self.sub {
+            0 => {
+                let vii = at(v, i, i);
+                set(v, T - 1, i, vii);
+                set(v, i, i, 1.0);
+                let h = vget(d, i + 1);
+                if h != 0.0 {
+                    for k in 0..=i {
+                        vset(d, k, at(v, k, i + 1) / h);
+                    }
+                    self.j = 0;
+                    self.sub = 1;
+                } else {
+                    self.sub = 2;
+                }
+                ops = i as u32 + 4;
+            }
+            1 => {
+                let end = (self.j + EIG_CHUNK).min(i + 1);
+                for j in self.j..end {
+                    let mut g = 0.0f32;
+                    for k in 0..=i {
+                        g += at(v, k, i + 1) * at(v, k, j);
+                    }
+                    for k in 0..=i {
+                        let x = at(v, k, j) - g * vget(d, k);
+                        set(v, k, j, x);
+                    }
+                }
+                ops = ((end - self.j) * (2 * i + 2)) as u32 + 1;
+                self.j = end;
+                if self.j > i {
+                    self.sub = 2;
+                }
+            }
+            _ => {
+                for k in 0..=i {
+                    set(v, k, i + 1, 0.0);
+                }
+                ops = i as u32 + 1;
+                self.sub = 0;
+                self.i += 1;
+                if self.i >= T - 1 {
+                    self.phase = Phase::TredFinish;
+                }
+            }
+        }
+        Ok(ops)
+    }
+
+    /// One unit of an implicit QL iteration of tql2 on rows l..=m: the shift (O(T)), or up to
+    /// [`EIG_CHUNK`] / 2 Givens rotations (each rotating two eigenvector columns, 4 T ops),
+    /// the last of which closes the iteration and tests convergence.
+    fn ql_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
+        let (l, m) = (self.ql_l, self.ql_m);
+        let (v, d, e) = (&mut ws.g, &mut ws.ed, &mut ws.ee);
+        if self.sub == 0 {
+            self.ql_iter += 1;
+            if self.ql_iter > QL_MAX_ITERATIONS {
+                return Err(FisherError::NoConvergence);
+            }
+            // Implicit shift.
+            let g = vget(d, l);
+            let el = vget(e, l);
+            let p = (vget(d, l + 1) - g) / (2.0 * el);
+            let mut r = libm::hypotf(p, 1.0);
+            if p < 0.0 {
+                r = -r;
+            }
+            vset(d, l, el / (p + r));
+            vset(d, l + 1, el * (p + r));
+            let h = g - vget(d, l);
+            for di in d.iter_mut().skip(l + 2) {
+                *di -= h;
+            }
+            self.ql_f += h;
+            self.eig = EigScalars {
+                h: 0.0,
+                p: vget(d, m),
+                c: 1.0,
+                c2: 1.0,
+                c3: 1.0,
+                s: 0.0,
+                s2: 0.0,
+                el1: vget(e, l + 1),
+                dl1: vget(d, l + 1),
+                rot: m,
+            };
+            self.sub = 1;
+            return Ok(T as u32 + 16);
+        }
+        let q = &mut self.eig;
+        let mut n_rot = 0u32;
+        while q.rot > l && n_rot < (EIG_CHUNK / 2) as u32 {
+            q.rot -= 1;
+            n_rot += 1;
+            let i = q.rot;
+            q.c3 = q.c2;
+            q.c2 = q.c;
+            q.s2 = q.s;
+            let ei = vget(e, i);
+            let g = q.c * ei;
+            let h = q.c * q.p;
+            let r = libm::hypotf(q.p, ei);
+            vset(e, i + 1, q.s * r);
+            q.s = ei / r;
+            q.c = q.p / r;
+            let di = vget(d, i);
+            q.p = q.c * di - q.s * g;
+            vset(d, i + 1, h + q.s * (q.c * g + q.s * di));
+            let (s, c) = (q.s, q.c);
+            for row in v.iter_mut() {
+                if let (Some(&a), Some(&b)) = (row.get(i), row.get(i + 1)) {
+                    vset(row, i + 1, s * a + c * b);
+                    vset(row, i, c * a - s * b);
+                }
+            }
+        }
+        let ops = n_rot * (4 * T as u32 + 12) + 1;
+        if q.rot == l {
+            let p = -q.s * q.s2 * q.c3 * q.el1 * vget(e, l) / q.dl1;
+            vset(e, l, q.s * p);
+            vset(d, l, q.c * p);
+            if !(p.is_finite() && self.ql_f.is_finite() && vget(d, l).is_finite()) {
+                return Err(FisherError::NonFinite);
+            }
+            self.sub = 0;
+            if libm::fabsf(vget(&ws.ee, l)) <= f32::EPSILON * self.ql_tst1 {
+                self.ql_finish_eigenvalue(ws);
+            }
+        }
+        Ok(ops)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::command::GeneratorSnapshot;
+    use crate::memory::{Departure, Direction, Outcome};
+    use crate::rng::{open_unit_f32, rng_from_seed};
+
+    /// A trial whose window starts at a random generator state (random rng state and
+    /// commands).
+    pub(crate) fn random_trial<const M: usize>(seed: u64, outcome: Outcome) -> Trial<M> {
+        let mut rng = rng_from_seed(seed);
+        let mut commands = [0.0f32; M];
+        for c in commands.iter_mut() {
+            *c = open_unit_f32(&mut rng) * 0.6;
+        }
+        let mut rng_state = [0u8; 16];
+        for (k, b) in rng_state.iter_mut().enumerate() {
+            *b = (open_unit_f32(&mut rng) * 255.0) as u8 ^ k as u8;
+        }
+        Trial {
+            snapshot: GeneratorSnapshot { rng_state, commands, phase: 0 },
+            replay_offset: (seed % 10) as u8,
+            window_start_step: 1000 + seed,
+            departure: Departure { tick: seed, from: 0, to: 1, direction: Direction::Next },
+            outcome,
+        }
+    }
+
+    /// Runs a map to completion with a budget per call; returns it and the largest call.
+    pub(crate) fn run<const M: usize>(
+        params: DriftParams,
+        config: FisherConfig,
+        s: &[Trial<M>],
+        f: &[Trial<M>],
+        budget: u32,
+    ) -> (Result<FisherMap<M>, FisherError>, u32, u32) {
+        let mut ws = Box::new(FisherWorkspace::<M>::new());
+        let mut map = match FisherWeightMap::begin(params, config, s, f) {
+            Ok(m) => m,
+            Err(e) => return (Err(e), 0, 0),
+        };
+        let mut max = 0;
+        let mut calls = 0;
+        loop {
+            match map.work(&mut ws, s, f, budget) {
+                Ok(p) => {
+                    calls += 1;
+                    max = max.max(p.spent_ops);
+                    if p.done {
+                        return (Ok(*map.result().unwrap()), max, calls);
+                    }
+                }
+                Err(e) => return (Err(e), max, calls),
+            }
+        }
+    }
+
+    #[test]
+    fn lockstep_matches_trial_replay() {
+        let t: Trial<16> = random_trial(7, Outcome::Success);
+        let mut a = t.replay(DriftParams::PAPER).unwrap();
+        let mut b = start_generator(&t, DriftParams::PAPER).unwrap();
+        for _ in 0..t.replay_offset {
+            b.step();
+        }
+        for _ in 0..TRIAL_LEN {
+            assert_eq!(a.next_column().unwrap(), b.step());
+        }
+    }
+
+    #[test]
+    fn rejects_bad_inputs() {
+        let p = DriftParams::PAPER;
+        let s: Vec<Trial<8>> = (0..2).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<8>> = (10..12).map(|k| random_trial(k, Outcome::Failure)).collect();
+        let c = FisherConfig::default();
+        assert_eq!(
+            FisherWeightMap::begin(p, c, &s[..1], &f[..1]).err(),
+            Some(FisherError::TooFewTrials)
+        );
+        assert_eq!(FisherWeightMap::begin(p, c, &s, &[]).err(), Some(FisherError::TooFewTrials));
+        let bad = FisherConfig { shrinkage: 0.0, ..c };
+        assert_eq!(FisherWeightMap::begin(p, bad, &s, &f).err(), Some(FisherError::BadConfig));
+        let many: Vec<Trial<8>> = (0..FISHER_TRIALS_PER_CLASS as u64 + 1)
+            .map(|k| random_trial(k, Outcome::Success))
+            .collect();
+        assert_eq!(FisherWeightMap::begin(p, c, &many, &f).err(), Some(FisherError::TooManyTrials));
+        // Changed inputs between calls.
+        let mut ws = Box::new(FisherWorkspace::<8>::new());
+        let mut m = FisherWeightMap::begin(p, c, &s, &f).unwrap();
+        m.work(&mut ws, &s, &f, 100).unwrap();
+        assert_eq!(m.work(&mut ws, &f, &s, 100), Err(FisherError::InputsChanged));
+        assert_eq!(m.work(&mut ws, &s, &f, 100), Err(FisherError::InputsChanged));
+    }
+
+    #[test]
+    fn identical_classes_have_no_separation() {
+        let p = DriftParams::PAPER;
+        let s: Vec<Trial<8>> = (0..3).map(|k| random_trial(k, Outcome::Success)).collect();
+        let (r, _, _) = run(p, FisherConfig::default(), &s, &s, 50_000);
+        assert_eq!(r.err(), Some(FisherError::NoSeparation));
+    }
+
+    #[test]
+    fn never_active_muscles_are_dropped() {
+        // drift 1 clips everything at 0 within a step or two; muscles that start at 0 stay
+        // there (only the rng differs), so the trials' commands are all 0: no active muscle.
+        let p = DriftParams { drift: 1.0, sigma: 0.01, ..DriftParams::PAPER };
+        let mut s: Vec<Trial<8>> = (0..3).map(|k| random_trial(k, Outcome::Success)).collect();
+        let mut f: Vec<Trial<8>> = (10..13).map(|k| random_trial(k, Outcome::Failure)).collect();
+        for t in s.iter_mut().chain(f.iter_mut()) {
+            t.snapshot.commands = [0.0; 8];
+        }
+        let (r, _, _) = run(p, FisherConfig::default(), &s, &f, 50_000);
+        assert_eq!(r.err(), Some(FisherError::NoActiveMuscles));
+    }
+
+    #[test]
+    fn slices_are_bounded() {
+        let p = DriftParams::PAPER;
+        let s: Vec<Trial<24>> = (0..5).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<24>> = (10..15).map(|k| random_trial(k, Outcome::Failure)).collect();
+        let budget = 5_000;
+        let (r, max, calls) = run(p, FisherConfig::default(), &s, &f, budget);
+        let r = r.unwrap();
+        assert!(max <= budget + max_unit_ops::<24>(), "{max}");
+        assert!(calls > 10);
+        // The same map in one call.
+        let (r1, _, _) = run(p, FisherConfig::default(), &s, &f, u32::MAX);
+        assert_eq!(r1.unwrap().weights.map(f32::to_bits), r.weights.map(f32::to_bits));
+        assert!(r.success_mean > r.failure_mean);
+        assert!(r.eigenvalue > 0.0);
+    }
+
+    /// A memory fed by a constructed theta path between A (0 deg) and B (80 deg): departures
+    /// from A towards B that either reach B (success) or come back (failure), with the
+    /// paper's random walk as the commands.
+    pub(crate) fn recorded_memory<const M: usize>(
+        seed: u64,
+        rounds: usize,
+    ) -> (crate::memory::TransitionMemory<M>, crate::states::StableStates) {
+        use crate::density::LearningConfig;
+        use crate::states::{Region, StableStates};
+        let cfg = LearningConfig::default();
+        let mut st = StableStates::new(&cfg);
+        let r = |p: f32, l: f32, u: f32| Region {
+            peak_rad: p.to_radians(),
+            lower_rad: l.to_radians(),
+            upper_rad: u.to_radians(),
+            weight: 0.4,
+        };
+        st.set_regions(&[r(0.5, 0.0, 10.0), r(80.0, 70.0, 90.0), r(200.0, 150.0, 250.0)]).unwrap();
+        let mut mem = crate::memory::TransitionMemory::<M>::new(&cfg);
+        let mut g = RandomWalkDrift::<M>::new(DriftParams::PAPER, seed).unwrap();
+        let mut rng = rng_from_seed(seed ^ 0x55);
+        let mut tick = 0u64;
+        let mut run = |deg: f32, n: usize, mem: &mut crate::memory::TransitionMemory<M>| {
+            for _ in 0..n {
+                tick += 1;
+                mem.observe(tick, deg.to_radians(), &st, &g);
+                g.step();
+            }
+        };
+        for _ in 0..rounds {
+            run(5.0, 70, &mut mem);
+            run(40.0, 8, &mut mem);
+            if open_unit_f32(&mut rng) < 0.5 {
+                run(80.0, 70, &mut mem);
+                run(40.0, 8, &mut mem);
+            }
+        }
+        run(5.0, 70, &mut mem);
+        (mem, st)
+    }
+
+    /// Eq. 10-12 solved densely in f64 with nalgebra, straight from the H matrices (eq. 11 as
+    /// written, with the mean of all trials), with the regularisation of the module docs.
+    /// Returns (w, lambda).
+    fn dense_reference<const M: usize>(
+        params: DriftParams,
+        config: FisherConfig,
+        s: &[Trial<M>],
+        f: &[Trial<M>],
+    ) -> (Vec<f64>, f64) {
+        use nalgebra::{DMatrix, DVector, SymmetricEigen};
+        let h = |t: &Trial<M>| {
+            let mut r = t.replay(params).unwrap();
+            let mut m = DMatrix::<f64>::zeros(M, T);
+            for c in 0..T {
+                let col = r.next_column().unwrap();
+                for i in 0..M {
+                    m[(i, c)] = col[i] as f64;
+                }
+            }
+            m
+        };
+        let hs: Vec<_> = s.iter().map(h).collect();
+        let hf: Vec<_> = f.iter().map(h).collect();
+        let (ns, nf) = (hs.len() as f64, hf.len() as f64);
+        let n = ns + nf;
+        let mean =
+            |v: &[DMatrix<f64>]| v.iter().fold(DMatrix::zeros(M, T), |a, b| a + b) / v.len() as f64;
+        let (ms, mf) = (mean(&hs), mean(&hf));
+        let mall = (&ms * ns + &mf * nf) / n;
+        let mut sw = DMatrix::<f64>::zeros(M, M);
+        for x in &hs {
+            let c = x - &ms;
+            sw += &c * c.transpose();
+        }
+        for x in &hf {
+            let c = x - &mf;
+            sw += &c * c.transpose();
+        }
+        sw /= n;
+        let (a, b) = (&ms - &mall, &mf - &mall);
+        let sb = (&a * a.transpose() + &b * b.transpose()) * 0.5;
+        let tr = sw.trace();
+        let act: Vec<usize> =
+            (0..M).filter(|&i| sw[(i, i)] > ACTIVE_VARIANCE_FLOOR as f64 * tr / M as f64).collect();
+        let k = act.len();
+        let mut swa = DMatrix::<f64>::from_fn(k, k, |i, j| sw[(act[i], act[j])]);
+        for i in 0..k {
+            swa[(i, i)] *= 1.0 + config.shrinkage as f64;
+        }
+        let sba = DMatrix::<f64>::from_fn(k, k, |i, j| sb[(act[i], act[j])]);
+        let l = swa.clone().cholesky().unwrap();
+        let linv = l.l().try_inverse().unwrap();
+        let c = &linv * &sba * linv.transpose();
+        let c = (&c + c.transpose()) * 0.5;
+        let eig = SymmetricEigen::new(c);
+        let top = eig.eigenvalues.imax();
+        let y: DVector<f64> = eig.eigenvectors.column(top).into_owned();
+        let mut wa = linv.transpose() * y;
+        let q = (wa.transpose() * &swa * &wa)[(0, 0)];
+        wa /= q.sqrt();
+        let mut w = vec![0.0f64; M];
+        for (i, &ai) in act.iter().enumerate() {
+            w[ai] = wa[i];
+        }
+        // Sign: sum_t (D' w)_t > 0.
+        let d = &ms - &mf;
+        let wv = DVector::from_vec(w.clone());
+        if (d.transpose() * wv).sum() < 0.0 {
+            w.iter_mut().for_each(|x| *x = -*x);
+        }
+        (w, eig.eigenvalues[top])
+    }
+
+    fn compare<const M: usize>(
+        name: &str,
+        params: DriftParams,
+        config: FisherConfig,
+        s: &[Trial<M>],
+        f: &[Trial<M>],
+    ) -> (f64, f64) {
+        let (r, _, _) = run(params, config, s, f, 200_000);
+        let r = r.unwrap();
+        let (w, lambda) = dense_reference(params, config, s, f);
+        let num: f64 = r.weights.iter().zip(&w).map(|(&a, &b)| (a as f64 - b).powi(2)).sum();
+        let den: f64 = w.iter().map(|b| b * b).sum();
+        let rel_w = (num / den).sqrt();
+        let rel_l = (r.eigenvalue as f64 - lambda).abs() / lambda;
+        std::println!(
+            "{name}: |w - w_ref| / |w_ref| = {rel_w:.2e}, lambda {lambda:.4e} rel {rel_l:.2e}"
+        );
+        assert!(rel_w < 1e-3, "{name}: w relative error {rel_w}");
+        assert!(rel_l < 1e-3, "{name}: lambda relative error {rel_l}");
+        (rel_w, rel_l)
+    }
+
+    /// The check: w against an independent dense solver, to 1e-3 relative.
+    #[test]
+    fn matches_dense_solver_on_random_well_conditioned_data() {
+        // Few muscles, many columns: S_W is well conditioned even with the least shrinkage.
+        let p = DriftParams { drift: 0.0, sigma: 0.3, ..DriftParams::PAPER };
+        let c = FisherConfig { shrinkage: MIN_SHRINKAGE, ..FisherConfig::default() };
+        let s: Vec<Trial<12>> = (0..16).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<12>> = (100..116).map(|k| random_trial(k, Outcome::Failure)).collect();
+        compare("M=12, 16+16 random", p, c, &s, &f);
+        // The full size, random starts, default regularisation.
+        let s: Vec<Trial<146>> = (0..16).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<146>> = (100..116).map(|k| random_trial(k, Outcome::Failure)).collect();
+        compare("M=146, 16+16 random", DriftParams::PAPER, FisherConfig::default(), &s, &f);
+        // Unequal classes.
+        compare(
+            "M=146, 5+11 random",
+            DriftParams::PAPER,
+            FisherConfig::default(),
+            &s[..5],
+            &f[..11],
+        );
+    }
+
+    #[test]
+    fn matches_dense_solver_on_recorded_trials() {
+        let (mem, _) = recorded_memory::<146>(3, 40);
+        let s = mem.trials(0, Direction::Next, Outcome::Success);
+        let f = mem.trials(0, Direction::Next, Outcome::Failure);
+        assert!(s.len() >= 4 && f.len() >= 4, "{} {}", s.len(), f.len());
+        compare("M=146, recorded AtoB", DriftParams::PAPER, FisherConfig::default(), s, f);
+    }
+
+    #[test]
+    fn workspace_size_at_146_muscles() {
+        let size = core::mem::size_of::<FisherWorkspace<146>>();
+        std::println!(
+            "FisherWorkspace<146>: {size} bytes, FisherWeightMap<146>: {} bytes",
+            core::mem::size_of::<FisherWeightMap<146>>()
+        );
+        assert_eq!(size, 222_408);
+    }
+}
