@@ -165,7 +165,11 @@ fn learning_tick(c: &mut Criterion) {
     let mut frame = || {
         let t = sample(&mut rng);
         seq = seq.wrapping_add(1);
-        SensorFrame { seq, gravity_head: [t.cos(), t.sin(), 0.1] }
+        SensorFrame {
+            seq,
+            time_us: seq as u64 * rollover_core::config::TICK_US,
+            gravity_head: [t.cos(), t.sin(), 0.1],
+        }
     };
     // Warm up past the first refits so states and trials exist.
     for _ in 0..60_000 {

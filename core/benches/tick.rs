@@ -17,6 +17,7 @@ fn explore_tick(c: &mut Criterion) {
             let angle = seq as f32 * 1e-3;
             let frame = SensorFrame {
                 seq,
+                time_us: seq as u64 * rollover_core::config::TICK_US,
                 gravity_head: [libm::cosf(angle) * 9.81, libm::sinf(angle) * 9.81, 0.5],
             };
             seq = seq.wrapping_add(1);

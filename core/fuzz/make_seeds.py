@@ -8,14 +8,14 @@ def rec(tag, payload):
     return body + struct.pack('<I', zlib.crc32(body))
 
 def trace(n, end=True):
-    cfg = struct.pack('<Q3f4I4f', 1, 0.02, 0.02, 0.1, 720, 1000, 60, 5, 0.05, 50.0, 0.349, 0.0349)
+    cfg = struct.pack('<Q3f4I4fI', 1, 0.02, 0.02, 0.1, 720, 1000, 60, 5, 0.05, 50.0, 0.349, 0.0349, 25)
     head = b'RLVRTRC1' + struct.pack('<HHB', 1, 146, 3) + cfg
     out = head + struct.pack('<I', zlib.crc32(head))
     for i in range(n):
         if i % 256 == 0:
             out += rec(ord('S'), b'RLVRSYNC' + struct.pack('<I', i))
         theta = 0xFFFFFFFF if i % 7 == 3 else struct.unpack('<I', struct.pack('<f', i * 1e-3))[0]
-        out += rec(ord('T'), struct.pack('<I3fBBIQ', i, -9.81, 0.1, 0.2, 1 if i % 7 == 3 else 0, 0, theta, i))
+        out += rec(ord('T'), struct.pack('<IQ3fBBIQ', i, i * 20000, -9.81, 0.1, 0.2, 1 if i % 7 == 3 else 0, 0, theta, i))
     if end:
         out += rec(ord('E'), struct.pack('<QIQ', n, n, 42))
     return out
@@ -24,7 +24,7 @@ def frames(n):
     out = b''
     for i in range(n):
         a = i * 0.05
-        out += struct.pack('<I3f', i if i % 11 else i + 3, math.cos(a) * 9.81, math.sin(a) * 9.81, 0.3)
+        out += struct.pack('<I3f', i if i % 11 else i + 3, math.cos(a) * 9.81, math.sin(a) * 9.81, 0.3 + (i % 5) * 1e-3)
     return out
 
 for d in ('corpus/trace_reader', 'corpus/tick'):

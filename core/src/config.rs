@@ -15,6 +15,9 @@ pub const TICK_MS: u32 = 20;
 /// Control period Delta t in seconds.
 pub const TICK_S: f32 = 0.02;
 
+/// Control period Delta t in microseconds (the spacing of [`crate::SensorFrame::time_us`]).
+pub const TICK_US: u64 = TICK_MS as u64 * 1000;
+
 /// Ticks per second of plant time (1 / Delta t).
 pub const TICKS_PER_SECOND: u32 = 1000 / TICK_MS;
 

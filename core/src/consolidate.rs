@@ -31,11 +31,11 @@
 
 use crate::command::{DriftParams, RandomWalkDrift};
 use crate::config::TRANSITIONS;
+use crate::config::TRIAL_LEN;
 use crate::fisher::{
     DRAW_OPS, FisherConfig, FisherError, FisherMap, FisherWeightMap, FisherWorkspace, Progress,
 };
 use crate::memory::{Direction, Outcome, TransitionMemory};
-use crate::config::TRIAL_LEN;
 use crate::primitive::{
     MuscleMask, Primitive, PrimitiveError, PrimitiveLibrary, STATIONARY_MEAN_COMMAND,
     WeightConvention, select_muscles,
@@ -521,7 +521,8 @@ mod tests {
         assert_eq!(p.kept() as u16, ab.kept_muscles);
         assert!(ab.kept_muscles > 0 && ab.kept_muscles <= ab.active_muscles);
         // The primitive built in slices is the one-shot build of the representative.
-        let rep = mem.trials(0, Direction::Next, Outcome::Success)[c.maps()[0].representative as usize];
+        let rep =
+            mem.trials(0, Direction::Next, Outcome::Success)[c.maps()[0].representative as usize];
         let one = Primitive::build(
             &rep,
             &c.maps()[0].weights,

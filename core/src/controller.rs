@@ -24,9 +24,10 @@
 //! measured cost).
 
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
+use crate::config::TICK_US;
 use crate::density::{DensityLearner, LearningConfig, LearningError};
 use crate::memory::TransitionMemory;
-use crate::sense::{Fault, FaultCounters, SensorFrame, head_direction};
+use crate::sense::{Fault, FaultCounters, OVERRUN_TOLERANCE_US, SensorFrame, head_direction};
 use crate::states::StableStates;
 
 /// Everything a controller is built from. Checked once by [`Controller::new`].
@@ -39,11 +40,21 @@ pub struct ControllerConfig {
     /// Density, stable-state and trial-segmentation parameters (defaults: see
     /// [`LearningConfig::default`]).
     pub learning: LearningConfig,
+    /// A sensor whose gravity vector stays bit-for-bit identical for this many frames in a row
+    /// is stuck ([`Fault::Frozen`]). Default 25 (0.5 s): a real accelerometer's noise changes
+    /// its last bits every sample. 0 disables the check (for synthetic, noise-free frames);
+    /// 1 would reject every frame and is an error.
+    pub frozen_after_ticks: u32,
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
-        Self { seed: 1, drift: DriftParams::PAPER, learning: LearningConfig::default() }
+        Self {
+            seed: 1,
+            drift: DriftParams::PAPER,
+            learning: LearningConfig::default(),
+            frozen_after_ticks: 25,
+        }
     }
 }
 
@@ -54,6 +65,8 @@ pub enum ConfigError {
     Drift(ParamError),
     /// The learning parameters are invalid.
     Learning(LearningError),
+    /// `frozen_after_ticks` is 1 (every frame would be "frozen").
+    FrozenAfterTicks,
 }
 
 impl core::fmt::Display for ConfigError {
@@ -61,6 +74,7 @@ impl core::fmt::Display for ConfigError {
         match self {
             Self::Drift(e) => write!(f, "invalid random walk: {e}"),
             Self::Learning(e) => write!(f, "invalid learning parameters: {e}"),
+            Self::FrozenAfterTicks => write!(f, "frozen_after_ticks must be 0 (off) or >= 2"),
         }
     }
 }
@@ -129,7 +143,15 @@ pub struct Controller<const M: usize> {
     memory: TransitionMemory<M>,
     output: CommandFrame<M>,
     faults: FaultCounters,
+    /// Sequence number of the last frame that was not a repeat.
     last_seq: Option<u32>,
+    /// (seq, time) of the last punctual frame: the schedule frames are judged against.
+    anchor: (u32, u64),
+    /// (seq, time) of the previous frame if it was off the schedule.
+    off_schedule: Option<(u32, u64)>,
+    /// Gravity bits of the last valid-looking frame, and how many frames in a row had them.
+    last_gravity_bits: [u32; 3],
+    unchanged: u32,
     theta: Option<f32>,
     ticks: u64,
     mode: Mode,
@@ -140,6 +162,9 @@ impl<const M: usize> Controller<M> {
     pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
         let generator = RandomWalkDrift::new(config.drift, config.seed)?;
         let density = DensityLearner::new(config.learning)?;
+        if config.frozen_after_ticks == 1 {
+            return Err(ConfigError::FrozenAfterTicks);
+        }
         log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
         Ok(Self {
             config,
@@ -150,6 +175,10 @@ impl<const M: usize> Controller<M> {
             output: CommandFrame::safe(0, None),
             faults: FaultCounters::default(),
             last_seq: None,
+            anchor: (0, 0),
+            off_schedule: None,
+            last_gravity_bits: [u32::MAX; 3],
+            unchanged: 0,
             theta: None,
             ticks: 0,
             mode: Mode::Explore,
@@ -207,16 +236,65 @@ impl<const M: usize> Controller<M> {
 
     /// Sequence check, then the gravity vector. Updates the expected sequence number.
     fn accept(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
-        let expected = self.last_seq.map(|s| s.wrapping_add(1));
-        if self.last_seq == Some(frame.seq) {
+        let Some(last_seq) = self.last_seq else {
+            self.last_seq = Some(frame.seq);
+            self.anchor = (frame.seq, frame.time_us);
+            return self.check_gravity(frame);
+        };
+        if last_seq == frame.seq {
             return Err(Fault::SequenceRepeat);
         }
-        // Any non-repeated frame moves the expectation on: after a gap we resynchronise.
+        // Any non-repeated frame moves the expectation on: after a gap the controller
+        // resynchronises on it, so one incident costs one tick.
         self.last_seq = Some(frame.seq);
-        if expected.is_some_and(|e| e != frame.seq) {
+        let on_time = self.on_schedule(frame);
+        if frame.seq.wrapping_sub(last_seq) != 1 {
             return Err(Fault::SequenceGap);
         }
-        head_direction(frame.gravity_head)
+        if !on_time {
+            return Err(Fault::Overrun);
+        }
+        self.check_gravity(frame)
+    }
+
+    /// Whether the frame is within [`OVERRUN_TOLERANCE_US`] of its slot on the schedule of
+    /// the last punctual frame (the anchor). One late frame does not move the schedule, so
+    /// the punctual frame after it is accepted; two consecutive frames that agree with each
+    /// other but not with the anchor mean the plant's clock moved, and the schedule follows.
+    fn on_schedule(&mut self, frame: &SensorFrame) -> bool {
+        let (anchor_seq, anchor_time) = self.anchor;
+        let steps = frame.seq.wrapping_sub(anchor_seq) as u64;
+        let slot = anchor_time.wrapping_add(steps.wrapping_mul(TICK_US));
+        let punctual = frame.time_us.abs_diff(slot) <= OVERRUN_TOLERANCE_US;
+        let clock_moved = self.off_schedule.is_some_and(|(seq, time)| {
+            frame.seq.wrapping_sub(seq) == 1
+                && frame.time_us.abs_diff(time.wrapping_add(TICK_US)) <= OVERRUN_TOLERANCE_US
+        });
+        if punctual || clock_moved {
+            self.anchor = (frame.seq, frame.time_us);
+            self.off_schedule = None;
+            true
+        } else {
+            self.off_schedule = Some((frame.seq, frame.time_us));
+            false
+        }
+    }
+
+    /// theta of the frame, or why its gravity vector is unusable (including a stuck sensor).
+    fn check_gravity(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
+        let theta = head_direction(frame.gravity_head)?;
+        let bits = frame.gravity_head.map(f32::to_bits);
+        if bits == self.last_gravity_bits {
+            self.unchanged = self.unchanged.saturating_add(1);
+        } else {
+            self.last_gravity_bits = bits;
+            self.unchanged = 1;
+        }
+        let limit = self.config.frozen_after_ticks;
+        if limit > 0 && self.unchanged >= limit {
+            return Err(Fault::Frozen);
+        }
+        Ok(theta)
     }
 
     /// The configuration it was built with.
@@ -278,8 +356,12 @@ mod tests {
 
     const FACE_UP: [f32; 3] = [-9.81, 0.0, 0.0];
 
+    /// Frame `seq` on its 20 ms slot, with sensor-like noise in the axial component (theta
+    /// is unaffected) so that consecutive frames are never bit-identical.
     fn frame(seq: u32, g: [f32; 3]) -> SensorFrame {
-        SensorFrame { seq, gravity_head: g }
+        // (A zero vector stays zero: it is the dead-sensor case.)
+        let noise = if g == [0.0; 3] { 0.0 } else { (seq % 16) as f32 * 1e-3 };
+        SensorFrame { seq, time_us: seq as u64 * TICK_US, gravity_head: [g[0], g[1], g[2] + noise] }
     }
 
     fn controller() -> Controller<16> {
@@ -311,6 +393,7 @@ mod tests {
             (frame(7, [0.0, 0.0, 0.0]), Fault::ZeroGravity),
             (frame(8, [0.0, 0.0, 9.81]), Fault::AxisAligned),
             (frame(8, FACE_UP), Fault::SequenceRepeat),
+            (SensorFrame { time_us: 9 * TICK_US + 5_001, ..frame(9, FACE_UP) }, Fault::Overrun),
             (frame(20, FACE_UP), Fault::SequenceGap),
         ];
         for seq in 0..5 {
@@ -324,7 +407,11 @@ mod tests {
             assert_eq!(faulty.theta(), None);
         }
         for kind in Fault::ALL {
-            let want = if kind == Fault::NonFinite { 2 } else { 1 };
+            let want = match kind {
+                Fault::NonFinite => 2,
+                Fault::Frozen => 0,
+                _ => 1,
+            };
             assert_eq!(faulty.faults().get(kind), want, "{kind:?}");
         }
         // After the faults, exploration continues exactly where the clean run is.
@@ -340,10 +427,57 @@ mod tests {
     #[test]
     fn sequence_numbers_wrap() {
         let mut c = controller();
-        assert_eq!(c.tick(&frame(u32::MAX, FACE_UP)).fault, None);
-        assert_eq!(c.tick(&frame(0, FACE_UP)).fault, None);
-        assert_eq!(c.tick(&frame(0, FACE_UP)).fault, Some(Fault::SequenceRepeat));
-        assert_eq!(c.tick(&frame(1, FACE_UP)).fault, None);
+        let at =
+            |seq: u32, slot: u64| SensorFrame { time_us: slot * TICK_US, ..frame(seq, FACE_UP) };
+        assert_eq!(c.tick(&at(u32::MAX, 7)).fault, None);
+        assert_eq!(c.tick(&at(0, 8)).fault, None);
+        assert_eq!(c.tick(&at(0, 9)).fault, Some(Fault::SequenceRepeat));
+        assert_eq!(c.tick(&at(1, 9)).fault, None);
+    }
+
+    #[test]
+    fn late_frames_are_overruns_and_the_schedule_resynchronises() {
+        let mut c = controller();
+        for seq in 0..10 {
+            assert_eq!(c.tick(&frame(seq, FACE_UP)).fault, None);
+        }
+        // 4.9 ms late is jitter; 5.1 ms late is an overrun; the next frame is judged from it.
+        let late = |seq: u32, by: u64| SensorFrame {
+            time_us: seq as u64 * TICK_US + by,
+            ..frame(seq, FACE_UP)
+        };
+        assert_eq!(c.tick(&late(10, 4_900)).fault, None);
+        assert_eq!(c.tick(&late(11, 9_000)).fault, None); // 4.1 ms after its slot from frame 10
+        assert_eq!(c.tick(&late(12, 15_000)).fault, Some(Fault::Overrun));
+        assert_eq!(c.tick(&late(13, 15_000)).fault, None);
+        // A clock jump backwards is off its slot too.
+        assert_eq!(c.tick(&late(14, 0)).fault, Some(Fault::Overrun));
+        assert_eq!(c.tick(&late(15, 15_000)).fault, None); // still on the schedule of frame 13
+        // One late tick between punctual ones costs one tick only.
+        assert_eq!(c.tick(&late(16, 15_000 + 8_000)).fault, Some(Fault::Overrun));
+        assert_eq!(c.tick(&late(17, 15_000)).fault, None);
+        assert_eq!(c.faults().get(Fault::Overrun), 3);
+    }
+
+    #[test]
+    fn a_stuck_sensor_is_frozen_after_the_configured_frames() {
+        let mut c = controller();
+        let stuck =
+            |seq: u32| SensorFrame { seq, time_us: seq as u64 * TICK_US, gravity_head: FACE_UP };
+        for seq in 0..24 {
+            assert_eq!(c.tick(&stuck(seq)).fault, None, "frame {seq}");
+        }
+        for seq in 24..40 {
+            assert_eq!(c.tick(&stuck(seq)).fault, Some(Fault::Frozen), "frame {seq}");
+        }
+        assert_eq!(c.tick(&frame(40, FACE_UP)).fault, None); // the sensor moves again
+        assert_eq!(c.faults().get(Fault::Frozen), 16);
+        // 0 disables the check; 1 is refused.
+        let off = ControllerConfig { frozen_after_ticks: 0, ..ControllerConfig::default() };
+        let mut c = Controller::<16>::new(off).unwrap();
+        assert!((0..100).all(|seq| c.tick(&stuck(seq)).fault.is_none()));
+        let one = ControllerConfig { frozen_after_ticks: 1, ..ControllerConfig::default() };
+        assert_eq!(Controller::<16>::new(one).err(), Some(ConfigError::FrozenAfterTicks));
     }
 
     #[test]

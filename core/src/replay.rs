@@ -200,8 +200,10 @@ mod tests {
         let mut digest = FrameDigest::new();
         for i in 0..n {
             let a = i as f32 * 0.01;
+            let seq = i + (i > 300) as u32;
             let mut frame = SensorFrame {
-                seq: i + (i > 300) as u32,
+                seq,
+                time_us: seq as u64 * 20_000,
                 gravity_head: [libm::cosf(a), libm::sinf(a), 0.1],
             };
             if i == 200 {

@@ -19,12 +19,21 @@ use core::f32::consts::TAU;
 /// noise.
 pub const MIN_TRANSVERSE_RATIO: f32 = 1.0e-3;
 
+/// Largest deviation of a frame's timestamp from its 20 ms slot, in microseconds, before the
+/// frame counts as late ([`Fault::Overrun`]): a quarter of a tick. The slot is the previous
+/// frame's timestamp plus 20 ms per sequence step.
+pub const OVERRUN_TOLERANCE_US: u64 = 5_000;
+
 /// One sensor sample, delivered every 20 ms tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensorFrame {
     /// Sequence number, +1 per tick (wrapping at 2^32). The controller detects lost and
     /// repeated frames from it.
     pub seq: u32,
+    /// When the plant sampled the frame, in microseconds on the plant's clock (any origin;
+    /// wrapping is not handled: 2^64 us is 584,000 years). Frames are due every 20,000 us; one
+    /// more than [`OVERRUN_TOLERANCE_US`] off its slot is a late tick ([`Fault::Overrun`]).
+    pub time_us: u64,
     /// Gravity in the head frame (x anterior, y left, z cranial), any consistent unit
     /// (m/s^2 from an accelerometer, or a unit vector). Only its direction is used.
     pub gravity_head: [f32; 3],
@@ -34,7 +43,16 @@ pub struct SensorFrame {
 /// command and leaves its learning state untouched.
 ///
 /// When a frame has several problems the first in this order is reported: a repeated
-/// sequence number, a gap, a non-finite value, a zero vector, an axis-aligned vector.
+/// sequence number, a gap, a late frame, a non-finite value, a zero vector, an axis-aligned
+/// vector, a frozen sensor.
+///
+/// What each kind leaves untouched ("learning stays uncorrupted"): a rejected frame never
+/// reaches the density, the stable states or the generator (exploration pauses), and any
+/// trial whose window or outcome spans it is dropped and counted. The density after a run
+/// with rejected frames therefore equals the density of the same frame stream with those
+/// frames removed. A frozen sensor is recognised only after
+/// [`ControllerConfig::frozen_after_ticks`](crate::ControllerConfig::frozen_after_ticks)
+/// identical frames, so up to that many - 1 stale samples enter the density per freeze.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 #[repr(u8)]
 pub enum Fault {
@@ -50,11 +68,18 @@ pub enum Fault {
     SequenceGap = 3,
     /// The sequence number did not advance: a frame was delivered twice.
     SequenceRepeat = 4,
+    /// The frame's timestamp is more than [`OVERRUN_TOLERANCE_US`] off its 20 ms slot: a late
+    /// tick (the loop overran) or a clock jump. The next frame is judged from this one.
+    Overrun = 5,
+    /// The gravity vector has been bit-for-bit identical for
+    /// [`ControllerConfig::frozen_after_ticks`](crate::ControllerConfig::frozen_after_ticks)
+    /// frames: a real accelerometer always has noise, so the sensor or its driver is stuck.
+    Frozen = 6,
 }
 
 impl Fault {
     /// Number of fault kinds (the length of [`FaultCounters`]).
-    pub const COUNT: usize = 5;
+    pub const COUNT: usize = 7;
     /// Every kind, in code order.
     pub const ALL: [Fault; Self::COUNT] = [
         Fault::NonFinite,
@@ -62,6 +87,8 @@ impl Fault {
         Fault::AxisAligned,
         Fault::SequenceGap,
         Fault::SequenceRepeat,
+        Fault::Overrun,
+        Fault::Frozen,
     ];
 
     /// A stable lower-case name, for logs and machine-readable summaries.
@@ -72,6 +99,8 @@ impl Fault {
             Fault::AxisAligned => "axis_aligned",
             Fault::SequenceGap => "sequence_gap",
             Fault::SequenceRepeat => "sequence_repeat",
+            Fault::Overrun => "overrun",
+            Fault::Frozen => "frozen",
         }
     }
 }
@@ -84,6 +113,8 @@ impl core::fmt::Display for Fault {
             Fault::AxisAligned => "gravity is along the cranio-caudal axis; theta is undefined",
             Fault::SequenceGap => "sensor frames were lost (sequence number skipped ahead)",
             Fault::SequenceRepeat => "sensor frame repeated (sequence number did not advance)",
+            Fault::Overrun => "sensor frame late: more than 5 ms off its 20 ms slot (overrun)",
+            Fault::Frozen => "sensor frozen: the gravity vector has not changed at all",
         })
     }
 }

@@ -11,8 +11,8 @@
 //! ```text
 //! header:  "RLVRTRC1" | version u16 | muscles u16 | source u8 | config (CONFIG_BYTES) | crc32 u32
 //! record:  tag u8 | len u8 | payload (len bytes) | crc32 u32 (of tag, len and payload)
-//!   'T' tick  (30): seq u32 | gravity 3 x f32 | status u8 | mode u8 | theta bits u32 |
-//!                   commands digest u64
+//!   'T' tick  (38): seq u32 | time_us u64 | gravity 3 x f32 | status u8 | mode u8 |
+//!                   theta bits u32 | commands digest u64
 //!   'M' mode   (9): tick u64 | mode u8                      (a mode change)
 //!   'S' sync  (12): "RLVRSYNC" | records so far u32         (every SYNC_EVERY records)
 //!   'E' end   (20): ticks u64 | records u32 | output digest u64
@@ -36,7 +36,7 @@ pub const MAGIC: [u8; 8] = *b"RLVRTRC1";
 /// Format version this code writes and reads.
 pub const VERSION: u16 = 1;
 /// Bytes of the encoded [`ControllerConfig`] in the header.
-pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 8 * 4;
+pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 8 * 4 + 4;
 /// Bytes of the header.
 pub const HEADER_BYTES: usize = 8 + 2 + 2 + 1 + CONFIG_BYTES + 4;
 /// A sync marker is written before every this many records (so corruption loses at most
@@ -44,8 +44,10 @@ pub const HEADER_BYTES: usize = 8 + 2 + 2 + 1 + CONFIG_BYTES + 4;
 pub const SYNC_EVERY: u32 = 256;
 /// The marker's payload begins with these bytes.
 pub const SYNC_MAGIC: [u8; 8] = *b"RLVRSYNC";
-/// Largest encoded record (a tick: 2 + 30 + 4 bytes).
-pub const MAX_RECORD_BYTES: usize = 2 + 30 + 4;
+/// Largest encoded record (a tick: 2 + 38 + 4 bytes).
+pub const MAX_RECORD_BYTES: usize = 2 + TICK_PAYLOAD + 4;
+/// Payload bytes of a tick record.
+const TICK_PAYLOAD: usize = 38;
 /// Room a caller must offer [`TraceEncoder::record`]: a record plus a sync marker.
 pub const MAX_WRITE_BYTES: usize = MAX_RECORD_BYTES + 2 + 12 + 4;
 
@@ -189,7 +191,7 @@ impl TraceEncoder {
     pub fn record(&mut self, record: &Record, out: &mut [u8]) -> Result<usize, BufferTooSmall> {
         let sync = self.records.is_multiple_of(SYNC_EVERY);
         let (tag, payload_len) = match record {
-            Record::Tick(_) => (TAG_TICK, 30),
+            Record::Tick(_) => (TAG_TICK, TICK_PAYLOAD),
             Record::Mode { .. } => (TAG_MODE, 9),
             Record::End { .. } => (TAG_END, 20),
         };
@@ -208,6 +210,7 @@ impl TraceEncoder {
         match record {
             Record::Tick(t) => {
                 w.put(&t.frame.seq.to_le_bytes());
+                w.put(&t.frame.time_us.to_le_bytes());
                 for g in t.frame.gravity_head {
                     w.put(&g.to_bits().to_le_bytes());
                 }
@@ -274,6 +277,7 @@ fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
     ] {
         w.put(&v.to_bits().to_le_bytes());
     }
+    w.put(&c.frozen_after_ticks.to_le_bytes());
 }
 
 fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
@@ -289,7 +293,8 @@ fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
         label_tolerance_rad: r.f32()?,
         region_move_tolerance_rad: r.f32()?,
     };
-    Some(ControllerConfig { seed, drift, learning })
+    let frozen_after_ticks = r.u32()?;
+    Some(ControllerConfig { seed, drift, learning, frozen_after_ticks })
 }
 
 /// What is wrong with a trace, and where.
@@ -441,7 +446,7 @@ impl<'a> TraceReader<'a> {
         let tag = *self.bytes.get(pos).ok_or(truncated)?;
         let len = *self.bytes.get(pos + 1).ok_or(truncated)? as usize;
         let expected = match tag {
-            TAG_TICK => 30,
+            TAG_TICK => TICK_PAYLOAD,
             TAG_MODE => 9,
             TAG_SYNC => 12,
             TAG_END => 20,
@@ -465,6 +470,7 @@ impl<'a> TraceReader<'a> {
         let record = match tag {
             TAG_TICK => {
                 let seq = r.u32().ok_or(corrupt)?;
+                let time_us = r.u64().ok_or(corrupt)?;
                 let gravity_head =
                     [r.f32().ok_or(corrupt)?, r.f32().ok_or(corrupt)?, r.f32().ok_or(corrupt)?];
                 let status = r.u8().ok_or(corrupt)?;
@@ -479,7 +485,7 @@ impl<'a> TraceReader<'a> {
                 };
                 let commands_digest = r.u64().ok_or(corrupt)?;
                 Some(Record::Tick(TickRecord {
-                    frame: SensorFrame { seq, gravity_head },
+                    frame: SensorFrame { seq, time_us, gravity_head },
                     fault,
                     mode,
                     theta,
@@ -615,7 +621,11 @@ mod tests {
 
     fn tick(seq: u32) -> Record {
         Record::Tick(TickRecord {
-            frame: SensorFrame { seq, gravity_head: [-9.81, seq as f32 * 1e-3, 0.25] },
+            frame: SensorFrame {
+                seq,
+                time_us: seq as u64 * 20_000,
+                gravity_head: [-9.81, seq as f32 * 1e-3, 0.25],
+            },
             fault: if seq % 7 == 3 { Some(Fault::NonFinite) } else { None },
             mode: Mode::Explore,
             theta: if seq % 7 == 3 { None } else { Some(seq as f32 * 1e-4) },
@@ -740,7 +750,7 @@ mod tests {
 
         /// Flipping any byte of a trace is detected (as a header or record error).
         #[test]
-        fn any_flip_is_detected(at in 0usize..(HEADER_BYTES + 40 * 36), bit in 0u8..8) {
+        fn any_flip_is_detected(at in 0usize..(HEADER_BYTES + 40 * MAX_RECORD_BYTES), bit in 0u8..8) {
             let mut bytes = encode(40, true);
             bytes[at] ^= 1 << bit;
             match TraceReader::new(&bytes) {

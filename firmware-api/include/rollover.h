@@ -12,7 +12,7 @@
 #define ROLLOVER_MUSCLES 146
 
 // Number of fault kinds `rollover_fault_counters` reports.
-#define ROLLOVER_FAULT_KINDS 5
+#define ROLLOVER_FAULT_KINDS 7
 
 // Result codes of the C ABI (`int32_t`). 0 is success, positive codes are a rejected sensor
 // frame (the safe command was written), negative codes are errors of the call itself (nothing
@@ -34,6 +34,11 @@ enum RolloverStatus
   ROLLOVER_STATUS_FAULT_SEQUENCE_GAP = 4,
   // A frame was repeated (`Fault::SequenceRepeat`).
   ROLLOVER_STATUS_FAULT_SEQUENCE_REPEAT = 5,
+  // The frame was more than 5 ms off its 20 ms slot: a late tick (`Fault::Overrun`).
+  ROLLOVER_STATUS_FAULT_OVERRUN = 6,
+  // The gravity vector has not changed for the configured number of frames
+  // (`Fault::Frozen`).
+  ROLLOVER_STATUS_FAULT_FROZEN = 7,
   // A pointer argument was null.
   ROLLOVER_STATUS_ERR_NULL = -1,
   // `rollover_tick` (or a query) before a successful `rollover_init`.
@@ -64,12 +69,18 @@ typedef struct RolloverConfig {
   float drift;
   // sigma, the step deviation in command units (> 0; the paper: 0.1).
   float sigma;
+  // Frames with a bit-identical gravity vector before the sensor counts as frozen
+  // (0 = never; 1 is refused; the default of the Rust API is 25).
+  uint32_t frozen_after_ticks;
 } RolloverConfig;
 
 // One sensor frame, every 20 ms.
 typedef struct RolloverSensorFrame {
   // Sequence number, +1 per tick (wrapping).
   uint32_t seq;
+  // Sampling time in microseconds on the plant's clock; due every 20,000 us, a frame more
+  // than 5,000 us off its slot is a late tick (overrun).
+  uint64_t time_us;
   // Gravity in the head frame: x anterior (out of the face), y left, z cranial. Any unit.
   float gravity_head[3];
 } RolloverSensorFrame;
@@ -113,7 +124,8 @@ int32_t rollover_init(const struct RolloverConfig *config);
 int32_t rollover_tick(const struct RolloverSensorFrame *frame, struct RolloverCommandFrame *out);
 
 // Copies the fault counters (rejected frames per kind, in `Fault` code order: non-finite,
-// zero gravity, axis-aligned, sequence gap, sequence repeat) into `out[0..len]`.
+// zero gravity, axis-aligned, sequence gap, sequence repeat, overrun, frozen) into
+// `out[0..ROLLOVER_FAULT_KINDS]`.
 //
 // Returns 0, or `ROLLOVER_STATUS_ERR_NULL`, `ROLLOVER_STATUS_ERR_BUFFER_TOO_SMALL` (len <
 // `ROLLOVER_FAULT_KINDS`), `ROLLOVER_STATUS_ERR_NOT_INITIALIZED`, `ROLLOVER_STATUS_ERR_BUSY`.

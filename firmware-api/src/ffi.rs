@@ -16,7 +16,7 @@ use rollover_core::{ControllerConfig, DriftParams, Fault, SensorFrame};
 /// Number of muscles of every command frame (equals `rollover_core::MUSCLES`).
 pub const ROLLOVER_MUSCLES: usize = 146;
 /// Number of fault kinds `rollover_fault_counters` reports.
-pub const ROLLOVER_FAULT_KINDS: usize = 5;
+pub const ROLLOVER_FAULT_KINDS: usize = 7;
 
 const _: () = assert!(ROLLOVER_MUSCLES == MUSCLES);
 const _: () = assert!(ROLLOVER_FAULT_KINDS == Fault::COUNT);
@@ -34,6 +34,9 @@ pub struct RolloverConfig {
     pub drift: f32,
     /// sigma, the step deviation in command units (> 0; the paper: 0.1).
     pub sigma: f32,
+    /// Frames with a bit-identical gravity vector before the sensor counts as frozen
+    /// (0 = never; 1 is refused; the default of the Rust API is 25).
+    pub frozen_after_ticks: u32,
 }
 
 /// One sensor frame, every 20 ms.
@@ -42,6 +45,9 @@ pub struct RolloverConfig {
 pub struct RolloverSensorFrame {
     /// Sequence number, +1 per tick (wrapping).
     pub seq: u32,
+    /// Sampling time in microseconds on the plant's clock; due every 20,000 us, a frame more
+    /// than 5,000 us off its slot is a late tick (overrun).
+    pub time_us: u64,
     /// Gravity in the head frame: x anterior (out of the face), y left, z cranial. Any unit.
     pub gravity_head: [f32; 3],
 }
@@ -134,7 +140,13 @@ pub unsafe extern "C" fn rollover_init(config: *const RolloverConfig) -> i32 {
         return Status::ErrNull as i32;
     };
     let drift = DriftParams { interval_s: c.interval_s, drift: c.drift, sigma: c.sigma };
-    SLOT.init(ControllerConfig { seed: c.seed, drift, ..ControllerConfig::default() }) as i32
+    let config = ControllerConfig {
+        seed: c.seed,
+        drift,
+        frozen_after_ticks: c.frozen_after_ticks,
+        ..ControllerConfig::default()
+    };
+    SLOT.init(config) as i32
 }
 
 /// One 20 ms tick: reads `frame`, writes the commands to `out`.
@@ -155,7 +167,8 @@ pub unsafe extern "C" fn rollover_tick(
     let (Some(frame), Some(out)) = (unsafe { frame.as_ref() }, unsafe { out.as_mut() }) else {
         return Status::ErrNull as i32;
     };
-    let sensor = SensorFrame { seq: frame.seq, gravity_head: frame.gravity_head };
+    let sensor =
+        SensorFrame { seq: frame.seq, time_us: frame.time_us, gravity_head: frame.gravity_head };
     let result = SLOT.with(|c| {
         let command = c.tick(&sensor);
         let status = Status::from_fault(command.fault) as i32;
@@ -170,7 +183,8 @@ pub unsafe extern "C" fn rollover_tick(
 }
 
 /// Copies the fault counters (rejected frames per kind, in `Fault` code order: non-finite,
-/// zero gravity, axis-aligned, sequence gap, sequence repeat) into `out[0..len]`.
+/// zero gravity, axis-aligned, sequence gap, sequence repeat, overrun, frozen) into
+/// `out[0..ROLLOVER_FAULT_KINDS]`.
 ///
 /// Returns 0, or `ROLLOVER_STATUS_ERR_NULL`, `ROLLOVER_STATUS_ERR_BUFFER_TOO_SMALL` (len <
 /// `ROLLOVER_FAULT_KINDS`), `ROLLOVER_STATUS_ERR_NOT_INITIALIZED`, `ROLLOVER_STATUS_ERR_BUSY`.

@@ -46,6 +46,11 @@ pub enum Status {
     FaultSequenceGap = 4,
     /// A frame was repeated (`Fault::SequenceRepeat`).
     FaultSequenceRepeat = 5,
+    /// The frame was more than 5 ms off its 20 ms slot: a late tick (`Fault::Overrun`).
+    FaultOverrun = 6,
+    /// The gravity vector has not changed for the configured number of frames
+    /// (`Fault::Frozen`).
+    FaultFrozen = 7,
     /// A pointer argument was null.
     ErrNull = -1,
     /// `rollover_tick` (or a query) before a successful `rollover_init`.
@@ -68,6 +73,8 @@ impl Status {
             Some(Fault::AxisAligned) => Status::FaultAxisAligned,
             Some(Fault::SequenceGap) => Status::FaultSequenceGap,
             Some(Fault::SequenceRepeat) => Status::FaultSequenceRepeat,
+            Some(Fault::Overrun) => Status::FaultOverrun,
+            Some(Fault::Frozen) => Status::FaultFrozen,
         }
     }
 }

@@ -18,6 +18,7 @@ use crate::ffi::{
 };
 use crate::{ControllerConfig, DriftParams, FrameDigest, Mode, SensorFrame, Status};
 use core::f32::consts::TAU;
+use rollover_core::config::TICK_US;
 use rollover_core::trace::{
     HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder, TraceHeader,
     commands_digest,
@@ -90,7 +91,11 @@ impl ToyPlant {
     /// The current sensor frame (head frame: theta = atan2(g_y, g_x)).
     pub fn frame(&self) -> RolloverSensorFrame {
         let (s, c) = (libm::sinf(self.theta), libm::cosf(self.theta));
-        RolloverSensorFrame { seq: self.seq, gravity_head: [G * c, G * s, 0.3] }
+        RolloverSensorFrame {
+            seq: self.seq,
+            time_us: self.seq as u64 * TICK_US,
+            gravity_head: [G * c, G * s, 0.3],
+        }
     }
 
     /// theta in radians, [0, 2 pi).
@@ -141,16 +146,28 @@ enum Injection {
     AxisAligned,
     Drop,
     Duplicate,
+    Late,
+    Freeze,
 }
 
-const INJECTIONS: [Injection; 6] = [
+const INJECTIONS: [Injection; 8] = [
     Injection::NaN,
     Injection::Infinity,
     Injection::Zero,
     Injection::AxisAligned,
     Injection::Drop,
     Injection::Duplicate,
+    Injection::Late,
+    Injection::Freeze,
 ];
+
+/// Ticks a frozen sensor repeats its last vector: the controller rejects the frames from the
+/// `frozen_after_ticks`-th identical one on.
+const FREEZE_TICKS: u32 = 30;
+/// The scenario's frozen-sensor threshold (the Rust API's default).
+const FROZEN_AFTER: u32 = 25;
+/// How late an injected late frame is, in microseconds (the tolerance is 5,000).
+const LATE_BY_US: u64 = 8_000;
 
 /// Runs the scenario through the C ABI (`rollover_init`, `rollover_tick`,
 /// `rollover_fault_counters`) on the process's single static controller.
@@ -179,6 +196,7 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         interval_s: 0.02,
         drift: 0.02,
         sigma: 0.1,
+        frozen_after_ticks: FROZEN_AFTER,
     });
     // SAFETY: `config` is a valid, live RolloverConfig.
     let status = unsafe { rollover_init(&config) };
@@ -198,6 +216,7 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
                 drift: config.drift,
                 sigma: config.sigma,
             },
+            frozen_after_ticks: config.frozen_after_ticks,
             ..ControllerConfig::default()
         },
     };
@@ -212,9 +231,22 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, mode: 0, activation: [0.0; 146] };
     let mut frame = plant.frame();
     let mut previous = frame;
+    let mut frozen: Option<([f32; 3], u32)> = None;
     for t in 1..=SCENARIO_TICKS {
         let mut sent = frame;
         let mut duplicate = false;
+        if let Some((gravity, since)) = frozen {
+            if t - since < FREEZE_TICKS {
+                sent.gravity_head = gravity;
+                if t - since + 1 >= FROZEN_AFTER
+                    && let Some(n) = report.injected.get_mut(Status::FaultFrozen as usize - 1)
+                {
+                    *n += 1;
+                }
+            } else {
+                frozen = None;
+            }
+        }
         if t.is_multiple_of(INJECT_EVERY) {
             let kind = INJECTIONS[((t / INJECT_EVERY) as usize - 1) % INJECTIONS.len()];
             let code = match kind {
@@ -247,8 +279,20 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
                     duplicate = true;
                     Status::FaultSequenceRepeat
                 }
+                Injection::Late => {
+                    sent.time_us += LATE_BY_US;
+                    Status::FaultOverrun
+                }
+                Injection::Freeze => {
+                    // From here the sensor repeats this vector for FREEZE_TICKS frames; the
+                    // faults are counted above as they come due.
+                    frozen = Some((sent.gravity_head, t));
+                    Status::Ok
+                }
             };
-            if let Some(n) = report.injected.get_mut(code as usize - 1) {
+            if code != Status::Ok
+                && let Some(n) = report.injected.get_mut(code as usize - 1)
+            {
                 *n += 1;
             }
         }
@@ -266,7 +310,11 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         let theta = (out.status == 0).then_some(out.theta_rad);
         outputs.absorb(&command, theta);
         let tick = TickRecord {
-            frame: SensorFrame { seq: sent.seq, gravity_head: sent.gravity_head },
+            frame: SensorFrame {
+                seq: sent.seq,
+                time_us: sent.time_us,
+                gravity_head: sent.gravity_head,
+            },
             fault,
             mode: u8::try_from(out.mode).ok().and_then(Mode::from_code).unwrap_or(Mode::Explore),
             theta,

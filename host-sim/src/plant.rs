@@ -381,7 +381,12 @@ impl InfantPlant {
     /// The sensor frame of the current state (sequence number of the last tick, 0 before the
     /// first).
     pub fn sense(&self) -> SensorFrame {
-        SensorFrame { seq: self.seq, gravity_head: self.gravity_head() }
+        // The plant's clock: frame n is sampled at n x 20 ms.
+        SensorFrame {
+            seq: self.seq,
+            time_us: self.seq as u64 * rollover_core::config::TICK_US,
+            gravity_head: self.gravity_head(),
+        }
     }
 
     /// Gravity in the head frame (x anterior, y left, z cranial), m/s^2.

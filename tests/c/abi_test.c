@@ -11,15 +11,17 @@ static int failures = 0;
 
 int main(void) {
     RolloverCommandFrame out;
-    RolloverSensorFrame frame = { 0, { -9.81f, 0.0f, 0.0f } };
+    RolloverSensorFrame frame = { 0, 0, { -9.81f, 0.0f, 0.0f } };
     uint32_t counts[ROLLOVER_FAULT_KINDS];
 
     CHECK(rollover_muscles() == ROLLOVER_MUSCLES, "muscles");
     CHECK(rollover_tick(&frame, &out) == ROLLOVER_STATUS_ERR_NOT_INITIALIZED, "tick before init");
     CHECK(rollover_init(NULL) == ROLLOVER_STATUS_ERR_NULL, "init null");
-    RolloverConfig bad = { 1, 0.02f, 0.02f, 0.0f };
+    RolloverConfig bad = { 1, 0.02f, 0.02f, 0.0f, 25 };
     CHECK(rollover_init(&bad) == ROLLOVER_STATUS_ERR_CONFIG, "init sigma 0");
-    RolloverConfig config = { 1, 0.02f, 0.02f, 0.1f };
+    RolloverConfig frozen_one = { 1, 0.02f, 0.02f, 0.1f, 1 };
+    CHECK(rollover_init(&frozen_one) == ROLLOVER_STATUS_ERR_CONFIG, "init frozen_after_ticks 1");
+    RolloverConfig config = { 1, 0.02f, 0.02f, 0.1f, 25 };
     CHECK(rollover_init(&config) == ROLLOVER_STATUS_OK, "init");
     CHECK(rollover_tick(NULL, &out) == ROLLOVER_STATUS_ERR_NULL, "tick null frame");
     CHECK(rollover_tick(&frame, NULL) == ROLLOVER_STATUS_ERR_NULL, "tick null out");
@@ -28,12 +30,17 @@ int main(void) {
     uint32_t fold = 0;
     for (uint32_t seq = 0; seq < 1000; seq++) {
         frame.seq = seq;
+        /* on its 20 ms slot, except frame 700, 8 ms late */
+        frame.time_us = (uint64_t)seq * 20000u + (seq == 700 ? 8000u : 0u);
         frame.gravity_head[0] = -9.81f;
+        /* sensor-like noise along the head axis: theta is unchanged, the sensor not frozen */
+        frame.gravity_head[2] = (float)(seq % 8) * 1e-3f;
         if (seq == 500) frame.gravity_head[0] = NAN;
         int32_t status = rollover_tick(&frame, &out);
-        if (seq == 500) {
-            CHECK(status == ROLLOVER_STATUS_FAULT_NON_FINITE, "NaN frame status");
-            CHECK(out.theta_rad == -1.0f, "NaN frame theta");
+        if (seq == 500 || seq == 700) {
+            CHECK(status == (seq == 500 ? ROLLOVER_STATUS_FAULT_NON_FINITE : ROLLOVER_STATUS_FAULT_OVERRUN),
+                  "fault status");
+            CHECK(out.theta_rad == -1.0f, "fault frame theta");
             for (int i = 0; i < ROLLOVER_MUSCLES; i++) CHECK(out.activation[i] == 0.0f, "safe command");
         } else {
             CHECK(status == ROLLOVER_STATUS_OK, "tick status");
@@ -48,7 +55,8 @@ int main(void) {
         }
     }
     CHECK(rollover_fault_counters(counts, ROLLOVER_FAULT_KINDS) == ROLLOVER_STATUS_OK, "counters");
-    CHECK(counts[0] == 1 && counts[1] == 0 && counts[3] == 0, "counter values");
+    CHECK(counts[0] == 1 && counts[5] == 1 && counts[1] == 0 && counts[3] == 0 && counts[6] == 0,
+          "counter values");
     CHECK(rollover_ticks() == 1000, "ticks");
     printf("failures %d\nfold %08x\n", failures, fold);
     return failures == 0 ? 0 : 1;

@@ -16,7 +16,9 @@ fn rust_fold() -> u32 {
     let mut fold = 0u32;
     for seq in 0..1000u32 {
         let gx = if seq == 500 { f32::NAN } else { -9.81 };
-        let out = c.tick(&SensorFrame { seq, gravity_head: [gx, 0.0, 0.0] });
+        let time_us = seq as u64 * 20_000 + if seq == 700 { 8_000 } else { 0 };
+        let frame = SensorFrame { seq, time_us, gravity_head: [gx, 0.0, (seq % 8) as f32 * 1e-3] };
+        let out = c.tick(&frame);
         for (i, a) in out.activation.iter().enumerate() {
             fold ^= a.to_bits().wrapping_add((i as u32).wrapping_mul(2654435761)).wrapping_add(seq);
         }

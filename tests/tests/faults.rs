@@ -7,6 +7,7 @@
 //!   the density and the states only see valid theta).
 
 use proptest::prelude::*;
+use rollover_core::config::TICK_US;
 use rollover_core::{Controller, ControllerConfig, Fault, SensorFrame};
 
 const M: usize = 16;
@@ -16,9 +17,13 @@ fn controller() -> Box<Controller<M>> {
 }
 
 fn any_frame() -> impl Strategy<Value = SensorFrame> {
-    (any::<u32>(), any::<u32>(), any::<u32>(), any::<u32>()).prop_map(|(seq, x, y, z)| {
-        SensorFrame { seq, gravity_head: [f32::from_bits(x), f32::from_bits(y), f32::from_bits(z)] }
-    })
+    (any::<u32>(), any::<u64>(), any::<u32>(), any::<u32>(), any::<u32>()).prop_map(
+        |(seq, time_us, x, y, z)| SensorFrame {
+            seq,
+            time_us,
+            gravity_head: [f32::from_bits(x), f32::from_bits(y), f32::from_bits(z)],
+        },
+    )
 }
 
 /// A bad frame replacing nothing: it is inserted between two good ones.
@@ -43,7 +48,11 @@ fn any_bad() -> impl Strategy<Value = Bad> {
 
 fn good_frame(seq: u32) -> SensorFrame {
     let a = seq as f32 * 0.013;
-    SensorFrame { seq, gravity_head: [libm::cosf(a) * 9.81, libm::sinf(a) * 9.81, 0.4] }
+    SensorFrame {
+        seq,
+        time_us: seq as u64 * TICK_US,
+        gravity_head: [libm::cosf(a) * 9.81, libm::sinf(a) * 9.81, 0.4],
+    }
 }
 
 proptest! {
@@ -86,10 +95,10 @@ proptest! {
         for t in 0..ticks {
             for (_, bad) in inserts.iter().filter(|(at, _)| *at == t) {
                 let (frame, fault) = match bad {
-                    Bad::NaN => (SensorFrame { seq, gravity_head: [f32::NAN, 0.0, 0.0] }, Fault::NonFinite),
-                    Bad::Infinite => (SensorFrame { seq, gravity_head: [0.0, f32::INFINITY, 0.0] }, Fault::NonFinite),
-                    Bad::Zero => (SensorFrame { seq, gravity_head: [0.0; 3] }, Fault::ZeroGravity),
-                    Bad::AxisAligned => (SensorFrame { seq, gravity_head: [0.0, 0.0, 9.81] }, Fault::AxisAligned),
+                    Bad::NaN => (SensorFrame { seq, time_us: seq as u64 * TICK_US, gravity_head: [f32::NAN, 0.0, 0.0] }, Fault::NonFinite),
+                    Bad::Infinite => (SensorFrame { seq, time_us: seq as u64 * TICK_US, gravity_head: [0.0, f32::INFINITY, 0.0] }, Fault::NonFinite),
+                    Bad::Zero => (SensorFrame { seq, time_us: seq as u64 * TICK_US, gravity_head: [0.0; 3] }, Fault::ZeroGravity),
+                    Bad::AxisAligned => (SensorFrame { seq, time_us: seq as u64 * TICK_US, gravity_head: [0.0, 0.0, 9.81] }, Fault::AxisAligned),
                     Bad::Repeat => (good_frame(seq.wrapping_sub(1)), Fault::SequenceRepeat),
                 };
                 // A first frame cannot be a repeat of anything.
@@ -106,6 +115,7 @@ proptest! {
             let a = *clean.tick(&good_frame(t));
             let mut g = good_frame(t);
             g.seq = seq;
+            g.time_us = seq as u64 * TICK_US;
             let b = *faulty.tick(&g);
             seq += 1;
             prop_assert_eq!(b.fault, None, "tick {}", t);

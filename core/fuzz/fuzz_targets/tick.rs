@@ -1,4 +1,5 @@
-//! Arbitrary sensor frames (16 bytes each: seq, then gravity x, y, z as raw bits) through the
+//! Arbitrary sensor frames (16 bytes each: seq, then gravity x, y, z as raw bits; the frame
+//! time is the seq on its 20 ms slot, or 9 ms late when the seq is odd and its top bit set) through the
 //! controller: no panic; every output is either a valid exploration command (all in [0, 1])
 //! or the safe command (all 0) with a fault; the fault counters add up to the fault outputs.
 #![no_main]
@@ -17,8 +18,11 @@ fuzz_target!(|data: &[u8]| {
     let mut faults = 0u64;
     for chunk in data.chunks_exact(16) {
         let word = |i: usize| u32::from_le_bytes(chunk[i..i + 4].try_into().unwrap());
+        let seq = word(0);
+        let late = if seq & 0x8000_0001 == 0x8000_0001 { 9_000 } else { 0 };
         let frame = SensorFrame {
-            seq: word(0),
+            seq,
+            time_us: seq as u64 * 20_000 + late,
             gravity_head: [f32::from_bits(word(4)), f32::from_bits(word(8)), f32::from_bits(word(12))],
         };
         let out = *c.tick(&frame);

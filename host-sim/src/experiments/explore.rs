@@ -366,26 +366,16 @@ pub fn region_transitions(thetas: &[f32], peaks: &[Peak]) -> u64 {
     n
 }
 
+/// `faults` of summary.json: `total` and one count per [`Fault`] kind, by its name.
 #[derive(Serialize)]
-struct FaultSummary {
-    total: u64,
-    non_finite: u32,
-    zero_gravity: u32,
-    axis_aligned: u32,
-    sequence_gap: u32,
-    sequence_repeat: u32,
-}
+struct FaultSummary(std::collections::BTreeMap<&'static str, u64>);
 
 impl From<FaultCounters> for FaultSummary {
     fn from(f: FaultCounters) -> Self {
-        Self {
-            total: f.total(),
-            non_finite: f.get(Fault::NonFinite),
-            zero_gravity: f.get(Fault::ZeroGravity),
-            axis_aligned: f.get(Fault::AxisAligned),
-            sequence_gap: f.get(Fault::SequenceGap),
-            sequence_repeat: f.get(Fault::SequenceRepeat),
-        }
+        let mut m: std::collections::BTreeMap<&'static str, u64> =
+            Fault::ALL.iter().map(|&k| (k.name(), f.get(k) as u64)).collect();
+        m.insert("total", f.total());
+        Self(m)
     }
 }
 
