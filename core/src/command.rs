@@ -161,7 +161,11 @@ impl<const M: usize> RandomWalkDrift<M> {
 
     /// The state that regenerates every command after this point.
     pub fn snapshot(&self) -> GeneratorSnapshot<M> {
-        GeneratorSnapshot { rng_state: self.rng.state(), commands: self.commands, phase: self.phase }
+        GeneratorSnapshot {
+            rng_state: self.rng.state(),
+            commands: self.commands,
+            phase: self.phase,
+        }
     }
 
     /// Returns to a snapshot: the following [`step`](Self::step)s repeat, bit for bit, the
@@ -169,7 +173,7 @@ impl<const M: usize> RandomWalkDrift<M> {
     pub fn restore(&mut self, snapshot: &GeneratorSnapshot<M>) {
         self.rng = CoreRng::from_seed(snapshot.rng_state);
         self.commands = snapshot.commands;
-        self.phase = snapshot.phase % self.hold_ticks;
+        self.phase = snapshot.phase % self.hold_ticks.max(1);
     }
 }
 

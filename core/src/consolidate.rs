@@ -99,6 +99,17 @@ impl core::fmt::Display for ConsolidationError {
 
 impl core::error::Error for ConsolidationError {}
 
+fn check(config: &ConsolidationConfig, params: &DriftParams) -> Result<(), ConsolidationError> {
+    config.fisher.validate().map_err(ConsolidationError::Fisher)?;
+    let ok = config.contribution > 0.0
+        && config.contribution <= 1.0
+        && (0.0..=1.0).contains(&config.rest_command)
+        && config.min_successes >= 1
+        && config.min_failures >= 1
+        && params.validate().is_ok();
+    if ok { Ok(()) } else { Err(ConsolidationError::Config) }
+}
+
 /// How one transition ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TransitionStatus {
@@ -155,6 +166,8 @@ pub struct ConsolidationStats {
     pub total_ops: u64,
 }
 
+// One `Stage` exists at a time and there is no heap to box the larger variant into.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 enum Stage<const M: usize> {
     /// The Fisher map in progress.
@@ -223,6 +236,20 @@ impl<const M: usize> Consolidation<M> {
             stats: ConsolidationStats::default(),
             error: None,
         })
+    }
+
+    /// Replaces the configuration in place (no large value on the stack) and
+    /// [`restart`](Self::restart)s.
+    pub fn configure(
+        &mut self,
+        config: ConsolidationConfig,
+        params: DriftParams,
+    ) -> Result<(), ConsolidationError> {
+        check(&config, &params)?;
+        self.config = config;
+        self.params = params;
+        self.restart();
+        Ok(())
     }
 
     /// Forgets every result; the next [`work`](Self::work) starts over.

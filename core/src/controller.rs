@@ -24,8 +24,11 @@
 //! measured cost).
 
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
-use crate::config::TICK_US;
+use crate::config::{MAX_CHAIN_STEPS, TICK_US};
+use crate::consolidate::{Consolidation, ConsolidationConfig, ConsolidationError};
 use crate::density::{DensityLearner, LearningConfig, LearningError};
+use crate::executor::{ExecError, Executor, ExecutorConfig, Sensed};
+use crate::fisher::FisherWorkspace;
 use crate::memory::TransitionMemory;
 use crate::sense::{Fault, FaultCounters, OVERRUN_TOLERANCE_US, SensorFrame, head_direction};
 use crate::states::StableStates;
@@ -45,6 +48,17 @@ pub struct ControllerConfig {
     /// its last bits every sample. 0 disables the check (for synthetic, noise-free frames);
     /// 1 would reject every frame and is an error.
     pub frozen_after_ticks: u32,
+    /// Valid exploration ticks after which the controller consolidates by itself; 0 (the
+    /// default) explores until a [`Request::Consolidate`].
+    pub explore_ticks: u64,
+    /// Fisher-map and primitive parameters (contribution C, regularisation, minimum trials).
+    pub consolidation: ConsolidationConfig,
+    /// Work budget of one consolidation slice per tick, in the Fisher map's operation units
+    /// (multiply-adds; module `fisher`). Default 4,000: a slice of at most 7,300 operations
+    /// (the budget plus one indivisible unit). Must be > 0.
+    pub consolidation_ops_per_tick: u32,
+    /// Dwell and timeouts of the executor.
+    pub executor: ExecutorConfig,
 }
 
 impl Default for ControllerConfig {
@@ -54,6 +68,10 @@ impl Default for ControllerConfig {
             drift: DriftParams::PAPER,
             learning: LearningConfig::default(),
             frozen_after_ticks: 25,
+            explore_ticks: 0,
+            consolidation: ConsolidationConfig::default(),
+            consolidation_ops_per_tick: 4_000,
+            executor: ExecutorConfig::default(),
         }
     }
 }
@@ -67,6 +85,10 @@ pub enum ConfigError {
     Learning(LearningError),
     /// `frozen_after_ticks` is 1 (every frame would be "frozen").
     FrozenAfterTicks,
+    /// `consolidation_ops_per_tick` is 0.
+    ConsolidationBudget,
+    /// The consolidation parameters are invalid.
+    Consolidation(ConsolidationError),
 }
 
 impl core::fmt::Display for ConfigError {
@@ -75,6 +97,8 @@ impl core::fmt::Display for ConfigError {
             Self::Drift(e) => write!(f, "invalid random walk: {e}"),
             Self::Learning(e) => write!(f, "invalid learning parameters: {e}"),
             Self::FrozenAfterTicks => write!(f, "frozen_after_ticks must be 0 (off) or >= 2"),
+            Self::ConsolidationBudget => write!(f, "consolidation_ops_per_tick must be > 0"),
+            Self::Consolidation(e) => write!(f, "invalid consolidation parameters: {e:?}"),
         }
     }
 }
@@ -97,19 +121,106 @@ impl From<LearningError> for ConfigError {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Mode {
-    /// Random-walk exploration (paper, section 3.2).
+    /// Random-walk exploration (paper, section 3.2): the generator drives the muscles, the
+    /// density, the states and the memory learn.
     Explore = 0,
+    /// Fisher maps and primitives are computed from the memory (paper, section 3.4.1), a
+    /// bounded slice per tick; the muscles get the safe command and nothing learns.
+    Consolidate = 1,
+    /// Resting: the safe command, nothing learns; primitives (if any) are ready to play.
+    Rest = 2,
+    /// The executor plays a chain of primitives (paper, section 3.4.2, Fig. 15-16).
+    Execute = 3,
 }
 
 impl Mode {
+    /// Every mode, in code order.
+    pub const ALL: [Mode; 4] = [Mode::Explore, Mode::Consolidate, Mode::Rest, Mode::Execute];
+
     /// The mode with this code (`mode as u8`), for decoders of traces and the C ABI.
     pub const fn from_code(code: u8) -> Option<Mode> {
         match code {
             0 => Some(Mode::Explore),
+            1 => Some(Mode::Consolidate),
+            2 => Some(Mode::Rest),
+            3 => Some(Mode::Execute),
             _ => None,
         }
     }
+
+    /// A stable lower-case name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Mode::Explore => "explore",
+            Mode::Consolidate => "consolidate",
+            Mode::Rest => "rest",
+            Mode::Execute => "execute",
+        }
+    }
 }
+
+/// A chain of stable states to visit with primitives: labels (0 = A), e.g. C, B, C plays CtoB
+/// then BtoC. 2 to [`MAX_CHAIN_STEPS`] + 1 labels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Chain {
+    labels: [u8; MAX_CHAIN_STEPS + 1],
+    len: u8,
+}
+
+impl Chain {
+    /// The chain visiting `labels` in order, or `None` for fewer than 2 or more than
+    /// [`MAX_CHAIN_STEPS`] + 1 labels.
+    pub fn new(labels: &[u8]) -> Option<Self> {
+        if labels.len() < 2 || labels.len() > MAX_CHAIN_STEPS + 1 {
+            return None;
+        }
+        let mut c = Self { labels: [0; MAX_CHAIN_STEPS + 1], len: labels.len() as u8 };
+        c.labels.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
+        Some(c)
+    }
+
+    /// The labels.
+    pub fn labels(&self) -> &[u8] {
+        self.labels.get(..self.len as usize).unwrap_or(&[])
+    }
+}
+
+/// What the caller (a supervisor, a host tool, a firmware's command line) asks the
+/// controller to do. Requests take effect before the next tick and are recorded in traces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Request {
+    /// Go back to exploring (learning resumes where it stopped).
+    Explore,
+    /// Compute the Fisher maps and primitives of every transition with enough trials.
+    Consolidate,
+    /// Rest (safe command).
+    Rest,
+    /// Play the chain with the primitives made by the last consolidation.
+    Execute(Chain),
+}
+
+/// Why a [`Request`] was refused (the mode is unchanged).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RequestError {
+    /// Execution was asked for before any consolidation finished.
+    NotConsolidated,
+    /// The chain cannot be played (a missing primitive, a bad length).
+    Chain(ExecError),
+    /// Consolidation cannot start (its configuration is invalid).
+    Consolidation(ConsolidationError),
+}
+
+impl core::fmt::Display for RequestError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NotConsolidated => write!(f, "no primitives yet: consolidate first"),
+            Self::Chain(e) => write!(f, "cannot play the chain: {e}"),
+            Self::Consolidation(e) => write!(f, "cannot consolidate: {e:?}"),
+        }
+    }
+}
+
+impl core::error::Error for RequestError {}
 
 /// The commands for one tick, answering one [`SensorFrame`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -132,8 +243,9 @@ impl<const M: usize> CommandFrame<M> {
 
 /// The rollover controller for `M` muscles.
 ///
-/// About 150 KB at M = 146, most of it the transition memory (see [`crate::memory`]); a
-/// firmware should keep it in a `static`, not on a small stack.
+/// About 400 KB at M = 146: the transition memory (133 KB, [`crate::memory`]) and the Fisher
+/// workspace (222 KB, [`crate::fisher`]) dominate. A firmware keeps it in a `static`, a host
+/// in a `Box`, never on a small stack.
 #[derive(Clone, Debug)]
 pub struct Controller<const M: usize> {
     config: ControllerConfig,
@@ -141,6 +253,13 @@ pub struct Controller<const M: usize> {
     density: DensityLearner,
     states: StableStates,
     memory: TransitionMemory<M>,
+    consolidation: Consolidation<M>,
+    workspace: FisherWorkspace<M>,
+    executor: Executor<M>,
+    /// Whether a consolidation finished since the last exploration (primitives can play).
+    consolidated: bool,
+    /// Ticks spent exploring (valid frames), for [`ControllerConfig::explore_ticks`].
+    explored: u64,
     output: CommandFrame<M>,
     faults: FaultCounters,
     /// Sequence number of the last frame that was not a repeat.
@@ -165,6 +284,11 @@ impl<const M: usize> Controller<M> {
         if config.frozen_after_ticks == 1 {
             return Err(ConfigError::FrozenAfterTicks);
         }
+        if config.consolidation_ops_per_tick == 0 {
+            return Err(ConfigError::ConsolidationBudget);
+        }
+        let consolidation = Consolidation::new(config.consolidation, config.drift)
+            .map_err(ConfigError::Consolidation)?;
         log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
         Ok(Self {
             config,
@@ -172,6 +296,11 @@ impl<const M: usize> Controller<M> {
             density,
             states: StableStates::new(&config.learning),
             memory: TransitionMemory::new(&config.learning),
+            consolidation,
+            workspace: FisherWorkspace::new(),
+            executor: Executor::new(config.executor),
+            consolidated: false,
+            explored: 0,
             output: CommandFrame::safe(0, None),
             faults: FaultCounters::default(),
             last_seq: None,
@@ -194,23 +323,117 @@ impl<const M: usize> Controller<M> {
         match self.accept(frame) {
             Ok(theta) => {
                 self.theta = Some(theta);
-                self.memory.observe(self.ticks, theta, &self.states, &self.generator);
-                let commands = self.generator.step();
-                self.output.activation = *commands;
                 self.output.fault = None;
-                self.learn(theta);
+                match self.mode {
+                    Mode::Explore => self.explore(theta),
+                    Mode::Consolidate => self.consolidate(),
+                    Mode::Rest => self.output.activation = [0.0; M],
+                    Mode::Execute => self.execute(Some(theta)),
+                }
             }
             Err(fault) => {
-                self.memory.fault(self.ticks, &self.states);
+                if self.mode == Mode::Explore {
+                    self.memory.fault(self.ticks, &self.states);
+                }
                 self.faults.record(fault);
                 log::warn!("tick {}: frame {} rejected: {}", self.ticks, frame.seq, fault);
                 self.theta = None;
+                if self.mode == Mode::Execute {
+                    // A fault aborts the chain (reported as such); then rest.
+                    self.execute(None);
+                }
                 self.output.activation = [0.0; M];
                 self.output.fault = Some(fault);
             }
         }
         self.output.seq = frame.seq;
         &self.output
+    }
+
+    /// Takes a request; it applies from the next tick. Refused requests change nothing.
+    pub fn request(&mut self, request: Request) -> Result<(), RequestError> {
+        match request {
+            Request::Explore => {
+                self.consolidated = false;
+                self.executor.stop();
+                self.set_mode(Mode::Explore);
+            }
+            Request::Consolidate => self.begin_consolidation(),
+            Request::Rest => {
+                self.executor.stop();
+                self.set_mode(Mode::Rest);
+            }
+            Request::Execute(chain) => {
+                if !self.consolidated {
+                    return Err(RequestError::NotConsolidated);
+                }
+                self.executor
+                    .start_sequence(self.consolidation.library(), chain.labels())
+                    .map_err(RequestError::Chain)?;
+                self.set_mode(Mode::Execute);
+            }
+        }
+        Ok(())
+    }
+
+    fn set_mode(&mut self, mode: Mode) {
+        if mode != self.mode {
+            log::info!("tick {}: mode {} -> {}", self.ticks, self.mode.name(), mode.name());
+            self.mode = mode;
+        }
+    }
+
+    fn begin_consolidation(&mut self) {
+        self.consolidation.restart();
+        self.consolidated = false;
+        self.executor.stop();
+        self.set_mode(Mode::Consolidate);
+    }
+
+    /// Explore mode: memory, generator, learning; consolidation when the exploration time of
+    /// the configuration is over.
+    fn explore(&mut self, theta: f32) {
+        self.memory.observe(self.ticks, theta, &self.states, &self.generator);
+        let commands = self.generator.step();
+        self.output.activation = *commands;
+        self.learn(theta);
+        self.explored += 1;
+        if self.config.explore_ticks > 0 && self.explored >= self.config.explore_ticks {
+            self.begin_consolidation();
+        }
+    }
+
+    /// Consolidate mode: one bounded slice; Rest when every transition is done (or on error).
+    fn consolidate(&mut self) {
+        self.output.activation = [0.0; M];
+        let budget = self.config.consolidation_ops_per_tick;
+        match self.consolidation.work(&mut self.workspace, &self.memory, &self.states, budget) {
+            Ok(p) if p.done => {
+                self.consolidated = true;
+                log::info!(
+                    "tick {}: consolidation done: {} primitives",
+                    self.ticks,
+                    self.consolidation.library().len()
+                );
+                self.set_mode(Mode::Rest);
+            }
+            Ok(_) => {}
+            Err(e) => {
+                log::warn!("tick {}: consolidation failed: {:?}", self.ticks, e);
+                self.set_mode(Mode::Rest);
+            }
+        }
+    }
+
+    /// Execute mode: the executor's commands; Rest when the chain is over.
+    fn execute(&mut self, theta: Option<f32>) {
+        let sensed = Sensed::from_theta(&self.states, theta);
+        if let Some(r) = self.executor.tick(sensed, &mut self.output.activation) {
+            log::info!("tick {}: step {} {:?}", self.ticks, r.step, r.outcome);
+        }
+        if self.executor.is_finished() {
+            self.set_mode(Mode::Rest);
+        }
     }
 
     /// The density sees theta; then one bounded slice: the scan, or else the refit.
@@ -346,6 +569,16 @@ impl<const M: usize> Controller<M> {
     /// The transition memory: stored trials, success/failure counts, drop counters.
     pub fn memory(&self) -> &TransitionMemory<M> {
         &self.memory
+    }
+
+    /// The last (or running) consolidation: Fisher maps, summaries, the primitive library.
+    pub fn consolidation(&self) -> &Consolidation<M> {
+        &self.consolidation
+    }
+
+    /// The executor: the chain's phase and its per-step reports.
+    pub fn executor(&self) -> &Executor<M> {
+        &self.executor
     }
 }
 
@@ -559,5 +792,68 @@ mod tests {
         assert_eq!(clean.density().mixture(), faulty.density().mixture());
         assert_eq!(clean.states().states(), faulty.states().states());
         assert!(faulty.memory().counters().dropped_fault > 0 || faulty.memory().steps() > 0);
+    }
+
+    /// Explore, then consolidate in bounded slices (nothing learns meanwhile), rest, and play
+    /// a primitive until its target state is reached; every mode change is explicit.
+    #[test]
+    fn modes_explore_consolidate_rest_execute() {
+        use crate::executor::StepOutcome;
+        let mut c = Box::new(controller());
+        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let mut seq = 0u32;
+        let mut feed = |c: &mut Controller<16>, theta: f32| {
+            let out = *c.tick(&frame(seq, [libm::cosf(theta), libm::sinf(theta), 0.0]));
+            seq += 1;
+            out
+        };
+        for &t in &thetas {
+            feed(&mut c, t);
+        }
+        assert_eq!(c.states().len(), 3);
+        let chain = Chain::new(&[0, 1]).unwrap();
+        assert_eq!(c.request(Request::Execute(chain)), Err(RequestError::NotConsolidated));
+
+        let histogram = *c.density().histogram();
+        c.request(Request::Consolidate).unwrap();
+        assert_eq!(c.mode(), Mode::Consolidate);
+        let mut ticks = 0;
+        while c.mode() == Mode::Consolidate {
+            let out = feed(&mut c, thetas[ticks % thetas.len()]);
+            assert_eq!(out.activation, [0.0; 16]);
+            ticks += 1;
+            assert!(ticks < 200_000, "consolidation does not end");
+        }
+        assert_eq!(c.mode(), Mode::Rest);
+        assert_eq!(c.density().histogram(), &histogram, "nothing learns while consolidating");
+        assert!(c.consolidation().stats().max_call_ops <= 4_000 + 4_000);
+        let library = c.consolidation().library();
+        assert!(!library.is_empty(), "{:?}", c.consolidation().summaries().collect::<Vec<_>>());
+        let p = library.as_slice()[0];
+        std::println!("consolidated in {ticks} ticks: {} primitives", library.len());
+
+        let peak = |label: u8| {
+            let i = c.states().index_of(label).unwrap();
+            c.states().get(i).unwrap().peak_rad
+        };
+        let (start, target) = (peak(p.from), peak(p.to));
+        c.request(Request::Execute(Chain::new(&[p.from, p.to]).unwrap())).unwrap();
+        assert_eq!(c.mode(), Mode::Execute);
+        // In the start state long enough to start, then "the body rolls" into the target.
+        let mut played = 0;
+        for _ in 0..20 {
+            let out = feed(&mut c, start);
+            played += out.activation.iter().any(|&a| a != crate::primitive::STATIONARY_MEAN_COMMAND)
+                as u32;
+        }
+        assert!(played > 0, "the primitive did not play");
+        for _ in 0..20 {
+            feed(&mut c, target);
+        }
+        assert_eq!(c.mode(), Mode::Rest);
+        assert_eq!(c.executor().reports()[0].outcome, StepOutcome::Reached);
+        c.request(Request::Explore).unwrap();
+        assert_eq!(c.mode(), Mode::Explore);
+        assert_ne!(feed(&mut c, start).activation, [0.0; 16]);
     }
 }

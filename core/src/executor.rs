@@ -61,6 +61,17 @@ pub enum Sensed {
     Fault,
 }
 
+impl Sensed {
+    /// What the detector says about theta (radians; `None` for a fault frame): the label of
+    /// the stable state whose region holds it.
+    pub fn from_theta(states: &crate::states::StableStates, theta: Option<f32>) -> Self {
+        match theta {
+            Some(t) => Self::State(states.classify(t).and_then(|i| states.get(i)).map(|s| s.label)),
+            None => Self::Fault,
+        }
+    }
+}
+
 /// How a step ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StepOutcome {
@@ -182,36 +193,49 @@ impl<const M: usize> Executor<M> {
         for p in chain {
             p.params.validate().map_err(ExecError::Params)?;
         }
-        for (k, (slot, p)) in self.steps.iter_mut().zip(chain).enumerate() {
+        for (slot, p) in self.steps.iter_mut().zip(chain) {
             *slot = *p;
-            if let Some(r) = self.reports.get_mut(k) {
-                *r = StepReport { step: k as u8, from: p.from, to: p.to, ..NOT_RUN };
-            }
         }
-        self.len = chain.len();
-        self.phase = ExecPhase::Waiting(0);
-        self.player = None;
-        self.dwell = 0;
+        self.begin(chain.len());
         Ok(())
     }
 
     /// Starts the chain that visits these states in order (labels; e.g. C, B, C plays CtoB
-    /// then BtoC), taking each primitive from `library`.
+    /// then BtoC), taking each primitive from `library` (copied in place: no chain on the
+    /// stack).
     pub fn start_sequence(
         &mut self,
         library: &PrimitiveLibrary<M>,
         states: &[u8],
     ) -> Result<(), ExecError> {
-        let mut chain = [Primitive::EMPTY; MAX_CHAIN_STEPS];
-        let mut n = 0;
+        let n = states.len().saturating_sub(1);
+        if n == 0 || n > MAX_CHAIN_STEPS {
+            return Err(ExecError::ChainLength);
+        }
         for pair in states.windows(2) {
             let (Some(&from), Some(&to)) = (pair.first(), pair.get(1)) else { continue };
             let p = library.find(from, to).ok_or(ExecError::MissingPrimitive { from, to })?;
-            let slot = chain.get_mut(n).ok_or(ExecError::ChainLength)?;
-            *slot = *p;
-            n += 1;
+            p.params.validate().map_err(ExecError::Params)?;
         }
-        self.start(chain.get(..n).unwrap_or(&[]))
+        for (slot, pair) in self.steps.iter_mut().zip(states.windows(2)) {
+            if let (Some(&from), Some(&to)) = (pair.first(), pair.get(1))
+                && let Some(p) = library.find(from, to)
+            {
+                *slot = *p;
+            }
+        }
+        self.begin(n);
+        Ok(())
+    }
+
+    fn begin(&mut self, n: usize) {
+        for (k, (r, p)) in self.reports.iter_mut().zip(self.steps.iter()).enumerate() {
+            *r = StepReport { step: k as u8, from: p.from, to: p.to, ..NOT_RUN };
+        }
+        self.len = n;
+        self.phase = ExecPhase::Waiting(0);
+        self.player = None;
+        self.dwell = 0;
     }
 
     /// Stops the chain: the step in progress and the rest are reported [`StepOutcome::NotRun`]
@@ -439,6 +463,49 @@ mod tests {
         }
         ex.tick(Sensed::State(None), &mut out);
         assert_eq!(out, [0.2; 8]);
+    }
+
+    /// A constructed theta stream through three states: CtoB reached, BtoC timed out, then a
+    /// fault aborts a third step (CtoB) while it waits.
+    #[test]
+    fn chain_on_a_theta_stream() {
+        use crate::density::LearningConfig;
+        use crate::states::{Region, StableStates};
+        let mut st = StableStates::new(&LearningConfig::default());
+        let r = |p: f32, l: f32, u: f32| Region {
+            peak_rad: p.to_radians(),
+            lower_rad: l.to_radians(),
+            upper_rad: u.to_radians(),
+            weight: 0.3,
+        };
+        st.set_regions(&[r(5.0, 0.0, 10.0), r(80.0, 70.0, 90.0), r(180.0, 165.0, 195.0)]).unwrap();
+        let cfg = ExecutorConfig { step_timeout_ticks: 120, ..ExecutorConfig::default() };
+        let mut ex = Executor::new(cfg);
+        ex.start(&[prim(C, B), prim(B, C), prim(C, B)]).unwrap();
+        let mut theta: Vec<Option<f32>> = Vec::new();
+        let mut go =
+            |deg: f32, n: usize| theta.extend(std::iter::repeat_n(Some(deg.to_radians()), n));
+        go(180.0, 20); // in C: CtoB starts
+        for k in 0..50 {
+            go(180.0 - 2.0 * k as f32, 1); // rolls towards B
+        }
+        go(80.0, 30); // settles in B: reached; BtoC starts
+        go(120.0, 200); // stuck between B and C: BtoC times out; CtoB waits
+        theta.push(None); // a fault
+        theta.extend(std::iter::repeat_n(Some(3.0f32), 10));
+        let mut out = [0.0f32; 8];
+        let mut reports = Vec::new();
+        for t in theta {
+            if let Some(r) = ex.tick(Sensed::from_theta(&st, t), &mut out) {
+                reports.push(r);
+            }
+        }
+        let outcomes: Vec<_> = reports.iter().map(|r| r.outcome).collect();
+        assert_eq!(outcomes, [StepOutcome::Reached, StepOutcome::TimedOut, StepOutcome::Faulted]);
+        assert_eq!(reports[0].wait_ticks, 5);
+        assert_eq!(reports[1].play_ticks, 120);
+        assert_eq!(reports[2].play_ticks, 0);
+        assert!(ex.is_finished());
     }
 
     #[test]

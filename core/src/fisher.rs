@@ -51,15 +51,17 @@
 //!
 //! ## Work and memory
 //! [`FisherWeightMap::work`] does whole units until its budget of *ops* is spent; one op is
-//! about one f32 multiply-add with its loads (about 4 Cortex-M4F instructions), and a normal
-//! draw of the generator counts [`DRAW_OPS`]. Every unit is O(M) or O(T): a generator step
-//! (with the dot product of x = H' w in the second pass), a row of a Cholesky factor, an
-//! outer-product row, or a chunk of [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the
-//! EISPACK loops are split so that no unit is O(T^2)). [`max_unit_ops`] bounds a unit (1,906
-//! ops at M = 146), so a call costs at most `budget + max_unit_ops::<M>()` ops plus N for the
-//! input check. The total at M = 146 and 16 + 16 trials is about 55 M ops, mostly the S_W
-//! accumulation (N T M (M + 1) / 2 = 34.7 M) and the two regenerations (2 N T M draws); see
-//! BENCHMARKS.md.
+//! about one f32 multiply-add with its loads, and a normal draw of the generator counts
+//! [`DRAW_OPS`]; loops of bounds-checked element accesses are charged more (calibrated under
+//! QEMU: 59,000 Cortex-M4F instructions per 20,000-op call on average, 170,000 at most).
+//! Every unit is O(M) or O(T): a generator step (with the dot product of x = H' w in the
+//! second pass), a row of a Cholesky factor, an outer-product row, or a chunk of
+//! [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the EISPACK loops are split so that
+//! no unit is O(T^2)). [`max_unit_ops`] bounds a unit (3,265 ops at M = 146), so a call
+//! costs at most `budget + max_unit_ops::<M>()` ops plus N for the input check. The total
+//! at M = 146 and 16 + 16 trials is 110 M ops (369 M M4F instructions), mostly the S_W
+//! accumulation (N T M (M + 1) / 2 multiply-adds) and the two regenerations (2 N T M
+//! draws); see BENCHMARKS.md.
 //!
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
@@ -97,9 +99,11 @@ pub const MAX_SHRINKAGE: f32 = 1e3;
 /// are needed). Exceeding it is [`FisherError::NoConvergence`].
 pub const QL_MAX_ITERATIONS: u32 = 30;
 
-/// Columns per unit in the split tred2 loops (each column about 2 T ops), and twice the
-/// Givens rotations per unit of a QL iteration (each 4 T ops): about 1,700 ops per unit.
-pub const EIG_CHUNK: usize = 8;
+/// Columns per unit in the split tred2 loops (each column up to 8 T ops), and twice the
+/// Givens rotations per unit of a QL iteration (each 16 T ops): about 3,300 ops per unit.
+/// (The element accesses of these loops are bounds-checked `get`s, so they are charged about
+/// four times their multiply-adds; calibrated against Cortex-M4F instruction counts.)
+pub const EIG_CHUNK: usize = 4;
 
 /// Regularisation of the Fisher weight map and of the discriminant (module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -299,8 +303,8 @@ impl<const M: usize> Default for FisherWorkspace<M> {
 pub const fn max_unit_ops<const M: usize>() -> u32 {
     // A chunk of the tred2 loops or of QL rotations; a generator step with the dot of x = H'w;
     // a Cholesky element or a substitution row (<= 2 M); the per-vector O(T) steps.
-    let tred = (EIG_CHUNK * (2 * T + 4)) as u32 + 1;
-    let ql = (EIG_CHUNK / 2 * (4 * T + 12)) as u32 + 1;
+    let tred = (EIG_CHUNK * (8 * T + 8)) as u32 + 1;
+    let ql = (EIG_CHUNK / 2 * (16 * T + 16)) as u32 + 1;
     let step = (M as u32) * (DRAW_OPS + 1) + 8;
     let row = 2 * (M as u32) + 2 * T as u32 + 16;
     let mut m = tred;
@@ -498,7 +502,7 @@ fn back_unit<const N: usize>(l: &[[f32; N]], w: &mut [f32], i: usize) -> u32 {
         s -= vget(row, i) * wk;
     }
     vset(w, i, s / at(l, i, i));
-    (N - i) as u32
+    3 * (N - i) as u32
 }
 
 impl<const M: usize> FisherWeightMap<M> {
@@ -565,9 +569,9 @@ impl<const M: usize> FisherWeightMap<M> {
     }
 
     /// Does whole units of work until `budget_ops` are spent (at least one unit, at most
-    /// `budget_ops + max_unit_ops::<M>()` plus N for the input check) or the map is complete. `successes` and `failures` must be the slices given to
-    /// [`begin`](Self::begin) (checked: [`FisherError::InputsChanged`]). After an error, every
-    /// call returns it again.
+    /// `budget_ops + max_unit_ops::<M>()` plus N for the input check) or the map is complete.
+    /// `successes` and `failures` must be the slices given to [`begin`](Self::begin)
+    /// (checked: [`FisherError::InputsChanged`]). After an error, every call returns it again.
     pub fn work(
         &mut self,
         ws: &mut FisherWorkspace<M>,
@@ -709,12 +713,13 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::Outer;
                 }
-                Ok(n as u32 + 4)
+                Ok(2 * n as u32 + 4)
             }
             Phase::Outer => {
                 // Row i of trial j's centred outer product at column t.
                 let (i, j) = (self.i, self.j);
-                let mut ops = i as u32 + 1;
+                // Charged twice its multiply-adds plus the unit overhead (M4F-calibrated).
+                let mut ops = 2 * i as u32 + 10;
                 if i == 0 {
                     let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
                     if let Some(Some(g)) = ws.gens.get(j) {
@@ -756,7 +761,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.trace = tr;
                 self.floor = ACTIVE_VARIANCE_FLOOR * tr / M as f32;
                 self.phase = Phase::Active;
-                Ok(m_ops)
+                Ok(2 * m_ops)
             }
             Phase::Active => {
                 let mut active = MuscleMask::EMPTY;
@@ -771,7 +776,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.result.active = active;
                 self.i = 0;
                 self.phase = Phase::Scale;
-                Ok(m_ops)
+                Ok(4 * m_ops)
             }
             Phase::Scale => {
                 // Row i: 1/N, drop inactive, diagonal loading.
@@ -795,7 +800,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.t = 0;
                     self.phase = Phase::ZeroD;
                 }
-                Ok(i as u32 + 1)
+                Ok(5 * i as u32 + 5)
             }
             Phase::ZeroD => {
                 let active = self.result.active;
@@ -812,7 +817,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::Chol;
                 }
-                Ok(m_ops)
+                Ok(3 * m_ops)
             }
             Phase::Chol => {
                 let ops = chol_unit(&mut ws.sw, self.i, self.j)?;
@@ -941,7 +946,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 if self.i >= M {
                     self.phase = Phase::Normalize;
                 }
-                Ok(T as u32)
+                Ok(4 * T as u32)
             }
             Phase::Normalize => {
                 let norm2 = self.norm2;
@@ -1027,7 +1032,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::XScatter;
                 }
-                Ok(n as u32 + 4)
+                Ok(2 * n as u32 + 4)
             }
             Phase::XScatter => {
                 let (i, j) = (self.i, self.j);
@@ -1047,7 +1052,7 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = Phase::XActive;
                     }
                 }
-                Ok(2 * n as u32)
+                Ok(8 * n as u32)
             }
             Phase::XActive => {
                 let mut tr = 0.0f32;
@@ -1093,7 +1098,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::XChol;
                 }
-                Ok(i as u32 + 1)
+                Ok(5 * i as u32 + 5)
             }
             Phase::XChol => {
                 let ops = chol_unit(&mut ws.g, self.i, self.j)?;
@@ -1215,7 +1220,7 @@ impl<const M: usize> FisherWeightMap<M> {
     fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
         let i = self.i;
         let (v, d, e) = (&mut ws.g, &mut ws.ed, &mut ws.ee);
-        let mut ops = i as u32 + 4;
+        let mut ops = 3 * i as u32 + 4;
         let mut step_done = false;
         match self.sub {
             0 => {
@@ -1268,7 +1273,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     }
                     vset(e, j, g);
                 }
-                ops = ((end - self.j) * (2 * i + 4)) as u32 + 1;
+                ops = ((end - self.j) * (8 * i + 8)) as u32 + 1;
                 self.j = end;
                 if self.j >= i {
                     self.sub = 2;
@@ -1301,7 +1306,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     vset(d, j, at(v, i - 1, j));
                     set(v, i, j, 0.0);
                 }
-                ops = ((end - self.j) * (2 * i + 4)) as u32 + 1;
+                ops = ((end - self.j) * (6 * i + 8)) as u32 + 1;
                 self.j = end;
                 if self.j >= i {
                     vset(d, i, self.eig.h);
@@ -1356,7 +1361,7 @@ impl<const M: usize> FisherWeightMap<M> {
                         set(v, k, j, x);
                     }
                 }
-                ops = ((end - self.j) * (2 * i + 2)) as u32 + 1;
+                ops = ((end - self.j) * (8 * i + 8)) as u32 + 1;
                 self.j = end;
                 if self.j > i {
                     self.sub = 2;
@@ -1445,7 +1450,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
             }
         }
-        let ops = n_rot * (4 * T as u32 + 12) + 1;
+        let ops = n_rot * (16 * T as u32 + 16) + 1;
         if q.rot == l {
             let p = -q.s * q.s2 * q.c3 * q.el1 * vget(e, l) / q.dl1;
             vset(e, l, q.s * p);

@@ -43,10 +43,10 @@ pub mod executor;
 pub mod fisher;
 pub mod memory;
 pub mod primitive;
+pub mod replay;
 pub mod rng;
 pub mod sense;
 pub mod states;
-pub mod replay;
 pub mod trace;
 
 pub use command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};

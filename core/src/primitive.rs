@@ -153,6 +153,18 @@ impl core::fmt::Display for PrimitiveError {
 
 impl core::error::Error for PrimitiveError {}
 
+/// Swaps two entries (no panic path: out-of-range indices do nothing).
+fn swap(a: &mut [u16], i: usize, j: usize) {
+    if let (Some(&x), Some(&y)) = (a.get(i), a.get(j)) {
+        if let Some(p) = a.get_mut(i) {
+            *p = y;
+        }
+        if let Some(q) = a.get_mut(j) {
+            *q = x;
+        }
+    }
+}
+
 /// The smallest set of muscles whose accumulated contribution (eq. 13) reaches
 /// `contribution`, under `convention` (module docs). Work: a heap sort, at most about
 /// 2 M log2 M comparisons (2,100 at M = 146).
@@ -197,7 +209,7 @@ pub fn select_muscles<const M: usize>(
                 if let (Some(&r), Some(&c)) = (order.get(root), order.get(child))
                     && before(r, c)
                 {
-                    order.swap(root, child);
+                    swap(order, root, child);
                 }
                 break;
             };
@@ -206,7 +218,7 @@ pub fn select_muscles<const M: usize>(
             }
             match (order.get(root), order.get(child)) {
                 (Some(&r), Some(&c)) if before(r, c) => {
-                    order.swap(root, child);
+                    swap(order, root, child);
                     root = child;
                 }
                 _ => break,
@@ -217,7 +229,7 @@ pub fn select_muscles<const M: usize>(
         sift(&mut order, start, M);
     }
     for end in (1..M).rev() {
-        order.swap(0, end);
+        swap(&mut order, 0, end);
         sift(&mut order, 0, end);
     }
     let mut total = 0.0f32;
@@ -815,9 +827,9 @@ mod tests {
         ) {
             let conv = if signed { WeightConvention::Signed } else { WeightConvention::Magnitude };
             let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
-            let (Ok(m_lo), Ok(m_hi)) = (select_muscles(&w, lo, conv), select_muscles(&w, hi, conv)) else {
-                return Ok(());
-            };
+            let m_lo = select_muscles(&w, lo, conv);
+            let m_hi = select_muscles(&w, hi, conv);
+            let (Ok(m_lo), Ok(m_hi)) = (m_lo, m_hi) else { return Ok(()) };
             proptest::prop_assert!(m_lo.is_subset(&m_hi));
             proptest::prop_assert!(m_lo.count() <= m_hi.count());
             let v = |x: f32| if signed { x } else { x.abs() };

@@ -23,6 +23,8 @@ pub enum Field {
     Theta,
     /// The digest of the 146 commands.
     Commands,
+    /// A recorded request that the fresh controller refused (recorded 0, replayed 1).
+    Request,
     /// The end marker's output digest or tick count.
     EndMarker,
 }
@@ -36,6 +38,7 @@ impl Field {
             Field::Mode => "mode",
             Field::Theta => "theta",
             Field::Commands => "commands",
+            Field::Request => "request",
             Field::EndMarker => "end marker",
         }
     }
@@ -155,6 +158,17 @@ pub fn replay<const M: usize>(
                 }
             }
             Ok(Record::Mode { .. }) => {}
+            Ok(Record::Request { request, .. }) => {
+                if controller.request(request).is_err() {
+                    return Err(ReplayError::Diverged(Divergence {
+                        tick: report.ticks,
+                        seq: controller.output().seq,
+                        field: Field::Request,
+                        recorded: 0,
+                        replayed: 1,
+                    }));
+                }
+            }
             Ok(Record::End { ticks, output_digest, .. }) => {
                 report.output_digest = digest.value();
                 let end = [(ticks, report.ticks), (output_digest, report.output_digest)];

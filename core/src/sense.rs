@@ -212,7 +212,7 @@ mod tests {
     fn just_below_zero_wraps_into_range() {
         let t = head_direction([G, -1e-7, 0.0]).unwrap();
         assert!((0.0..TAU).contains(&t), "{t}");
-        assert!(t > 6.28 || t == 0.0);
+        assert!(t > TAU - 1e-5 || t == 0.0);
         assert_eq!(wrap_angle(-1e-9), 0.0);
         assert_eq!(wrap_angle(TAU), 0.0);
         assert!((wrap_angle(-FRAC_PI_2) - 3.0 * FRAC_PI_2).abs() < 1e-6);

@@ -14,6 +14,8 @@
 //!   'T' tick  (38): seq u32 | time_us u64 | gravity 3 x f32 | status u8 | mode u8 |
 //!                   theta bits u32 | commands digest u64
 //!   'M' mode   (9): tick u64 | mode u8                      (a mode change)
+//!   'R' request (19): tick u64 | kind u8 | labels len u8 | labels 9 x u8
+//!                   (an accepted request; it applies before tick `tick` + 1)
 //!   'S' sync  (12): "RLVRSYNC" | records so far u32         (every SYNC_EVERY records)
 //!   'E' end   (20): ticks u64 | records u32 | output digest u64
 //! ```
@@ -23,8 +25,13 @@
 //! [`SYNC_EVERY`] records. A trace without its end marker is reported as truncated.
 
 use crate::command::DriftParams;
-use crate::controller::{CommandFrame, ControllerConfig, Mode};
+use crate::config::MAX_CHAIN_STEPS;
+use crate::consolidate::ConsolidationConfig;
+use crate::controller::{Chain, CommandFrame, ControllerConfig, Mode, Request};
 use crate::density::LearningConfig;
+use crate::executor::ExecutorConfig;
+use crate::fisher::FisherConfig;
+use crate::primitive::WeightConvention;
 use crate::sense::{Fault, SensorFrame};
 use crc::{CRC_32_ISO_HDLC, CRC_64_XZ, Crc, Digest};
 
@@ -36,7 +43,9 @@ pub const MAGIC: [u8; 8] = *b"RLVRTRC1";
 /// Format version this code writes and reads.
 pub const VERSION: u16 = 1;
 /// Bytes of the encoded [`ControllerConfig`] in the header.
-pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 8 * 4 + 4;
+pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 8 * 4 + 4 + CONSOLIDATION_BYTES;
+/// Bytes of the exploration-time, consolidation and executor part of the configuration.
+const CONSOLIDATION_BYTES: usize = 8 + 4 + 1 + 2 * 4 + 2 + 4 + 4 + 4 * 4;
 /// Bytes of the header.
 pub const HEADER_BYTES: usize = 8 + 2 + 2 + 1 + CONFIG_BYTES + 4;
 /// A sync marker is written before every this many records (so corruption loses at most
@@ -53,6 +62,9 @@ pub const MAX_WRITE_BYTES: usize = MAX_RECORD_BYTES + 2 + 12 + 4;
 
 const TAG_TICK: u8 = b'T';
 const TAG_MODE: u8 = b'M';
+const TAG_REQUEST: u8 = b'R';
+/// Payload bytes of a request record.
+const REQUEST_PAYLOAD: usize = 8 + 1 + 1 + MAX_CHAIN_STEPS + 1;
 const TAG_SYNC: u8 = b'S';
 const TAG_END: u8 = b'E';
 const THETA_NONE: u32 = u32::MAX;
@@ -125,6 +137,13 @@ pub enum Record {
         /// The new mode.
         mode: Mode,
     },
+    /// The caller made a request after tick `tick` (it was accepted).
+    Request {
+        /// Tick count when the request was made.
+        tick: u64,
+        /// The request.
+        request: Request,
+    },
     /// The end marker: the run finished cleanly.
     End {
         /// Ticks recorded.
@@ -193,6 +212,7 @@ impl TraceEncoder {
         let (tag, payload_len) = match record {
             Record::Tick(_) => (TAG_TICK, TICK_PAYLOAD),
             Record::Mode { .. } => (TAG_MODE, 9),
+            Record::Request { .. } => (TAG_REQUEST, REQUEST_PAYLOAD),
             Record::End { .. } => (TAG_END, 20),
         };
         let needed = if sync { 2 + 12 + 4 } else { 0 } + 2 + payload_len + 4;
@@ -221,6 +241,19 @@ impl TraceEncoder {
             Record::Mode { tick, mode } => {
                 w.put(&tick.to_le_bytes());
                 w.put(&[*mode as u8]);
+            }
+            Record::Request { tick, request } => {
+                w.put(&tick.to_le_bytes());
+                let (kind, labels) = match request {
+                    Request::Explore => (0, &[][..]),
+                    Request::Consolidate => (1, &[][..]),
+                    Request::Rest => (2, &[][..]),
+                    Request::Execute(chain) => (3, chain.labels()),
+                };
+                let mut padded = [0u8; MAX_CHAIN_STEPS + 1];
+                padded.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
+                w.put(&[kind, labels.len() as u8]);
+                w.put(&padded);
             }
             Record::End { ticks, records, output_digest } => {
                 w.put(&ticks.to_le_bytes());
@@ -278,6 +311,24 @@ fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
         w.put(&v.to_bits().to_le_bytes());
     }
     w.put(&c.frozen_after_ticks.to_le_bytes());
+    w.put(&c.explore_ticks.to_le_bytes());
+    let k = &c.consolidation;
+    w.put(&k.contribution.to_bits().to_le_bytes());
+    w.put(&[match k.convention {
+        WeightConvention::Magnitude => 0,
+        WeightConvention::Signed => 1,
+    }]);
+    w.put(&k.fisher.shrinkage.to_bits().to_le_bytes());
+    w.put(&k.fisher.discriminant_shrinkage.to_bits().to_le_bytes());
+    w.put(&[k.min_successes, k.min_failures]);
+    w.put(&k.rest_command.to_bits().to_le_bytes());
+    w.put(&c.consolidation_ops_per_tick.to_le_bytes());
+    let e = &c.executor;
+    for v in
+        [e.start_dwell_ticks, e.target_dwell_ticks, e.start_timeout_ticks, e.step_timeout_ticks]
+    {
+        w.put(&v.to_le_bytes());
+    }
 }
 
 fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
@@ -294,7 +345,39 @@ fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
         region_move_tolerance_rad: r.f32()?,
     };
     let frozen_after_ticks = r.u32()?;
-    Some(ControllerConfig { seed, drift, learning, frozen_after_ticks })
+    let explore_ticks = r.u64()?;
+    let contribution = r.f32()?;
+    let convention = match r.u8()? {
+        0 => WeightConvention::Magnitude,
+        1 => WeightConvention::Signed,
+        _ => return None,
+    };
+    let fisher = FisherConfig { shrinkage: r.f32()?, discriminant_shrinkage: r.f32()? };
+    let consolidation = ConsolidationConfig {
+        contribution,
+        convention,
+        fisher,
+        min_successes: r.u8()?,
+        min_failures: r.u8()?,
+        rest_command: r.f32()?,
+    };
+    let consolidation_ops_per_tick = r.u32()?;
+    let executor = ExecutorConfig {
+        start_dwell_ticks: r.u32()?,
+        target_dwell_ticks: r.u32()?,
+        start_timeout_ticks: r.u32()?,
+        step_timeout_ticks: r.u32()?,
+    };
+    Some(ControllerConfig {
+        seed,
+        drift,
+        learning,
+        frozen_after_ticks,
+        explore_ticks,
+        consolidation,
+        consolidation_ops_per_tick,
+        executor,
+    })
 }
 
 /// What is wrong with a trace, and where.
@@ -448,6 +531,7 @@ impl<'a> TraceReader<'a> {
         let expected = match tag {
             TAG_TICK => TICK_PAYLOAD,
             TAG_MODE => 9,
+            TAG_REQUEST => REQUEST_PAYLOAD,
             TAG_SYNC => 12,
             TAG_END => 20,
             _ => return Err(corrupt),
@@ -496,6 +580,20 @@ impl<'a> TraceReader<'a> {
                 let tick = r.u64().ok_or(corrupt)?;
                 let mode = decode_mode(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
                 Some(Record::Mode { tick, mode })
+            }
+            TAG_REQUEST => {
+                let tick = r.u64().ok_or(corrupt)?;
+                let kind = r.u8().ok_or(corrupt)?;
+                let len = r.u8().ok_or(corrupt)? as usize;
+                let labels = r.take::<{ MAX_CHAIN_STEPS + 1 }>().ok_or(corrupt)?;
+                let request = match kind {
+                    0 => Request::Explore,
+                    1 => Request::Consolidate,
+                    2 => Request::Rest,
+                    3 => Request::Execute(labels.get(..len).and_then(Chain::new).ok_or(corrupt)?),
+                    _ => return Err(corrupt),
+                };
+                Some(Record::Request { tick, request })
             }
             TAG_END => Some(Record::End {
                 ticks: r.u64().ok_or(corrupt)?,

@@ -14,6 +14,18 @@
 // Number of fault kinds `rollover_fault_counters` reports.
 #define ROLLOVER_FAULT_KINDS 7
 
+// `rollover_request` kinds.
+#define ROLLOVER_REQUEST_EXPLORE 0
+
+// Compute the Fisher maps and primitives (a bounded slice per tick).
+#define ROLLOVER_REQUEST_CONSOLIDATE 1
+
+// Rest: the safe command.
+#define ROLLOVER_REQUEST_REST 2
+
+// Play the chain of states given in `labels` (0 = A).
+#define ROLLOVER_REQUEST_EXECUTE 3
+
 // Result codes of the C ABI (`int32_t`). 0 is success, positive codes are a rejected sensor
 // frame (the safe command was written), negative codes are errors of the call itself (nothing
 // was written).
@@ -49,6 +61,8 @@ enum RolloverStatus
   ROLLOVER_STATUS_ERR_BUSY = -4,
   // A buffer argument is too short.
   ROLLOVER_STATUS_ERR_BUFFER_TOO_SMALL = -5,
+  // A request was refused (unknown kind, a bad chain, no primitives yet).
+  ROLLOVER_STATUS_ERR_REQUEST = -6,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -72,6 +86,12 @@ typedef struct RolloverConfig {
   // Frames with a bit-identical gravity vector before the sensor counts as frozen
   // (0 = never; 1 is refused; the default of the Rust API is 25).
   uint32_t frozen_after_ticks;
+  // Valid exploration ticks after which the controller consolidates by itself (0 = only
+  // on `rollover_request(ROLLOVER_REQUEST_CONSOLIDATE, ...)`).
+  uint64_t explore_ticks;
+  // Consolidation work per tick, in Fisher-map operations (> 0; the Rust API's default is
+  // 4,000).
+  uint32_t consolidation_ops_per_tick;
 } RolloverConfig;
 
 // One sensor frame, every 20 ms.
@@ -133,6 +153,18 @@ int32_t rollover_tick(const struct RolloverSensorFrame *frame, struct RolloverCo
 // # Safety
 // `out` is null or points to `len` writable `uint32_t`.
 int32_t rollover_fault_counters(uint32_t *out, size_t len);
+
+// Asks the controller to change mode before the next tick: `kind` is one of
+// `ROLLOVER_REQUEST_*`; for `ROLLOVER_REQUEST_EXECUTE`, `labels[0..len]` are the states to
+// visit (2 to 9 labels, 0 = A), otherwise `labels` may be null.
+//
+// Returns 0, `ROLLOVER_STATUS_ERR_NULL`, `ROLLOVER_STATUS_ERR_REQUEST` (unknown kind, bad
+// chain, no primitives yet; the mode is unchanged), `ROLLOVER_STATUS_ERR_NOT_INITIALIZED`,
+// `ROLLOVER_STATUS_ERR_BUSY`.
+//
+// # Safety
+// `labels` is null or points to `len` readable bytes.
+int32_t rollover_request(uint32_t kind, const uint8_t *labels, size_t len);
 
 // Number of muscles the library was built for (146).
 uint32_t rollover_muscles(void);

@@ -11,6 +11,7 @@ use crate::{FirmwareController, MUSCLES, Status};
 use core::cell::UnsafeCell;
 use core::mem::MaybeUninit;
 use core::sync::atomic::{AtomicU8, Ordering};
+use rollover_core::controller::{Chain, Request};
 use rollover_core::{ControllerConfig, DriftParams, Fault, SensorFrame};
 
 /// Number of muscles of every command frame (equals `rollover_core::MUSCLES`).
@@ -37,7 +38,22 @@ pub struct RolloverConfig {
     /// Frames with a bit-identical gravity vector before the sensor counts as frozen
     /// (0 = never; 1 is refused; the default of the Rust API is 25).
     pub frozen_after_ticks: u32,
+    /// Valid exploration ticks after which the controller consolidates by itself (0 = only
+    /// on `rollover_request(ROLLOVER_REQUEST_CONSOLIDATE, ...)`).
+    pub explore_ticks: u64,
+    /// Consolidation work per tick, in Fisher-map operations (> 0; the Rust API's default is
+    /// 4,000).
+    pub consolidation_ops_per_tick: u32,
 }
+
+/// `rollover_request` kinds.
+pub const ROLLOVER_REQUEST_EXPLORE: u32 = 0;
+/// Compute the Fisher maps and primitives (a bounded slice per tick).
+pub const ROLLOVER_REQUEST_CONSOLIDATE: u32 = 1;
+/// Rest: the safe command.
+pub const ROLLOVER_REQUEST_REST: u32 = 2;
+/// Play the chain of states given in `labels` (0 = A).
+pub const ROLLOVER_REQUEST_EXECUTE: u32 = 3;
 
 /// One sensor frame, every 20 ms.
 #[repr(C)]
@@ -144,6 +160,8 @@ pub unsafe extern "C" fn rollover_init(config: *const RolloverConfig) -> i32 {
         seed: c.seed,
         drift,
         frozen_after_ticks: c.frozen_after_ticks,
+        explore_ticks: c.explore_ticks,
+        consolidation_ops_per_tick: c.consolidation_ops_per_tick,
         ..ControllerConfig::default()
     };
     SLOT.init(config) as i32
@@ -206,6 +224,42 @@ pub unsafe extern "C" fn rollover_fault_counters(out: *mut u32, len: usize) -> i
             out.copy_from_slice(&counts);
             Status::Ok as i32
         }
+        Err(e) => e as i32,
+    }
+}
+
+/// Asks the controller to change mode before the next tick: `kind` is one of
+/// `ROLLOVER_REQUEST_*`; for `ROLLOVER_REQUEST_EXECUTE`, `labels[0..len]` are the states to
+/// visit (2 to 9 labels, 0 = A), otherwise `labels` may be null.
+///
+/// Returns 0, `ROLLOVER_STATUS_ERR_NULL`, `ROLLOVER_STATUS_ERR_REQUEST` (unknown kind, bad
+/// chain, no primitives yet; the mode is unchanged), `ROLLOVER_STATUS_ERR_NOT_INITIALIZED`,
+/// `ROLLOVER_STATUS_ERR_BUSY`.
+///
+/// # Safety
+/// `labels` is null or points to `len` readable bytes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn rollover_request(kind: u32, labels: *const u8, len: usize) -> i32 {
+    let request = match kind {
+        ROLLOVER_REQUEST_EXPLORE => Request::Explore,
+        ROLLOVER_REQUEST_CONSOLIDATE => Request::Consolidate,
+        ROLLOVER_REQUEST_REST => Request::Rest,
+        ROLLOVER_REQUEST_EXECUTE => {
+            if labels.is_null() {
+                return Status::ErrNull as i32;
+            }
+            // SAFETY: non-null and, by the caller's guarantee, valid for `len` bytes.
+            let labels = unsafe { core::slice::from_raw_parts(labels, len) };
+            match Chain::new(labels) {
+                Some(chain) => Request::Execute(chain),
+                None => return Status::ErrRequest as i32,
+            }
+        }
+        _ => return Status::ErrRequest as i32,
+    };
+    match SLOT.with(|c| c.request(request)) {
+        Ok(Ok(())) => Status::Ok as i32,
+        Ok(Err(_)) => Status::ErrRequest as i32,
         Err(e) => e as i32,
     }
 }

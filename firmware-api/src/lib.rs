@@ -61,6 +61,8 @@ pub enum Status {
     ErrBusy = -4,
     /// A buffer argument is too short.
     ErrBufferTooSmall = -5,
+    /// A request was refused (unknown kind, a bad chain, no primitives yet).
+    ErrRequest = -6,
 }
 
 impl Status {

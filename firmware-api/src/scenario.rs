@@ -13,12 +13,17 @@
 //! frame.
 
 use crate::ffi::{
-    ROLLOVER_FAULT_KINDS, ROLLOVER_MUSCLES, RolloverCommandFrame, RolloverConfig,
-    RolloverSensorFrame, rollover_fault_counters, rollover_init, rollover_tick,
+    ROLLOVER_FAULT_KINDS, ROLLOVER_MUSCLES, ROLLOVER_REQUEST_EXECUTE, ROLLOVER_REQUEST_EXPLORE,
+    RolloverCommandFrame, RolloverConfig, RolloverSensorFrame, rollover_fault_counters,
+    rollover_init, rollover_request, rollover_tick,
 };
 use crate::{ControllerConfig, DriftParams, FrameDigest, Mode, SensorFrame, Status};
 use core::f32::consts::TAU;
 use rollover_core::config::TICK_US;
+use rollover_core::controller::{Chain, Request};
+
+/// Labels tried when looking for a chain to play (at most this many states).
+const MAX_LABEL: u8 = 6;
 use rollover_core::trace::{
     HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder, TraceHeader,
     commands_digest,
@@ -88,13 +93,16 @@ impl ToyPlant {
         self.frame()
     }
 
-    /// The current sensor frame (head frame: theta = atan2(g_y, g_x)).
+    /// The current sensor frame (head frame: theta = atan2(g_y, g_x)). The axial component
+    /// carries a little deterministic noise, as a real accelerometer's does, so that a body at
+    /// rest is not mistaken for a frozen sensor; theta does not depend on it.
     pub fn frame(&self) -> RolloverSensorFrame {
+        let noise = (self.seq.wrapping_mul(2_654_435_761) >> 22) as f32 * 1e-6;
         let (s, c) = (libm::sinf(self.theta), libm::cosf(self.theta));
         RolloverSensorFrame {
             seq: self.seq,
             time_us: self.seq as u64 * TICK_US,
-            gravity_head: [G * c, G * s, 0.3],
+            gravity_head: [G * c, G * s, 0.3 + noise],
         }
     }
 
@@ -119,6 +127,13 @@ pub struct Report {
     pub injected: [u32; ROLLOVER_FAULT_KINDS],
     /// Ticks the plant spent in each quarter of the circle (wells at 0, 90, 180, 270 deg).
     pub quadrant_ticks: [u32; 4],
+    /// Ticks spent in each controller mode (explore, consolidate, rest, execute).
+    pub mode_ticks: [u32; 4],
+    /// The chain the scenario played after consolidation (labels; 0 = A), 0 labels if none
+    /// could be played.
+    pub chain: [u8; 2],
+    /// Execute requests accepted.
+    pub executed: u32,
     /// Status of the last call that failed, or 0.
     pub error: i32,
 }
@@ -166,6 +181,12 @@ const INJECTIONS: [Injection; 8] = [
 const FREEZE_TICKS: u32 = 30;
 /// The scenario's frozen-sensor threshold (the Rust API's default).
 const FROZEN_AFTER: u32 = 25;
+/// Exploration ticks before the controller consolidates by itself (4 minutes of plant time).
+const EXPLORE_TICKS: u64 = 12_000;
+/// Consolidation work per tick in the scenario: larger than the default so that consolidation
+/// and a chain both fit in the 20,000 ticks (the cost per tick is measured separately).
+const CONSOLIDATION_OPS: u32 = 200_000;
+
 /// How late an injected late frame is, in microseconds (the tolerance is 5,000).
 const LATE_BY_US: u64 = 8_000;
 
@@ -186,6 +207,9 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         faults: [0; ROLLOVER_FAULT_KINDS],
         injected: [0; ROLLOVER_FAULT_KINDS],
         quadrant_ticks: [0; 4],
+        mode_ticks: [0; 4],
+        chain: [0; 2],
+        executed: 0,
         error: 0,
     };
     // black_box: the optimiser must treat the configuration and every frame as unknown
@@ -197,6 +221,8 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         drift: 0.02,
         sigma: 0.1,
         frozen_after_ticks: FROZEN_AFTER,
+        explore_ticks: EXPLORE_TICKS,
+        consolidation_ops_per_tick: CONSOLIDATION_OPS,
     });
     // SAFETY: `config` is a valid, live RolloverConfig.
     let status = unsafe { rollover_init(&config) };
@@ -217,6 +243,8 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
                 sigma: config.sigma,
             },
             frozen_after_ticks: config.frozen_after_ticks,
+            explore_ticks: config.explore_ticks,
+            consolidation_ops_per_tick: config.consolidation_ops_per_tick,
             ..ControllerConfig::default()
         },
     };
@@ -338,6 +366,40 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         if let Some(q) = report.quadrant_ticks.get_mut(quadrant) {
             *q += 1;
         }
+        if let Some(m) = report.mode_ticks.get_mut(out.mode as usize) {
+            *m += 1;
+        }
+        // After the automatic consolidation the controller rests: play the first chain of two
+        // states it has a primitive for, once; when that is over, explore again.
+        if out.mode == Mode::Rest as u32 {
+            let request = if report.executed == 0 {
+                (0..MAX_LABEL)
+                    .flat_map(|a| (0..MAX_LABEL).map(move |b| [a, b]))
+                    .filter(|[a, b]| a != b)
+                    .find(|labels| {
+                        // SAFETY: `labels` is a valid 2-byte array for the call.
+                        let s = unsafe {
+                            rollover_request(ROLLOVER_REQUEST_EXECUTE, labels.as_ptr(), 2)
+                        };
+                        s == Status::Ok as i32
+                    })
+                    .and_then(|labels| {
+                        report.chain = labels;
+                        report.executed += 1;
+                        Chain::new(&labels).map(Request::Execute)
+                    })
+            } else {
+                // SAFETY: no labels are read for this kind.
+                let s = unsafe { rollover_request(ROLLOVER_REQUEST_EXPLORE, core::ptr::null(), 0) };
+                (s == Status::Ok as i32).then_some(Request::Explore)
+            };
+            if let Some(request) = request {
+                let r = Record::Request { tick: t as u64, request };
+                if let Ok(n) = encoder.record(&r, &mut buf) {
+                    sink(buf.get(..n).unwrap_or(&[]));
+                }
+            }
+        }
         if !duplicate {
             previous = sent;
             frame = plant.tick(&out.activation);
@@ -387,6 +449,12 @@ impl core::fmt::Display for Report {
             self.quadrant_ticks[2],
             self.quadrant_ticks[3]
         )?;
+        writeln!(
+            f,
+            "modes {} {} {} {}",
+            self.mode_ticks[0], self.mode_ticks[1], self.mode_ticks[2], self.mode_ticks[3]
+        )?;
+        writeln!(f, "chain {} {} executed {}", self.chain[0], self.chain[1], self.executed)?;
         writeln!(f, "error {}", self.error)?;
         writeln!(f, "digest {:016x}", self.digest)
     }

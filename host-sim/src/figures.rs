@@ -225,14 +225,20 @@ pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Res
             .map_err(|e| err(&e))?;
         area.draw(&Text::new("from above".to_string(), (8, 26), ("sans-serif", 13)))
             .map_err(|e| err(&e))?;
-        area.draw(&Text::new("from the feet".to_string(), (8, top_h as i32 + 4), ("sans-serif", 13)))
-            .map_err(|e| err(&e))?;
+        area.draw(&Text::new(
+            "from the feet".to_string(),
+            (8, top_h as i32 + 4),
+            ("sans-serif", 13),
+        ))
+        .map_err(|e| err(&e))?;
         let count = posture.solids.len().max(1) as f32;
         let mut mean = [0f32; 3];
         for s in posture.solids {
             let c = match *s {
                 Solid::Ball { center, .. } => center,
-                Solid::Capsule { a, b, .. } => [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])],
+                Solid::Capsule { a, b, .. } => {
+                    [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
+                }
             };
             for k in 0..3 {
                 mean[k] += c[k] / count;
@@ -241,14 +247,20 @@ pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Res
         // View 0: from above, (right, up) = (z, x), depth = y (higher drawn later).
         // View 1: from the feet, (right, up) = (z, y), depth = -x (nearer the feet later).
         for view in 0..2 {
-            let (cx, cy) = (aw as f64 / 2.0, if view == 0 { top_h as f64 / 2.0 + 10.0 } else { top_h as f64 * 1.5 });
+            let (cx, cy) = (
+                aw as f64 / 2.0,
+                if view == 0 { top_h as f64 / 2.0 + 10.0 } else { top_h as f64 * 1.5 },
+            );
             let project = |p: [f32; 3]| -> (i32, i32) {
                 let (u, v) = if view == 0 {
                     (p[2] - mean[2], p[0] - mean[0])
                 } else {
                     (p[2] - mean[2], p[1] - mean[1])
                 };
-                ((cx + u as f64 * POSTURE_PX_PER_M) as i32, (cy - v as f64 * POSTURE_PX_PER_M) as i32)
+                (
+                    (cx + u as f64 * POSTURE_PX_PER_M) as i32,
+                    (cy - v as f64 * POSTURE_PX_PER_M) as i32,
+                )
             };
             let depth = |p: [f32; 3]| if view == 0 { p[1] } else { -p[0] };
             let mut order: Vec<(f32, &Solid)> = posture
@@ -265,15 +277,20 @@ pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Res
             order.sort_by(|x, y| x.0.total_cmp(&y.0));
             if view == 1 {
                 let (_, fy) = project([0.0, 0.0, 0.0]);
-                area.draw(&PathElement::new(vec![(10, fy), (aw as i32 - 10, fy)], BLACK.stroke_width(2)))
-                    .map_err(|e| err(&e))?;
+                area.draw(&PathElement::new(
+                    vec![(10, fy), (aw as i32 - 10, fy)],
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(|e| err(&e))?;
             }
             for (_, s) in order {
                 match *s {
                     Solid::Ball { center, radius, color } => {
                         let r = (radius as f64 * POSTURE_PX_PER_M) as i32;
-                        area.draw(&Circle::new(project(center), r, color.filled())).map_err(|e| err(&e))?;
-                        area.draw(&Circle::new(project(center), r, BLACK.stroke_width(1))).map_err(|e| err(&e))?;
+                        area.draw(&Circle::new(project(center), r, color.filled()))
+                            .map_err(|e| err(&e))?;
+                        area.draw(&Circle::new(project(center), r, BLACK.stroke_width(1)))
+                            .map_err(|e| err(&e))?;
                     }
                     Solid::Capsule { a, b, radius, color } => {
                         let r = (radius as f64 * POSTURE_PX_PER_M).max(1.0);
@@ -287,13 +304,16 @@ pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Res
                             (pb.0 - nx as i32, pb.1 - ny as i32),
                             (pa.0 - nx as i32, pa.1 - ny as i32),
                         ];
-                        area.draw(&Polygon::new(quad.clone(), color.filled())).map_err(|e| err(&e))?;
+                        area.draw(&Polygon::new(quad.clone(), color.filled()))
+                            .map_err(|e| err(&e))?;
                         for p in [pa, pb] {
-                            area.draw(&Circle::new(p, r as i32, color.filled())).map_err(|e| err(&e))?;
+                            area.draw(&Circle::new(p, r as i32, color.filled()))
+                                .map_err(|e| err(&e))?;
                         }
                         let mut outline = quad;
                         outline.push(outline[0]);
-                        area.draw(&PathElement::new(outline, BLACK.mix(0.35).stroke_width(1))).map_err(|e| err(&e))?;
+                        area.draw(&PathElement::new(outline, BLACK.mix(0.35).stroke_width(1)))
+                            .map_err(|e| err(&e))?;
                     }
                 }
             }

@@ -5,6 +5,7 @@ pub mod batch;
 pub mod body;
 pub mod experiments;
 pub mod figures;
+pub mod interrupt;
 pub mod logging;
 pub mod output;
 pub mod plant;

@@ -238,7 +238,9 @@ impl InfantPlant {
         // body's capsules and spheres are cheaper to compute than a large box's.
         world.insert(
             RigidBodyBuilder::fixed(),
-            ColliderBuilder::new(SharedShape::halfspace(Vector::Y)).friction(friction).collision_groups(floor_groups),
+            ColliderBuilder::new(SharedShape::halfspace(Vector::Y))
+                .friction(friction)
+                .collision_groups(floor_groups),
         );
 
         let mut links = Vec::with_capacity(body.links.len());

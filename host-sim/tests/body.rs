@@ -1,17 +1,26 @@
 //! The infant body and its plant: anthropometry, the Hill model, muscle actions, exploration
 //! health and determinism.
 
+// Helpers outside #[test] functions are test code too.
+#![allow(clippy::unwrap_used, clippy::panic)]
+
 use rollover_core::MUSCLES;
 use rollover_core::sense::head_direction;
 use rollover_host_sim::body::anthropometry::{Anthropometry, MASS_SCALE, STATURE_SCALE};
 use rollover_host_sim::body::joints::JointKind;
 use rollover_host_sim::body::muscles::{
-    FV_ECCENTRIC_MAX, TAU_ACT_S, TAU_DEACT_S, activation_step, active_force_length,
-    force_velocity, passive_force_length,
+    FV_ECCENTRIC_MAX, TAU_ACT_S, TAU_DEACT_S, activation_step, active_force_length, force_velocity,
+    passive_force_length,
 };
 use rollover_host_sim::body::{Body, BodyParams};
 use rollover_host_sim::experiments::explore::{CommandKind, Explorer, ShuffledSeries};
 use rollover_host_sim::plant::{InfantPlant, PlantConfig, PlantError};
+
+/// Runs `f` on a thread with a 64 MB stack: the core's controller (with its learning state)
+/// is hundreds of KB and debug builds copy it around.
+fn on_big_stack(f: impl FnOnce() + Send + 'static) {
+    std::thread::Builder::new().stack_size(64 << 20).spawn(f).unwrap().join().unwrap();
+}
 
 fn body(age: f32) -> Body {
     Body::new(BodyParams::at_age(age)).unwrap()
@@ -24,11 +33,18 @@ fn mass_and_height_at_0_5_and_12_months() {
     assert!((b.crown_heel_length() - 0.62).abs() / 0.62 < 0.02, "{}", b.crown_heel_length());
     assert!((b.mass() - 7.0).abs() / 7.0 < 0.02, "{}", b.mass());
     // 0 and 12 months: the WHO sex-averaged medians scaled like the 5-month model.
-    for (age, len_cm, mass_kg) in [(0.0, 0.5 * (49.9 + 49.1), 0.5 * (3.3 + 3.2)), (12.0, 0.5 * (75.7 + 74.0), 0.5 * (9.6 + 8.9))] {
+    for (age, len_cm, mass_kg) in [
+        (0.0, 0.5 * (49.9 + 49.1), 0.5 * (3.3 + 3.2)),
+        (12.0, 0.5 * (75.7 + 74.0), 0.5 * (9.6 + 8.9)),
+    ] {
         let b = body(age);
         let want_len = len_cm * 0.01 * STATURE_SCALE;
         let want_mass = mass_kg * MASS_SCALE;
-        assert!((b.crown_heel_length() - want_len).abs() < 1e-3, "{age}: {}", b.crown_heel_length());
+        assert!(
+            (b.crown_heel_length() - want_len).abs() < 1e-3,
+            "{age}: {}",
+            b.crown_heel_length()
+        );
         assert!((b.mass() - want_mass).abs() < 1e-3, "{age}: {}", b.mass());
     }
     assert!((0.45..0.49).contains(&body(0.0).crown_heel_length()));
@@ -66,7 +82,9 @@ fn the_tables_have_22_dof_and_146_balanced_muscles() {
         }
         // The neutral pose is inside the limits.
         match j.kind {
-            JointKind::Ball { limits } => limits.iter().for_each(|l| assert!(l[0] < 0.0 && l[1] > 0.0)),
+            JointKind::Ball { limits } => {
+                limits.iter().for_each(|l| assert!(l[0] < 0.0 && l[1] > 0.0))
+            }
             JointKind::Hinge { limits, .. } => assert!(limits[0] < 0.0 && limits[1] > 0.0),
         }
     }
@@ -87,7 +105,11 @@ fn force_length_and_force_velocity_follow_their_formulas() {
         let l = 0.4 + 0.03 * i as f32;
         let want = (-(l - 1.0) * (l - 1.0) / 0.45).exp();
         assert!((active_force_length(l) - want).abs() < 1e-6, "{l}");
-        let want_p = if l <= 1.0 { 0.0 } else { ((4.0 * (l - 1.0) / 0.6).exp() - 1.0) / (4.0f32.exp() - 1.0) };
+        let want_p = if l <= 1.0 {
+            0.0
+        } else {
+            ((4.0 * (l - 1.0) / 0.6).exp() - 1.0) / (4.0f32.exp() - 1.0)
+        };
         assert!((passive_force_length(l) - want_p).abs() < 1e-6, "{l}");
     }
     assert_eq!(active_force_length(1.0), 1.0);
@@ -105,7 +127,10 @@ fn force_length_and_force_velocity_follow_their_formulas() {
     let h = 1e-3;
     let slope_short = (force_velocity(0.0) - force_velocity(-h)) / h;
     let slope_long = (force_velocity(h) - force_velocity(0.0)) / h;
-    assert!((slope_short - 5.0).abs() < 0.05 && (slope_long - 5.0).abs() < 0.1, "{slope_short} {slope_long}");
+    assert!(
+        (slope_short - 5.0).abs() < 0.05 && (slope_long - 5.0).abs() < 0.1,
+        "{slope_short} {slope_long}"
+    );
     assert!((force_velocity(1e6) - FV_ECCENTRIC_MAX).abs() < 1e-3);
     let mut prev = 0.0;
     for i in 0..100 {
@@ -129,7 +154,7 @@ fn activation_rises_faster_than_it_falls() {
         d = activation_step(d, 0.0, 0.002);
     }
     assert!(1.0 - d < up, "deactivation {d} should be slower than activation {up}");
-    assert!(TAU_ACT_S < TAU_DEACT_S);
+    const { assert!(TAU_ACT_S < TAU_DEACT_S) };
     // Holds at the command.
     assert_eq!(activation_step(0.3, 0.3, 0.002), 0.3);
 }
@@ -198,11 +223,17 @@ fn supine_at_start_and_bad_input_is_an_error() {
 
 #[test]
 fn sixty_seconds_of_exploration_stay_finite_and_within_joint_limits() {
+    on_big_stack(sixty_seconds);
+}
+
+fn sixty_seconds() {
     let b = body(5.0);
-    let mut e = Explorer::new(&b, PlantConfig::default(), 11, CommandKind::RandomWalk, 3000).unwrap();
-    // Rapier's limits are enforced by the solver with a capped corrective velocity, so a fast
-    // limb can pass a limit briefly: allow 0.1 rad (6 deg).
-    let tolerance = 0.1;
+    let mut e =
+        Explorer::new(&b, PlantConfig::default(), 11, CommandKind::RandomWalk, 3000).unwrap();
+    // Rapier's limits are solver constraints that act once a limit is passed, so a fast limb
+    // overshoots briefly by up to a step's travel plus the correction: allow 0.15 rad
+    // (8.6 deg; the worst seen is printed).
+    let tolerance = 0.15;
     let mut worst = 0.0f32;
     for t in 0..3000 {
         let theta = e.step().unwrap_or_else(|err| panic!("{err}"));
@@ -231,6 +262,10 @@ fn sixty_seconds_of_exploration_stay_finite_and_within_joint_limits() {
 
 #[test]
 fn one_seed_gives_identical_traces() {
+    on_big_stack(identical_traces);
+}
+
+fn identical_traces() {
     let b = body(5.0);
     let run = |kind| {
         let mut e = Explorer::new(&b, PlantConfig::default(), 5, kind, 500).unwrap();
@@ -273,11 +308,35 @@ fn the_shuffled_series_is_a_permutation_of_the_random_walk() {
     let n = 400;
     let s = ShuffledSeries::new(9, n).unwrap();
     let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, 9).unwrap();
-    let mut want: Vec<Vec<u32>> = (0..n).map(|_| g.step().iter().map(|x| x.to_bits()).collect()).collect();
-    let mut got: Vec<Vec<u32>> = (0..n).map(|t| s.get(t).iter().map(|x| x.to_bits()).collect()).collect();
+    let mut want: Vec<Vec<u32>> =
+        (0..n).map(|_| g.step().iter().map(|x| x.to_bits()).collect()).collect();
+    let mut got: Vec<Vec<u32>> =
+        (0..n).map(|t| s.get(t).iter().map(|x| x.to_bits()).collect()).collect();
     let unchanged = (0..n as usize).filter(|&t| want[t] == got[t]).count();
     assert!(unchanged < 10, "{unchanged} ticks left in place");
     want.sort();
     got.sort();
     assert_eq!(want, got);
+}
+
+#[test]
+fn bad_explore_arguments_fail_with_a_message_and_no_summary() {
+    let dir = std::env::temp_dir().join(format!("rollover-bad-args-{}", std::process::id()));
+    let out = dir.to_string_lossy().to_string();
+    let cases: [&[&str]; 4] = [
+        &["explore", "--seconds", "0", "--out", &out],
+        &["explore", "--age-months", "13", "--out", &out],
+        &["explore", "--commands", "sideways", "--out", &out],
+        &["explore", "--seconds", "1", "--out", "/proc/rollover-cannot-write-here"],
+    ];
+    for args in cases {
+        let o =
+            std::process::Command::new(env!("CARGO_BIN_EXE_rollover")).args(args).output().unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        let first = err.lines().next().unwrap_or("");
+        assert!(first.contains("error") || first.starts_with("rollover:"), "{args:?}: {err}");
+        assert!(!dir.join("summary.json").exists(), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -17,15 +17,20 @@ int main(void) {
     CHECK(rollover_muscles() == ROLLOVER_MUSCLES, "muscles");
     CHECK(rollover_tick(&frame, &out) == ROLLOVER_STATUS_ERR_NOT_INITIALIZED, "tick before init");
     CHECK(rollover_init(NULL) == ROLLOVER_STATUS_ERR_NULL, "init null");
-    RolloverConfig bad = { 1, 0.02f, 0.02f, 0.0f, 25 };
+    RolloverConfig bad = { 1, 0.02f, 0.02f, 0.0f, 25, 0, 4000 };
     CHECK(rollover_init(&bad) == ROLLOVER_STATUS_ERR_CONFIG, "init sigma 0");
-    RolloverConfig frozen_one = { 1, 0.02f, 0.02f, 0.1f, 1 };
+    RolloverConfig frozen_one = { 1, 0.02f, 0.02f, 0.1f, 1, 0, 4000 };
     CHECK(rollover_init(&frozen_one) == ROLLOVER_STATUS_ERR_CONFIG, "init frozen_after_ticks 1");
-    RolloverConfig config = { 1, 0.02f, 0.02f, 0.1f, 25 };
+    RolloverConfig config = { 1, 0.02f, 0.02f, 0.1f, 25, 0, 4000 };
     CHECK(rollover_init(&config) == ROLLOVER_STATUS_OK, "init");
     CHECK(rollover_tick(NULL, &out) == ROLLOVER_STATUS_ERR_NULL, "tick null frame");
     CHECK(rollover_tick(&frame, NULL) == ROLLOVER_STATUS_ERR_NULL, "tick null out");
     CHECK(rollover_fault_counters(counts, 2) == ROLLOVER_STATUS_ERR_BUFFER_TOO_SMALL, "short buffer");
+    uint8_t chain[3] = { 2, 1, 2 };
+    CHECK(rollover_request(ROLLOVER_REQUEST_EXECUTE, NULL, 3) == ROLLOVER_STATUS_ERR_NULL, "request null");
+    CHECK(rollover_request(ROLLOVER_REQUEST_EXECUTE, chain, 3) == ROLLOVER_STATUS_ERR_REQUEST,
+          "execute before consolidation");
+    CHECK(rollover_request(99, NULL, 0) == ROLLOVER_STATUS_ERR_REQUEST, "unknown request");
 
     uint32_t fold = 0;
     for (uint32_t seq = 0; seq < 1000; seq++) {

@@ -2,6 +2,9 @@
 //! `firmware-api/include/rollover.h`, linked with `librollover_capi.a`, run, and its fold of
 //! every command bit is compared with the Rust controller's on the same frames.
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use rollover_core::{Controller, ControllerConfig, MUSCLES, SensorFrame};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -12,7 +15,7 @@ fn root() -> PathBuf {
 
 /// The same fold as abi_test.c, computed with the Rust controller.
 fn rust_fold() -> u32 {
-    let mut c = Controller::<MUSCLES>::new(ControllerConfig::default()).unwrap();
+    let mut c = Box::new(Controller::<MUSCLES>::new(ControllerConfig::default()).unwrap());
     let mut fold = 0u32;
     for seq in 0..1000u32 {
         let gx = if seq == 500 { f32::NAN } else { -9.81 };

@@ -6,6 +6,9 @@
 //!   run, tick for tick, once the faulty ticks are removed (the generator pauses on a fault,
 //!   the density and the states only see valid theta).
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use proptest::prelude::*;
 use rollover_core::config::TICK_US;
 use rollover_core::{Controller, ControllerConfig, Fault, SensorFrame};

@@ -96,11 +96,7 @@ fn slow_path<R: Rng + ?Sized>(rng: &mut R, layer: usize, x: f32) -> Option<f32> 
     let f_here = f32::from_bits(*FN_BITS.get(layer)?);
     let f_below = f32::from_bits(*FN_BITS.get(layer - 1)?);
     let y = f_here + open_unit_f32(rng) * (f_below - f_here);
-    if y < libm::expf(-0.5 * x * x) {
-        Some(x)
-    } else {
-        None
-    }
+    if y < libm::expf(-0.5 * x * x) { Some(x) } else { None }
 }
 
 #[cfg(test)]

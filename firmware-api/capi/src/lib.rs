@@ -9,7 +9,8 @@
 #![no_std]
 
 pub use rollover_firmware_api::ffi::{
-    rollover_fault_counters, rollover_init, rollover_muscles, rollover_tick, rollover_ticks,
+    rollover_fault_counters, rollover_init, rollover_muscles, rollover_request, rollover_tick,
+    rollover_ticks,
 };
 
 // On a host the static library links into a C program that has the platform's C runtime;

@@ -141,9 +141,9 @@ pub fn build_joints(l: &Landmarks, torque_scale: f32) -> Vec<Joint> {
     };
     let trunk_dofs = |n: &str| {
         vec![
-            format!("{n} axial rotation (x, + to the left)"),
-            format!("{n} lateral bend (y, + to the right)"),
-            format!("{n} flexion (z, + flexion)"),
+            format!("{n} axial rotation (about x; + to the left)"),
+            format!("{n} lateral bend (about y; + to the right)"),
+            format!("{n} flexion (about z; + flexion)"),
         ]
     };
     let mut joints = vec![

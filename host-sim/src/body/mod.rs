@@ -11,26 +11,40 @@
 //!
 //! ## What mattered for rolling over
 //! The facts gathered with the crude probe (DESIGN.md) carried over; with Hill muscles on
-//! lines some new ones appeared:
-//! - **Trunk shape.** A flat-sided trunk (four corner capsules, a rounded-rectangle section
-//!   about 13 cm deep x 14 cm wide at 5 months): back, front and both sides are faces the body
-//!   can rest on, which is what gives the theta density its several peaks. Round trunks give
-//!   one (supine) basin.
+//! lines some new ones appeared. In the order they were found:
+//! - **Trunk shape.** A flat-sided trunk (four corner capsules per trunk segment, a
+//!   rounded-rectangle section about 13 cm deep x 14 cm wide at 5 months): back, front and
+//!   both sides are faces the body can rest on, which gives the theta density its several
+//!   peaks.
 //! - **Limb roots inside the trunk outline** (shoulders 1 cm inside the chest's side, hips
-//!   3.5 cm from the midline) and a **flexed-hip, legs-up neutral**: the legs' weight can
-//!   swing the pelvis over.
-//! - **Muscle geometry that neither parks nor buckles.** Agonists and antagonists have equal
-//!   moment arms at the neutral pose and the two sides mirror each other, so the random walk's
-//!   resting command (mean 0.18) gives no net torque; and each line starts at the level of the
-//!   joint centre so that co-contraction stiffens the joint (lines from far up the proximal
-//!   bone buckle it with a negative stiffness several times the passive one, which parks the
-//!   limbs at their limits). See [`muscles`].
-//! - **Low passive stiffness** against infant-range torques (a few N m), and every joint
-//!   contributing.
+//!   3.5 cm from the midline) and a **flexed-hip, legs-up neutral**.
+//! - **Muscle geometry that neither parks, stiffens nor buckles** (see [`muscles`]): equal
+//!   agonist/antagonist moment arms at neutral and mirrored sides, so the resting command
+//!   gives no net torque; and origins set back `rho^2 / L_i` behind the joint so that
+//!   co-contraction adds no geometric stiffness. With origins at the joint level the
+//!   co-contraction stiffness (about 0.3 N m/rad at the hip at the mean command) kept every
+//!   run within 60 degrees of supine, whatever the strength up to 3x.
+//! - **Strength sized for the averaging of many muscles.** Each action is shared by two to
+//!   four independently driven muscles, so the summed torque fluctuates about 1/sqrt(n) as
+//!   much as one actuator of the same peak. At the probe's peak torques the body only rocked
+//!   (theta within 110-250 degrees); at the table's values ([`muscles::peak_torque_5mo`]:
+//!   hips and trunk 7.5-10, shoulders 6, knees 5, elbows 3 N m per action) it rolls. Knee and
+//!   elbow stay single-digit.
+//! - **Low passive stiffness** ([`joints::stiffness_5mo`], 0.02-0.09 N m/rad): at the probe's
+//!   0.15 N m/rad hip stiffness (and proportionally elsewhere) the body reached the sides but
+//!   not prone.
+//! - **Joint limits that hold.** With rapier's default corrective velocity (3 rad/s) fast
+//!   limbs passed their limits by up to a radian; [`crate::plant::MAX_CORRECTIVE_VELOCITY`]
+//!   fixes that (and the rolling statistics survived it).
 //! - **Friction about 0.8** ([`FLOOR_FRICTION`]).
 //!
-//! The measured outcome (peaks, transitions per seed) is in the explore command's summary and
-//! the closing note of the issue.
+//! Measured (`rollover explore --age-months 5 --seconds 3000 --commands random-walk`, peaks of
+//! the 4-degree-smoothed 3600-bin histogram): seed 1: 6 peaks (79, 117, 180, 243, 281, 360
+//! degrees), 217 moves between their regions; seed 2: 6 peaks (0, 81, 118, 180, 242, 280),
+//! 214 moves; seed 3: 5 peaks (80, 117, 180, 281, 360), 120 moves. Shuffled, seed 1, 1000 s:
+//! 1 peak (180), no moves. Side-lying rests near 80 and 280 degrees (just past the side
+//! towards prone, as in the probe), with shallower rests near 118 and 242 (half-way between
+//! supine and the side, propped on the lower arm).
 
 pub mod anthropometry;
 pub mod joints;

@@ -25,19 +25,23 @@
 //! (2001), whose model the paper's body uses, have the same three factors.
 //!
 //! ## The muscle table
-//! Every muscle crosses one joint. Its line runs from an origin on the proximal link *at the
-//! level of the joint centre*, offset `rho` to the side it acts on, to an insertion on the
-//! distal link further along the bone, with the same offset: at the neutral pose the line is
-//! parallel to the bone, `rho` from the joint centre. Why this shape:
-//! - the moment arm is `rho` at neutral and stays positive for +-80 degrees around it (the
-//!   joint ranges are kept inside that span, see [`super::joints`]);
+//! Every muscle crosses one joint. Its line runs from an origin on the proximal link, offset
+//! `rho` to the side it acts on and set back `rho^2 / L_i` behind the joint centre, to an
+//! insertion on the distal link `L_i` along the bone with the same offset: at the neutral pose
+//! the line is parallel to the bone, `rho` from the joint centre. Why this shape:
+//! - the moment arm is `rho` at neutral and stays positive for about +-80 degrees around it
+//!   (the joint ranges are kept inside that span, see [`super::joints`]);
 //! - an agonist and its antagonist (the mirror offset) have equal moment arms at neutral, so
 //!   the resting command (mean 0.18) produces no net torque: unbalanced muscles would park
 //!   the body in one posture (DESIGN.md);
-//! - with the origin at the joint level, co-contraction stiffens the joint instead of
-//!   buckling it (a line from far up the parent to far down the child pulls the joint towards
-//!   folding, with a negative stiffness of about `2 a F L_o L_i / L`, which at infant forces
-//!   is ten times the passive stiffness).
+//! - the set-back makes co-contraction geometrically neutral. For a flexor/extensor pair
+//!   bent by `d` from neutral the net torque of equal tensions `F` is about
+//!   `2 F (e L_i - rho^2) sin(d) / L` for an origin `e` behind the joint: a line from far up
+//!   the parent (`e` large) buckles the joint with a negative stiffness ten times the passive
+//!   one, which slams limbs into their limits; an origin at the joint level (`e = 0`) stiffens
+//!   it by `2 F rho^2 / L`, which at the random walk's mean command was three times the
+//!   passive stiffness and kept the body within 60 degrees of supine; `e = rho^2 / L_i`
+//!   leaves the joint's stiffness to its passive viscoelasticity.
 //!
 //! Twist muscles (axial rotation of the trunk, the shoulder, the hip) are helical: origin and
 //! insertion offset on the same circle around the bone, 2 x 40 degrees apart (below 45
@@ -54,8 +58,10 @@ use super::joints::Joint;
 use super::segments::{Link, mirror};
 use rapier3d::prelude::Vector;
 
-/// Number of muscles (the paper: 198 in the full model, 146 without those ending at the head
-/// and the trunk... see `rollover_core::MUSCLES`).
+/// Number of muscles: the controller's M (`rollover_core::MUSCLES`). The paper's model has
+/// 198; with the neck fixed and the muscles ending at the head and the body stem removed, 146
+/// remain (section 3.1). Here the trunk's own muscles are kept (the trunk joints need them)
+/// and the count is made up by the limbs, 73 per side.
 pub const MUSCLE_COUNT: usize = rollover_core::MUSCLES;
 
 /// Activation time constant, s (Thelen 2003: 15 ms).
@@ -199,7 +205,7 @@ pub mod peak_torque_5mo {
     /// Shoulder bending (flexion, extension, abduction, adduction).
     pub const SHOULDER_BEND: f32 = 6.0;
     /// Shoulder internal or external rotation.
-    pub const SHOULDER_TWIST: f32 = 3.0;
+    pub const SHOULDER_TWIST: f32 = 2.0;
     /// Elbow flexion or extension.
     pub const ELBOW: f32 = 3.0;
     /// Hip flexion or extension.
@@ -207,7 +213,7 @@ pub mod peak_torque_5mo {
     /// Hip abduction or adduction.
     pub const HIP_AB_ADDUCTION: f32 = 7.5;
     /// Hip internal or external rotation.
-    pub const HIP_TWIST: f32 = 3.75;
+    pub const HIP_TWIST: f32 = 2.5;
     /// Knee flexion or extension.
     pub const KNEE: f32 = 5.0;
 }
@@ -379,7 +385,7 @@ pub fn build_muscles(
         let limbs: [(&str, Reach, [Action<'_>; 6]); 2] = [
             (
                 "shoulder",
-                Reach { rho: 0.015, rho_twist: 0.018, insert: 0.10, insert_twist: 0.05 },
+                Reach { rho: 0.015, rho_twist: 0.018, insert: 0.10, insert_twist: 0.03 },
                 limb_actions(
                     ["flexion", "extension", "adduction", "abduction"],
                     [
@@ -407,7 +413,7 @@ pub fn build_muscles(
             ),
             (
                 "hip",
-                Reach { rho: 0.020, rho_twist: 0.022, insert: 0.098, insert_twist: 0.05 },
+                Reach { rho: 0.020, rho_twist: 0.022, insert: 0.098, insert_twist: 0.03 },
                 limb_actions(
                     ["flexion", "extension", "adduction", "abduction"],
                     [
@@ -618,8 +624,8 @@ fn push_action(
                     t * 2.0 * a.spread
                 };
                 let offset = rotate(acting, bone, angle) * rho;
-                // The origin sits GEOMETRIC_NEUTRAL_SETBACK = rho^2 / L_i behind the joint
-                // level: then co-contraction neither stiffens nor buckles the joint.
+                // The origin sits rho^2 / L_i behind the joint level: then co-contraction
+                // neither stiffens nor buckles the joint (module doc).
                 let o = center - bone * (rho * rho / ins) + offset;
                 let i = center + bone * ins + offset;
                 (o, i, bone.cross(acting))

@@ -32,7 +32,8 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let body = Body::new(BodyParams::at_age(args.age_months)).map_err(|e| anyhow!("{e}"))?;
-    let config = PlantConfig { solver_iterations: args.solver_iterations, ..PlantConfig::default() };
+    let config =
+        PlantConfig { solver_iterations: args.solver_iterations, ..PlantConfig::default() };
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
     let mut explorer = Explorer::new(&body, config, args.seed, CommandKind::RandomWalk, ticks)?;
     let start = Instant::now();
@@ -42,7 +43,7 @@ pub fn run(args: &Args) -> Result<()> {
         max_sep = max_sep.max(explorer.plant().max_joint_separation());
     }
     let wall = start.elapsed().as_secs_f64();
-    let sim = ticks as f64 * TICK_S as f64;
+    let sim = ticks as f64 / TICKS_PER_SECOND as f64;
     let steps = ticks as f64 * (TICK_S / config.physics_step_s) as f64;
     println!(
         "bench: {sim:.1} s simulated in {wall:.2} s wall on one thread: {:.1}x real time ({:.1} us per {} ms physics step, {} muscles, {} solver iterations, max joint separation {:.2} mm)",

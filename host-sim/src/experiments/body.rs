@@ -30,18 +30,21 @@ pub struct Args {
 /// Reference peak torques for a joint family, N m at 5 months, with their source. Maximal
 /// infant strength has hardly been measured; these scale young children's maximal isometric
 /// torques by body mass x stature (7 kg x 0.62 m against about 20 kg x 1.1 m at 5-6 years, a
-/// factor of about 5).
+/// factor of about 5). They are order-of-magnitude guides, not measurements. The model's
+/// per-DOF peaks count every muscle that helps about that axis at full activation, including
+/// the side effect of the helical rotators, so at the ball joints they exceed the per-action
+/// values of `muscles::peak_torque_5mo`.
 fn reference(joint: &str) -> (&'static str, &'static str) {
     if joint.contains("knee") {
         ("5-8", "child knee extension 25-40 N m at 5-6 y (paediatric dynamometry) / 5")
     } else if joint.contains("elbow") {
-        ("1.5-2.5", "child elbow flexion 8-12 N m at 5-6 y / 5")
+        ("1.5-3", "child elbow flexion 8-15 N m at 5-6 y / 5")
     } else if joint.contains("hip") {
-        ("4-8", "child hip flexion-extension 20-40 N m at 5-6 y / 5")
+        ("6-12", "child hip flexion-extension 30-60 N m at 5-10 y / 5")
     } else if joint.contains("shoulder") {
-        ("1.5-3", "child shoulder flexion-abduction 8-15 N m at 5-6 y / 5")
+        ("2-4", "child shoulder flexion-abduction 10-20 N m at 5-10 y / 5")
     } else {
-        ("2-5", "no infant data; enough to lift the legs (1.7 kg at 10 cm = 1.7 N m) against gravity")
+        ("no data", "trunk: no infant data; lifting the legs (1.7 kg at 10 cm) takes 1.7 N m")
     }
 }
 

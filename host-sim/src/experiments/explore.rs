@@ -13,7 +13,9 @@
 //!   detected peaks' regions shaded (like the paper's Fig. 5);
 //! - `postures.png`: the body at a moment in each of the most visited regions (Fig. 6);
 //! - `summary.json`, written last and atomically: a run without it did not finish. A run
-//!   stopped by a plant failure writes `summary.json` with `"complete": false` and the error.
+//!   stopped by a plant failure or by Ctrl-C (at the next tick boundary) writes
+//!   `summary.json` with `"complete": false` and the reason, removes the partial trace and
+//!   exits non-zero.
 //!
 //! Peaks here are a plain, documented detector on the 3600-bin histogram (circular Gaussian
 //! smoothing of [`SMOOTHING_DEG`], local maxima with prominence at least
@@ -29,7 +31,9 @@ use anyhow::{Context, Result, anyhow};
 use plotters::style::RGBColor;
 use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
 use rollover_core::sense::head_direction;
-use rollover_core::{Controller, ControllerConfig, DriftParams, Fault, FaultCounters, RandomWalkDrift, SensorFrame};
+use rollover_core::{
+    Controller, ControllerConfig, DriftParams, Fault, FaultCounters, RandomWalkDrift, SensorFrame,
+};
 use serde::Serialize;
 use std::io::BufWriter;
 use std::path::PathBuf;
@@ -158,7 +162,9 @@ impl ShuffledSeries {
 /// The controller and the plant in the loop.
 pub struct Explorer {
     plant: InfantPlant,
-    controller: Controller<MUSCLES>,
+    /// Boxed: the controller with its learning state is about 400 KB, too big to move
+    /// around on a 2 MB test-thread stack.
+    controller: Box<Controller<MUSCLES>>,
     shuffled: Option<ShuffledSeries>,
     frame: SensorFrame,
 }
@@ -166,10 +172,22 @@ pub struct Explorer {
 impl Explorer {
     /// A new run on a fresh plant. `ticks` sizes the shuffled series (ignored for the random
     /// walk).
-    pub fn new(body: &Body, config: PlantConfig, seed: u64, kind: CommandKind, ticks: u64) -> Result<Self> {
+    pub fn new(
+        body: &Body,
+        config: PlantConfig,
+        seed: u64,
+        kind: CommandKind,
+        ticks: u64,
+    ) -> Result<Self> {
         let plant = InfantPlant::new(body, config).map_err(|e| anyhow!("{e}"))?;
-        let controller = Controller::new(ControllerConfig { seed, drift: DriftParams::PAPER, ..ControllerConfig::default() })
-            .map_err(|e| anyhow!("controller: {e}"))?;
+        let controller = Box::new(
+            Controller::new(ControllerConfig {
+                seed,
+                drift: DriftParams::PAPER,
+                ..ControllerConfig::default()
+            })
+            .map_err(|e| anyhow!("controller: {e}"))?,
+        );
         let shuffled = match kind {
             CommandKind::RandomWalk => None,
             CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
@@ -338,7 +356,11 @@ pub fn find_peaks(density: &[f64]) -> Vec<Peak> {
 
 /// Whether `deg` lies in the region [lo, hi] going up from lo (wrapping).
 fn in_region(deg: f64, p: &Peak) -> bool {
-    if p.lo_deg <= p.hi_deg { (p.lo_deg..=p.hi_deg).contains(&deg) } else { deg >= p.lo_deg || deg <= p.hi_deg }
+    if p.lo_deg <= p.hi_deg {
+        (p.lo_deg..=p.hi_deg).contains(&deg)
+    } else {
+        deg >= p.lo_deg || deg <= p.hi_deg
+    }
 }
 
 /// The region (index into `peaks`) containing theta (rad), if any.
@@ -435,8 +457,12 @@ pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
                 RGBColor(170, 170, 170)
             };
             match p.shape {
-                Shape::Ball { center, radius } => Solid::Ball { center: turn(center), radius, color },
-                Shape::Capsule { a, b, radius } => Solid::Capsule { a: turn(a), b: turn(b), radius, color },
+                Shape::Ball { center, radius } => {
+                    Solid::Ball { center: turn(center), radius, color }
+                }
+                Shape::Capsule { a, b, radius } => {
+                    Solid::Capsule { a: turn(a), b: turn(b), radius, color }
+                }
             }
         })
         .collect()
@@ -447,8 +473,9 @@ const LABELS: [&str; 12] = ["A", "B", "C", "D", "E", "F", "G", "H", "I", "J", "K
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let body = Body::new(BodyParams { strength: args.strength, ..BodyParams::at_age(args.age_months) })
-        .map_err(|e| anyhow!("{e}"))?;
+    let body =
+        Body::new(BodyParams { strength: args.strength, ..BodyParams::at_age(args.age_months) })
+            .map_err(|e| anyhow!("{e}"))?;
     let dir = output::prepare_dir(&args.out)?;
     let summary_path = dir.join("summary.json");
     if summary_path.exists() {
@@ -476,7 +503,11 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let mut trace = TraceWriter::new(BufWriter::new(file), &header).context("writing the trace")?;
 
-    let bar = if args.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(ticks) };
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(ticks)
+    };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40.cyan/blue} {percent:>3}% {msg} ETA {eta}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
@@ -486,43 +517,53 @@ pub fn run(args: &Args) -> Result<()> {
     let mut keyframes: Vec<(u32, Vec<LinkPose>)> = Vec::new();
     let mut max_sep = 0f32;
     let mut max_speed = 0f32;
-    let mut failure: Option<PlantError> = None;
+    // Ctrl-C stops at the next tick boundary and leaves a run marked incomplete.
+    crate::interrupt::install().map_err(|e| anyhow!(e))?;
+    let mut failure: Option<String> = None;
     for t in 1..=ticks {
+        if crate::interrupt::requested() {
+            failure = Some(format!("interrupted after tick {}", t - 1));
+            break;
+        }
         let theta = match explorer.step() {
             Ok(th) => th,
             Err(e) => {
-                failure = Some(e);
+                failure = Some(e.to_string());
                 break;
             }
         };
         thetas.push(theta);
         let tick = t as u32;
         trace.tick(tick, theta).context("writing the trace")?;
-        if tick % KEYFRAME_INTERVAL == 0 {
+        if tick.is_multiple_of(KEYFRAME_INTERVAL) {
             let poses = explorer.plant().link_poses();
             trace.keyframe(tick, &poses).context("writing the trace")?;
             keyframes.push((tick, poses));
             max_sep = max_sep.max(explorer.plant().max_joint_separation());
             max_speed = max_speed.max(explorer.plant().max_link_speed());
         }
-        if t % TICKS_PER_SECOND as u64 == 0 {
+        if t.is_multiple_of(TICKS_PER_SECOND as u64) {
             let wall = start.elapsed().as_secs_f64().max(1e-9);
-            let sim = t as f64 * TICK_S as f64;
+            let sim = t as f64 / TICKS_PER_SECOND as f64;
             bar.set_position(t);
-            bar.set_message(format!("{sim:.0}/{:.0} s simulated, {:.1}x real time", args.seconds, sim / wall));
+            bar.set_message(format!(
+                "{sim:.0}/{:.0} s simulated, {:.1}x real time",
+                args.seconds,
+                sim / wall
+            ));
         }
     }
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     let done = thetas.len() as u64;
-    let sim = done as f64 * TICK_S as f64;
+    let sim = done as f64 / TICKS_PER_SECOND as f64;
     let hist = histogram(&thetas);
     let density = smoothed_density(&hist, SMOOTHING_DEG);
     let peaks = find_peaks(&density);
     let transitions = region_transitions(&thetas, &peaks);
     let summary = Summary {
         complete: failure.is_none(),
-        error: failure.as_ref().map(|e| e.to_string()),
+        error: failure.clone(),
         age_months: args.age_months,
         seconds: sim,
         seed: args.seed,
@@ -563,8 +604,11 @@ pub fn run(args: &Args) -> Result<()> {
 
     let total = done.max(1) as f64;
     let bin_deg = 360.0 / BINS as f64;
-    let raw: Vec<(f64, f64)> =
-        hist.iter().enumerate().map(|(i, &c)| ((i as f64 + 0.5) * bin_deg, c as f64 / total / bin_deg)).collect();
+    let raw: Vec<(f64, f64)> = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| ((i as f64 + 0.5) * bin_deg, c as f64 / total / bin_deg))
+        .collect();
     let smooth: Vec<(f64, f64)> =
         density.iter().enumerate().map(|(i, &d)| ((i as f64 + 0.5) * bin_deg, d)).collect();
     let top = raw.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-9);
@@ -573,8 +617,11 @@ pub fn run(args: &Args) -> Result<()> {
         .enumerate()
         .map(|(i, p)| format!("{} {:.0}", LABELS.get(i).copied().unwrap_or("?"), p.center_deg))
         .collect();
-    let bands: Vec<Band<'_>> =
-        peaks.iter().zip(&labels).map(|(p, l)| Band { x: (p.lo_deg, p.hi_deg), label: l }).collect();
+    let bands: Vec<Band<'_>> = peaks
+        .iter()
+        .zip(&labels)
+        .map(|(p, l)| Band { x: (p.lo_deg, p.hi_deg), label: l })
+        .collect();
     figures::line_chart(
         &dir.join("theta_density.png"),
         &format!(
@@ -610,13 +657,14 @@ pub fn run(args: &Args) -> Result<()> {
             .iter()
             .filter_map(|(tick, poses)| {
                 let th = *thetas.get(*tick as usize - 1)?;
-                if region_of(th, std::slice::from_ref(p)).is_none() {
-                    return None;
-                }
+                region_of(th, std::slice::from_ref(p))?;
                 let deg = (th as f64).to_degrees();
                 let d = (deg - p.center_deg).rem_euclid(360.0);
                 let off = d.min(360.0 - d);
-                let later = thetas.get(*tick as usize + KEYFRAME_INTERVAL as usize - 1).copied().unwrap_or(th);
+                let later = thetas
+                    .get(*tick as usize + KEYFRAME_INTERVAL as usize - 1)
+                    .copied()
+                    .unwrap_or(th);
                 let moved = ((later - th) as f64).to_degrees().abs();
                 Some((off + moved, tick, poses))
             })
@@ -626,7 +674,7 @@ pub fn run(args: &Args) -> Result<()> {
                 "{} ({:.0} deg) t = {:.1} s",
                 LABELS.get(i).copied().unwrap_or("?"),
                 p.center_deg,
-                *tick as f64 * TICK_S as f64
+                *tick as f64 / TICKS_PER_SECOND as f64
             ));
             posture_solids_list.push(posture_solids(&body, poses));
         }
