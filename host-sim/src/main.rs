@@ -31,7 +31,10 @@ enum Command {
 
 fn main() -> ExitCode {
     rollover_host_sim::logging::init();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return argument_error(e),
+    };
     let result = match cli.command {
         Command::Commands(args) => experiments::commands::run(&args),
         Command::Body(args) => experiments::body::run(&args),
@@ -45,6 +48,29 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("rollover: {e:#}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// Help and version go to stdout as clap renders them; a wrong argument is one line on
+/// stderr and exit status 2.
+fn argument_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            eprintln!("rollover: a command is needed (see rollover --help)");
+            ExitCode::from(2)
+        }
+        _ => {
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or("invalid arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("rollover: {first} (see rollover --help)");
+            ExitCode::from(2)
         }
     }
 }

@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, default_value_t = 5.0, value_parser = parse_age)]
     pub age_months: f32,
     /// Simulated seconds (> 0).
-    #[arg(long, default_value_t = 120.0, value_parser = super::commands::parse_seconds)]
+    #[arg(long, default_value_t = 120.0, value_parser = super::commands::parse_seconds, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of the controller.
     #[arg(long, default_value_t = 1)]

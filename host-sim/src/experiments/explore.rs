@@ -26,6 +26,7 @@ use crate::body::{Body, BodyParams};
 use crate::figures::{self, Band, Series, Solid};
 use crate::output;
 use crate::plant::{InfantPlant, LinkPose, PlantConfig, PlantError};
+use crate::run_trace::{self, RunTraceWriter};
 use crate::trace_file::{TraceHeader, TraceWriter};
 use anyhow::{Context, Result, anyhow};
 use plotters::style::RGBColor;
@@ -75,7 +76,7 @@ pub struct Args {
     #[arg(long, default_value_t = 5.0, value_parser = parse_age)]
     pub age_months: f32,
     /// Simulated seconds (> 0).
-    #[arg(long, default_value_t = 3000.0, value_parser = super::commands::parse_seconds)]
+    #[arg(long, default_value_t = 3000.0, value_parser = super::commands::parse_seconds, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of the controller's generator (and of the shuffle).
     #[arg(long, default_value_t = 1)]
@@ -167,6 +168,8 @@ pub struct Explorer {
     controller: Box<Controller<MUSCLES>>,
     shuffled: Option<ShuffledSeries>,
     frame: SensorFrame,
+    /// The frame the controller answered on the last step (what `run.trace` records).
+    sent: SensorFrame,
 }
 
 impl Explorer {
@@ -193,13 +196,14 @@ impl Explorer {
             CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
         };
         let frame = plant.sense();
-        Ok(Self { plant, controller, shuffled, frame })
+        Ok(Self { plant, controller, shuffled, frame, sent: frame })
     }
 
     /// One tick: the controller answers the last frame, the body moves. Returns theta of the
     /// new frame in rad (NaN when undefined).
     pub fn step(&mut self) -> Result<f32, PlantError> {
         let t = self.plant.ticks();
+        self.sent = self.frame;
         let out = self.controller.tick(&self.frame);
         let command = match &self.shuffled {
             Some(series) => series.get(t),
@@ -207,6 +211,16 @@ impl Explorer {
         };
         self.frame = self.plant.tick(command)?;
         Ok(head_direction(self.frame.gravity_head).unwrap_or(f32::NAN))
+    }
+
+    /// The controller in the loop.
+    pub fn controller(&self) -> &Controller<MUSCLES> {
+        &self.controller
+    }
+
+    /// The frame the controller answered on the last [`step`](Self::step).
+    pub fn last_sent(&self) -> &SensorFrame {
+        &self.sent
     }
 
     /// The plant.
@@ -502,6 +516,10 @@ pub fn run(args: &Args) -> Result<()> {
         },
     };
     let mut trace = TraceWriter::new(BufWriter::new(file), &header).context("writing the trace")?;
+    // The controller's inputs and outputs, for `rollover replay` (complete even when the run
+    // is interrupted: it ends with an end marker after the last tick that ran).
+    let mut recorder =
+        RunTraceWriter::create(&dir.join(run_trace::FILE_NAME), explorer.controller().config())?;
 
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
@@ -532,6 +550,8 @@ pub fn run(args: &Args) -> Result<()> {
                 break;
             }
         };
+        let c = explorer.controller();
+        recorder.tick(explorer.last_sent(), c.output(), c.theta(), c.mode())?;
         thetas.push(theta);
         let tick = t as u32;
         trace.tick(tick, theta).context("writing the trace")?;
@@ -585,6 +605,7 @@ pub fn run(args: &Args) -> Result<()> {
         max_link_speed_m_s: max_speed,
         histogram_smoothing_deg: SMOOTHING_DEG,
     };
+    recorder.finish()?;
     if let Some(e) = failure {
         // Keep what was simulated, clearly marked incomplete, and fail.
         output::write_json(&summary_path, &summary)?;
