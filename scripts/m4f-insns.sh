@@ -21,9 +21,11 @@ addr() {
 start=$(addr marker_tick_start)
 stop=$(addr marker_tick_end)
 [ -n "$start" ] && [ -n "$stop" ] || { echo "marker symbols not found in $elf" >&2; exit 1; }
+plugin=$(realpath "$plugin")
+elf=$(realpath "$elf")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 (cd "$work" && qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
   -semihosting-config enable=on,target=native -icount shift=0,align=off,sleep=off \
-  -plugin "$OLDPWD/$plugin,start=$start,stop=$stop" -d plugin -kernel "$OLDPWD/$elf") 2>&1 \
+  -plugin "$plugin,start=$start,stop=$stop" -d plugin -kernel "$elf") 2>&1 \
   | grep -E '^insns|^ticks|^digest'

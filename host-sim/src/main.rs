@@ -27,6 +27,8 @@ enum Command {
     Analyze(experiments::analyze::Args),
     /// Replay a recorded trace on a fresh controller and compare every output bit.
     Replay(experiments::replay::Args),
+    /// Fisher weight maps and motor primitives of an explore run (paper, section 3.4).
+    Primitives(experiments::primitives::Args),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => experiments::bench::run(&args),
         Command::Analyze(args) => experiments::analyze::run(&args),
         Command::Replay(args) => experiments::replay::run(&args),
+        Command::Primitives(args) => experiments::primitives::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -60,5 +60,18 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         Err(ReplayError::Diverged(d)) => assert_eq!((d.tick, d.field), (1, Field::Commands)),
         other => panic!("expected a divergence, got {other:?}"),
     }
+
+    // The primitives command rebuilds the memory from the trace and writes a library that
+    // the core's decoder reads back (this short run has too few trials for a primitive).
+    let args =
+        rollover_host_sim::experiments::primitives::Args { dir: dir.clone(), contribution: 0.9 };
+    rollover_host_sim::experiments::primitives::run(&args).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("primitives.json")).unwrap()).unwrap();
+    let library_bytes = std::fs::read(dir.join("primitives.bin")).unwrap();
+    let mut library = Box::new(rollover_core::primitive::PrimitiveLibrary::<MUSCLES>::new());
+    assert_eq!(library.decode(&library_bytes).unwrap(), library_bytes.len());
+    assert_eq!(json["primitives"].as_u64().unwrap() as usize, library.len());
+    assert_eq!(json["library_bytes"].as_u64().unwrap() as usize, library_bytes.len());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -24,7 +24,7 @@ pub struct Args {
     /// Seed of the controller.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Solver iterations per physics step (the plant's default is 4).
+    /// Solver iterations per physics step.
     #[arg(long, default_value_t = PlantConfig::default().solver_iterations)]
     pub solver_iterations: usize,
 }

@@ -5,4 +5,5 @@ pub mod bench;
 pub mod body;
 pub mod commands;
 pub mod explore;
+pub mod primitives;
 pub mod replay;

@@ -1,0 +1,301 @@
+//! `rollover primitives DIR --contribution 0.9`: the motor primitives of an explore run
+//! (paper, section 3.4).
+//!
+//! The run's `run.trace` is replayed through a fresh controller, which rebuilds exactly the
+//! transition memory and stable states the run ended with; the core's [`Consolidation`] then
+//! computes every Fisher weight map and primitive, in the same bounded slices a firmware would
+//! run, and the results are written:
+//! - DIR/primitives.json: per transition `transition`, `successes`, `failures`,
+//!   `muscles_total`, `muscles_active`, `muscles_kept` at 0.85 / 0.90 / 0.95 (eq. 13),
+//!   `eigenvalue`, `status`; the consolidation's work figures; the library file's name, size
+//!   and the contribution it was built at;
+//! - DIR/primitives.bin: the primitive library in the core's flash format (versioned, CRC);
+//! - DIR/fisher_<transition>.png: each Fisher weight map (Fig. 12-13);
+//! - DIR/discriminant.png: every trial's discriminant score, successes and failures (Fig. 11);
+//! - DIR/remaining_muscles.png: muscles kept against the contribution (Fig. 14).
+
+use crate::figures::{self, Series};
+use crate::output;
+use crate::run_trace;
+use anyhow::{Context, Result, anyhow, bail};
+use rollover_core::consolidate::{Consolidation, ConsolidationConfig, TransitionStatus};
+use rollover_core::fisher::FisherWorkspace;
+use rollover_core::primitive::select_muscles;
+use rollover_core::replay::replay;
+use rollover_core::states::label_char;
+use rollover_core::trace::TraceReader;
+use rollover_core::{Controller, MUSCLES};
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Arguments of `rollover primitives`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// An explore run directory (with run.trace).
+    pub dir: PathBuf,
+    /// Accumulated contribution C of eq. 13 for the library, in (0, 1].
+    #[arg(long, default_value_t = 0.9, value_parser = parse_contribution)]
+    pub contribution: f32,
+}
+
+/// Parses a contribution in (0, 1].
+pub fn parse_contribution(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if !(v > 0.0 && v <= 1.0) {
+        return Err(format!("the contribution must be in (0, 1], got {s}"));
+    }
+    Ok(v)
+}
+
+/// Contribution levels reported for every transition (the paper's Fig. 14-16 levels).
+pub const LEVELS: [f32; 3] = [0.85, 0.90, 0.95];
+/// Work per consolidation call (the controller's default slice).
+const OPS_PER_CALL: u32 = 4_000;
+/// Library file name.
+pub const LIBRARY_FILE: &str = "primitives.bin";
+
+#[derive(Serialize)]
+struct Kept {
+    contribution: f32,
+    muscles: u32,
+}
+
+#[derive(Serialize)]
+struct TransitionOut {
+    transition: String,
+    /// The side the start state is left by: "next" (increasing theta) or "prev"; with two
+    /// states both sides lead to the other one.
+    direction: &'static str,
+    status: String,
+    successes: u8,
+    failures: u8,
+    lifetime_successes: u32,
+    lifetime_failures: u32,
+    muscles_total: usize,
+    muscles_active: u16,
+    muscles_kept: Vec<Kept>,
+    eigenvalue: f32,
+    in_library: bool,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    run: String,
+    stable_states: Vec<String>,
+    contribution: f32,
+    transitions: Vec<TransitionOut>,
+    library: String,
+    library_bytes: usize,
+    primitives: usize,
+    consolidation_calls: u64,
+    consolidation_max_call_ops: u32,
+    consolidation_total_ops: u64,
+    consolidation_wall_seconds: f64,
+}
+
+fn name(from: u8, to: u8) -> String {
+    format!("{}to{}", label_char(from), label_char(to))
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let path = args.dir.join(run_trace::FILE_NAME);
+    let bytes = std::fs::read(&path).with_context(|| {
+        format!("cannot read {} (is {} an explore run?)", path.display(), args.dir.display())
+    })?;
+    let (header, reader) =
+        TraceReader::new(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let mut controller = Box::new(
+        Controller::<MUSCLES>::new(header.config)
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?,
+    );
+    let report = replay(&header, &mut controller, reader)
+        .map_err(|e| anyhow!("{}: cannot rebuild the run's memory: {e}", path.display()))?;
+    if report.ticks == 0 {
+        bail!("{}: the run has no ticks", path.display());
+    }
+
+    let config =
+        ConsolidationConfig { contribution: args.contribution, ..header.config.consolidation };
+    let mut consolidation = Consolidation::<MUSCLES>::new(config, header.config.drift)
+        .map_err(|e| anyhow!("invalid consolidation parameters: {e:?}"))?;
+    let mut workspace = Box::new(FisherWorkspace::<MUSCLES>::new());
+    let start = std::time::Instant::now();
+    loop {
+        let p = consolidation
+            .work(&mut workspace, controller.memory(), controller.states(), OPS_PER_CALL)
+            .map_err(|e| anyhow!("consolidation failed: {e:?}"))?;
+        if p.done {
+            break;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+
+    let maps = consolidation.maps();
+    let mut transitions = Vec::new();
+    let mut discriminant: Vec<(f64, f64)> = Vec::new();
+    let mut discriminant_fail: Vec<(f64, f64)> = Vec::new();
+    let mut remaining: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for s in consolidation.summaries() {
+        let tname = name(s.from, s.to);
+        let map = s.map.and_then(|i| maps.get(i as usize));
+        let mut kept = Vec::new();
+        if let Some(m) = map {
+            for c in LEVELS {
+                let mask = select_muscles(&m.weights, c, config.convention)
+                    .map_err(|e| anyhow!("{tname}: {e:?}"))?;
+                kept.push(Kept { contribution: c, muscles: mask.count() });
+            }
+            let curve: Vec<(f64, f64)> = (1..=100)
+                .filter_map(|k| {
+                    let c = k as f32 / 100.0;
+                    select_muscles(&m.weights, c, config.convention)
+                        .ok()
+                        .map(|mask| (c as f64 * 100.0, mask.count() as f64))
+                })
+                .collect();
+            remaining.push((tname.clone(), curve));
+            let row = transitions.len() as f64;
+            for (i, z) in m.scores.iter().take((m.successes + m.failures) as usize).enumerate() {
+                let point = (*z as f64, row + 0.2 * ((i % 5) as f64 / 5.0 - 0.4));
+                if i < m.successes as usize {
+                    discriminant.push(point);
+                } else {
+                    discriminant_fail.push(point);
+                }
+            }
+            fisher_figure(&args.dir, &tname, &m.weights)?;
+        }
+        transitions.push(TransitionOut {
+            transition: tname,
+            direction: match s.direction {
+                rollover_core::memory::Direction::Next => "next",
+                rollover_core::memory::Direction::Prev => "prev",
+            },
+            status: match s.status {
+                TransitionStatus::Built => "built".into(),
+                TransitionStatus::TooFewTrials => "too_few_trials".into(),
+                TransitionStatus::Fisher(e) => format!("fisher_failed: {e:?}"),
+                TransitionStatus::Primitive(e) => format!("primitive_failed: {e:?}"),
+            },
+            successes: s.successes,
+            failures: s.failures,
+            lifetime_successes: s.lifetime.0,
+            lifetime_failures: s.lifetime.1,
+            muscles_total: MUSCLES,
+            muscles_active: s.active_muscles,
+            muscles_kept: kept,
+            eigenvalue: s.eigenvalue,
+            in_library: s.primitive.is_some(),
+        });
+    }
+
+    let library = consolidation.library();
+    let mut buf = vec![0u8; library.encoded_len()];
+    let n = library.encode(&mut buf).map_err(|e| anyhow!("encoding the library: {e:?}"))?;
+    buf.truncate(n);
+    output::write_atomic(&args.dir.join(LIBRARY_FILE), &buf)?;
+    discriminant_figure(&args.dir, &discriminant, &discriminant_fail, transitions.len())?;
+    remaining_figure(&args.dir, &remaining)?;
+
+    let stats = consolidation.stats();
+    let summary = Summary {
+        run: args.dir.display().to_string(),
+        stable_states: controller
+            .states()
+            .states()
+            .iter()
+            .map(|s| format!("{} at {:.1} deg", label_char(s.label), s.peak_rad.to_degrees()))
+            .collect(),
+        contribution: args.contribution,
+        primitives: library.len(),
+        library: LIBRARY_FILE.into(),
+        library_bytes: n,
+        transitions,
+        consolidation_calls: stats.calls as u64,
+        consolidation_max_call_ops: stats.max_call_ops,
+        consolidation_total_ops: stats.total_ops,
+        consolidation_wall_seconds: wall,
+    };
+    output::write_json(&args.dir.join("primitives.json"), &summary)?;
+    println!(
+        "{} transitions, {} primitives at C = {} ({} bytes) in {:.2} s; wrote {}",
+        summary.transitions.len(),
+        summary.primitives,
+        args.contribution,
+        n,
+        wall,
+        args.dir.join("primitives.json").display()
+    );
+    for t in &summary.transitions {
+        let kept: Vec<String> = t.muscles_kept.iter().map(|k| k.muscles.to_string()).collect();
+        println!(
+            "  {:5} {:4} {:>3} ok {:>3} failed  {:14}  kept at 85/90/95 %: {}",
+            t.transition,
+            t.direction,
+            t.successes,
+            t.failures,
+            t.status,
+            if kept.is_empty() { "-".into() } else { kept.join("/") }
+        );
+    }
+    Ok(())
+}
+
+/// Fig. 12-13: the weight of every muscle.
+fn fisher_figure(dir: &std::path::Path, name: &str, w: &[f32; MUSCLES]) -> Result<()> {
+    let bins: Vec<f64> = w.iter().map(|&x| x.abs() as f64).collect();
+    figures::bar_chart(
+        &dir.join(format!("fisher_{name}.png")),
+        &format!("Fisher weight map {name} (|w| per muscle)"),
+        "muscle",
+        "|w|",
+        0.0,
+        1.0,
+        &bins,
+    )
+}
+
+/// Fig. 11: trials in discriminant space, one row per transition.
+fn discriminant_figure(
+    dir: &std::path::Path,
+    successes: &[(f64, f64)],
+    failures: &[(f64, f64)],
+    rows: usize,
+) -> Result<()> {
+    let all = successes.iter().chain(failures);
+    let (lo, hi) = all.fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (lo, hi) = if lo < hi { (lo, hi) } else { (-1.0, 1.0) };
+    let pad = (hi - lo) * 0.05;
+    figures::scatter_chart(
+        &dir.join("discriminant.png"),
+        "Trials in discriminant space (one row per transition)",
+        "discriminant score",
+        "transition",
+        (lo - pad, hi + pad),
+        (-1.0, rows.max(1) as f64),
+        &[
+            figures::PointSet { label: "success", points: successes, color: figures::PALETTE[0] },
+            figures::PointSet { label: "failure", points: failures, color: figures::PALETTE[1] },
+        ],
+    )
+}
+
+/// Fig. 14: muscles kept against the accumulated contribution.
+fn remaining_figure(dir: &std::path::Path, curves: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+    let series: Vec<Series<'_>> = curves
+        .iter()
+        .zip(figures::PALETTE.iter().cycle())
+        .map(|((label, points), &color)| Series { label, points, color })
+        .collect();
+    figures::line_chart(
+        &dir.join("remaining_muscles.png"),
+        "Remaining muscles against accumulated contribution (eq. 13)",
+        "accumulated contribution [%]",
+        "muscles kept",
+        (0.0, 100.0),
+        (0.0, MUSCLES as f64),
+        &series,
+        &[],
+    )
+}
