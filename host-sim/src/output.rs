@@ -35,11 +35,49 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// Serialises `value` as pretty JSON and writes it atomically to `path`.
+/// Name of the checksum field [`write_json`] adds to every result object.
+pub const CHECKSUM_FIELD: &str = "checksum";
+
+static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// `"crc32:xxxxxxxx"` of the compact JSON of `value` (an object without its checksum field;
+/// serde_json keeps keys sorted, so the text is canonical).
+fn checksum_of(value: &serde_json::Value) -> Result<String> {
+    let text = serde_json::to_vec(value).context("cannot serialise JSON")?;
+    Ok(format!("crc32:{:08x}", CRC32.checksum(&text)))
+}
+
+/// Serialises `value` (a struct or map) as pretty JSON with a `checksum` field over its
+/// contents, and writes it atomically to `path`. [`read_json`] verifies the checksum.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut text = serde_json::to_vec_pretty(value).context("cannot serialise JSON")?;
+    let mut v = serde_json::to_value(value).context("cannot serialise JSON")?;
+    let sum = checksum_of(&v)?;
+    match v.as_object_mut() {
+        Some(map) => {
+            map.insert(CHECKSUM_FIELD.into(), serde_json::Value::String(sum));
+        }
+        None => bail!("{}: a result file must hold a JSON object", path.display()),
+    }
+    let mut text = serde_json::to_vec_pretty(&v).context("cannot serialise JSON")?;
     text.push(b'\n');
     write_atomic(path, &text)
+}
+
+/// Reads a file written by [`write_json`] and checks its checksum: a truncated, edited or
+/// corrupt file is an error naming the file.
+pub fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut v: serde_json::Value = serde_json::from_slice(&bytes)
+        .with_context(|| format!("{} is not valid JSON (truncated?)", path.display()))?;
+    let stored = v
+        .as_object_mut()
+        .and_then(|m| m.remove(CHECKSUM_FIELD))
+        .and_then(|s| s.as_str().map(str::to_owned))
+        .with_context(|| format!("{} has no checksum", path.display()))?;
+    if checksum_of(&v)? != stored {
+        bail!("{} is corrupt: its checksum does not match its contents", path.display());
+    }
+    Ok(v)
 }
 
 #[cfg(test)]
@@ -53,8 +91,15 @@ mod tests {
         let p = dir.join("a.json");
         write_json(&p, &serde_json::json!({"x": 1})).unwrap();
         write_json(&p, &serde_json::json!({"x": 2})).unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&fs::read(&p).unwrap()).unwrap();
+        let v = read_json(&p).unwrap();
         assert_eq!(v["x"], 2);
+        assert!(v.get(CHECKSUM_FIELD).is_none());
+        // An edit that keeps the JSON valid is caught by the checksum; a cut by the parser.
+        let text = fs::read_to_string(&p).unwrap();
+        fs::write(&p, text.replace("2", "3")).unwrap();
+        assert!(read_json(&p).unwrap_err().to_string().contains("corrupt"));
+        fs::write(&p, &text[..text.len() / 2]).unwrap();
+        assert!(read_json(&p).is_err());
         assert!(!dir.join(".a.json.partial").exists());
         fs::remove_dir_all(&dir).unwrap();
     }

@@ -116,7 +116,7 @@ fn analyze_a_synthetic_run() {
     write_trace(&dir, &thetas);
     analyze::run(&analyze::Args { dir: dir.clone() }).unwrap();
     let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("analysis.json")).unwrap()).unwrap();
+        rollover_host_sim::output::read_json(&dir.join("analysis.json")).unwrap();
     assert_eq!(v["stable_states"].as_array().unwrap().len(), 3, "{v:#}");
     assert_eq!(v["streaming_states"].as_array().unwrap().len(), 3, "{v:#}");
     for d in v["peak_differences_deg"].as_array().unwrap() {

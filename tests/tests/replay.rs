@@ -67,7 +67,7 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         rollover_host_sim::experiments::primitives::Args { dir: dir.clone(), contribution: 0.9 };
     rollover_host_sim::experiments::primitives::run(&args).unwrap();
     let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("primitives.json")).unwrap()).unwrap();
+        rollover_host_sim::output::read_json(&dir.join("primitives.json")).unwrap();
     let library_bytes = std::fs::read(dir.join("primitives.bin")).unwrap();
     let mut library = Box::new(rollover_core::primitive::PrimitiveLibrary::<MUSCLES>::new());
     assert_eq!(library.decode(&library_bytes).unwrap(), library_bytes.len());
