@@ -562,7 +562,7 @@ impl<'a> TraceReader<'a> {
                     0 => None,
                     s => Some(*Fault::ALL.get(s as usize - 1).ok_or(corrupt)?),
                 };
-                let mode = decode_mode(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
+                let mode = Mode::from_code(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
                 let theta = match r.u32().ok_or(corrupt)? {
                     THETA_NONE => None,
                     bits => Some(f32::from_bits(bits)),
@@ -578,7 +578,7 @@ impl<'a> TraceReader<'a> {
             }
             TAG_MODE => {
                 let tick = r.u64().ok_or(corrupt)?;
-                let mode = decode_mode(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
+                let mode = Mode::from_code(r.u8().ok_or(corrupt)?).ok_or(corrupt)?;
                 Some(Record::Mode { tick, mode })
             }
             TAG_REQUEST => {
@@ -604,10 +604,6 @@ impl<'a> TraceReader<'a> {
         };
         Ok((record, end))
     }
-}
-
-fn decode_mode(code: u8) -> Option<Mode> {
-    Mode::from_code(code)
 }
 
 impl Iterator for TraceReader<'_> {

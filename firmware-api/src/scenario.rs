@@ -26,7 +26,6 @@ use rollover_core::controller::{Chain, Request};
 const MAX_LABEL: u8 = 6;
 use rollover_core::trace::{
     HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder, TraceHeader,
-    commands_digest,
 };
 
 /// Ticks of the scenario: 400 s of plant time at 20 ms.
@@ -117,7 +116,8 @@ impl ToyPlant {
 pub struct Report {
     /// Ticks run.
     pub ticks: u32,
-    /// CRC-64/XZ over every output bit of every tick (status, seq, theta, 146 commands).
+    /// [`FrameDigest`] (CRC-64/XZ) over every output bit of every tick (seq, the 146
+    /// commands, status, theta): the digest `rollover replay` computes.
     pub digest: u64,
     /// Digests of the first `(i + 1) * CHECKPOINT_EVERY` ticks.
     pub checkpoints: [u64; CHECKPOINTS],
@@ -254,7 +254,6 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
     }
     let mut plant = ToyPlant::new();
     let mut digest = FrameDigest::new();
-    let mut outputs = FrameDigest::new();
     let mut out =
         RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, mode: 0, activation: [0.0; 146] };
     let mut frame = plant.frame();
@@ -336,26 +335,15 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         let command =
             rollover_core::CommandFrame { seq: out.seq, activation: out.activation, fault };
         let theta = (out.status == 0).then_some(out.theta_rad);
-        outputs.absorb(&command, theta);
-        let tick = TickRecord {
-            frame: SensorFrame {
-                seq: sent.seq,
-                time_us: sent.time_us,
-                gravity_head: sent.gravity_head,
-            },
-            fault,
-            mode: u8::try_from(out.mode).ok().and_then(Mode::from_code).unwrap_or(Mode::Explore),
-            theta,
-            commands_digest: commands_digest(&out.activation),
-        };
+        // One digest, the replay's: the report, its checkpoints and the trace's end marker.
+        digest.absorb(&command, theta);
+        let received =
+            SensorFrame { seq: sent.seq, time_us: sent.time_us, gravity_head: sent.gravity_head };
+        // The ABI only reports modes the controller has.
+        let mode = u8::try_from(out.mode).ok().and_then(Mode::from_code).unwrap_or(Mode::Explore);
+        let tick = TickRecord::new(&received, &command, theta, mode);
         if let Ok(n) = encoder.record(&Record::Tick(tick), &mut buf) {
             sink(buf.get(..n).unwrap_or(&[]));
-        }
-        digest.absorb_bytes(&out.seq.to_le_bytes());
-        digest.absorb_bytes(&out.status.to_le_bytes());
-        digest.absorb_bytes(&out.theta_rad.to_bits().to_le_bytes());
-        for a in &out.activation {
-            digest.absorb_bytes(&a.to_bits().to_le_bytes());
         }
         if t.is_multiple_of(CHECKPOINT_EVERY)
             && let Some(c) = report.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1)
@@ -410,7 +398,7 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
     let end = Record::End {
         ticks: report.ticks as u64,
         records: encoder.records(),
-        output_digest: outputs.value(),
+        output_digest: digest.value(),
     };
     if let Ok(n) = encoder.record(&end, &mut buf) {
         sink(buf.get(..n).unwrap_or(&[]));
