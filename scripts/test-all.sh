@@ -19,6 +19,9 @@ if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
   rustup target add thumbv7em-none-eabihf
 fi
 command -v qemu-system-arm >/dev/null || apt_install qemu-system-arm
+# The report test (host-sim/tests/report.rs) opens report.html in headless Chromium.
+command -v chromium >/dev/null || apt_install chromium
+export ROLLOVER_REQUIRE_CHROMIUM=1
 command -v cc >/dev/null || apt_install gcc libc6-dev
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy

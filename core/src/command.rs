@@ -154,6 +154,12 @@ impl<const M: usize> RandomWalkDrift<M> {
         &self.commands
     }
 
+    /// [`step`](Self::step), the commands copied into `out` (one word-wise copy; a second
+    /// store per command inside the loop measured no cheaper on the Cortex-M4F).
+    pub fn step_into(&mut self, out: &mut [f32; M]) {
+        out.copy_from_slice(self.step());
+    }
+
     /// The commands of the last [`step`](Self::step) (all 0 before the first).
     pub fn commands(&self) -> &[f32; M] {
         &self.commands
@@ -232,6 +238,19 @@ mod tests {
         let zero_fraction = zeros as f64 / all;
         assert!((zero_fraction - 0.255).abs() < 0.005, "zero fraction {zero_fraction}");
         assert!(ones > 0, "the walk should touch 1 now and then");
+    }
+
+    #[test]
+    fn step_into_is_step() {
+        let p = DriftParams { interval_s: 0.06, ..DriftParams::PAPER };
+        let mut a = RandomWalkDrift::<146>::new(p, 7).unwrap();
+        let mut b = RandomWalkDrift::<146>::new(p, 7).unwrap();
+        let mut out = [0.5f32; 146];
+        for _ in 0..500 {
+            b.step_into(&mut out);
+            assert_eq!(a.step().map(f32::to_bits), out.map(f32::to_bits));
+        }
+        assert_eq!(a.snapshot(), b.snapshot());
     }
 
     #[test]

@@ -28,6 +28,19 @@ pub const TICKS_PER_SECOND: u32 = 1000 / TICK_MS;
 /// holds 2.7 years of 50 Hz samples before a bin could saturate.
 pub const HIST_BINS: usize = 3600;
 
+/// Bins of the coarse histogram the EM refits run on: 360 (1 degree each), the 3600-bin
+/// histogram summed in groups of [`EM_BIN_GROUP`]. A refit pass costs one mixture evaluation
+/// per occupied coarse bin, ten times fewer than on the paper's bins; the binning error is
+/// small next to the narrowest component (sigma >= 3 degrees = 3 coarse bins: the bin-centre
+/// rule shifts no mean, and Sheppard's correction h^2 / 12 removes the variance it adds, see
+/// `density`). 1.4 KB of `u32` counts plus a 48-byte occupancy bitmap.
+pub const EM_BINS: usize = 360;
+
+/// Paper bins per coarse EM bin (3600 / 360).
+pub const EM_BIN_GROUP: usize = HIST_BINS / EM_BINS;
+
+const _: () = assert!(EM_BINS * EM_BIN_GROUP == HIST_BINS);
+
 /// K_max: the most mixture components the model-order search tries. The paper finds four
 /// stable states (Fig. 5); six leaves room for two shoulder components without letting the
 /// search (whose cost grows with K^2) run long.

@@ -23,8 +23,8 @@
 //! transition's map, that transition ends with [`FisherError::InputsChanged`].
 //!
 //! Work per call: at most `budget_ops + max_unit_ops::<M>()` plus N ops (see
-//! [`crate::fisher`] for the op) plus, once per transition, the muscle selection (a heap sort,
-//! about 16 M ops); measured by the tests and BENCHMARKS.md. The primitive's snapshot is moved
+//! [`crate::fisher`] for the op); the muscle selection (a heap sort) runs in units of
+//! [`SELECT_UNIT_OPS`](crate::primitive::SELECT_UNIT_OPS) ops; measured by the tests and BENCHMARKS.md. The primitive's snapshot is moved
 //! to its window start one generator step per unit. RAM:
 //! `size_of::<Consolidation<146>>()` is about 19 KB (12 maps, 12 primitives), plus the
 //! 222 KB workspace the caller provides.
@@ -37,8 +37,8 @@ use crate::fisher::{
 };
 use crate::memory::{Direction, Outcome, TransitionMemory};
 use crate::primitive::{
-    MuscleMask, Primitive, PrimitiveError, PrimitiveLibrary, STATIONARY_MEAN_COMMAND,
-    WeightConvention, select_muscles,
+    MuscleMask, MuscleSelection, Primitive, PrimitiveError, PrimitiveLibrary,
+    STATIONARY_MEAN_COMMAND, WeightConvention,
 };
 use crate::states::StableStates;
 
@@ -172,8 +172,9 @@ pub struct ConsolidationStats {
 enum Stage<const M: usize> {
     /// The Fisher map in progress.
     Map(FisherWeightMap<M>),
-    /// Moving the representative's generator to its window start, one step per unit.
-    Build { generator: RandomWalkDrift<M>, left: u8, mask: MuscleMask },
+    /// The muscle selection of eq. 13, one heap sift (or a chunk of muscles) per unit, then
+    /// moving the representative's generator to its window start, one step per unit.
+    Build { generator: RandomWalkDrift<M>, left: u8, selection: MuscleSelection<M> },
 }
 
 #[derive(Clone, Debug)]
@@ -323,7 +324,14 @@ impl<const M: usize> Consolidation<M> {
         }
         let mut spent = 0u32;
         loop {
-            if let Some(cur) = self.current.as_mut() {
+            let map_finished = matches!(
+                self.current.as_ref().map(|c| &c.stage),
+                Some(Stage::Map(map)) if map.result().is_some()
+            );
+            if map_finished {
+                // Its own unit, at the start of a call (its copies are the largest part).
+                spent = spent.saturating_add(self.map_done(memory));
+            } else if let Some(cur) = self.current.as_mut() {
                 let from = cur.summary.from;
                 let dir = cur.summary.direction;
                 match &mut cur.stage {
@@ -335,7 +343,8 @@ impl<const M: usize> Consolidation<M> {
                             Ok(p) => {
                                 spent = spent.saturating_add(p.spent_ops);
                                 if p.done {
-                                    spent = spent.saturating_add(self.map_done(memory));
+                                    // map_done starts the next call.
+                                    spent = spent.max(budget_ops);
                                 }
                             }
                             Err(e) => {
@@ -347,8 +356,17 @@ impl<const M: usize> Consolidation<M> {
                             }
                         }
                     }
-                    Stage::Build { generator, left, mask } => {
-                        if *left > 0 {
+                    Stage::Build { generator, left, selection } => {
+                        let mask = selection.result();
+                        if mask.is_none() {
+                            spent = spent.saturating_add(selection.step());
+                        } else if let Some(Err(e)) = mask {
+                            let mut summary = cur.summary;
+                            summary.status = TransitionStatus::Primitive(e);
+                            self.record(summary);
+                            self.current = None;
+                            spent = spent.saturating_add(1);
+                        } else if *left > 0 {
                             generator.step();
                             *left -= 1;
                             spent = spent.saturating_add(M as u32 * DRAW_OPS);
@@ -360,7 +378,10 @@ impl<const M: usize> Consolidation<M> {
                                 snapshot: generator.snapshot(),
                                 params: self.params,
                                 length: TRIAL_LEN as u16,
-                                mask: *mask,
+                                mask: match mask {
+                                    Some(Ok(m)) => m,
+                                    _ => MuscleMask::EMPTY,
+                                },
                                 contribution: self.config.contribution,
                                 rest_command: self.config.rest_command,
                             };
@@ -458,8 +479,9 @@ impl<const M: usize> Consolidation<M> {
             summary.map = Some(self.n_maps as u8);
             self.n_maps += 1;
         }
-        // The heap sort of select_muscles: about 2 M log2 M comparisons.
-        let ops = 16 * M as u32;
+        // The map's copy and the selection's set-up (its heap sort runs in the Build stage's
+        // units): charged like a generator step.
+        let ops = M as u32 * DRAW_OPS;
         let successes = memory.trials(summary.from, summary.direction, Outcome::Success);
         let Some(trial) = successes.get(map.representative as usize) else {
             summary.status = TransitionStatus::Fisher(FisherError::InputsChanged);
@@ -467,20 +489,23 @@ impl<const M: usize> Consolidation<M> {
             return ops;
         };
         summary.representative_step = trial.window_start_step;
-        let mask =
-            match select_muscles(&map.weights, self.config.contribution, self.config.convention) {
-                Ok(m) => m,
-                Err(e) => {
-                    summary.status = TransitionStatus::Primitive(e);
-                    self.record(summary);
-                    return ops;
-                }
-            };
+        let selection = match MuscleSelection::new(
+            &map.weights,
+            self.config.contribution,
+            self.config.convention,
+        ) {
+            Ok(s) => s,
+            Err(e) => {
+                summary.status = TransitionStatus::Primitive(e);
+                self.record(summary);
+                return ops;
+            }
+        };
         match RandomWalkDrift::new(self.params, 0) {
             Ok(mut generator) => {
                 generator.restore(&trial.snapshot);
                 self.current = Some(Current {
-                    stage: Stage::Build { generator, left: trial.replay_offset, mask },
+                    stage: Stage::Build { generator, left: trial.replay_offset, selection },
                     summary,
                 });
             }
@@ -519,7 +544,7 @@ mod tests {
             let p = c.work(&mut ws, &mem, &st, budget).unwrap();
             calls += 1;
             assert!(
-                p.spent_ops <= budget + max_unit_ops::<146>() + 16 * 146 + 64,
+                p.spent_ops <= budget + max_unit_ops::<146>() + 2 * 146 + 64,
                 "{}",
                 p.spent_ops
             );

@@ -243,9 +243,9 @@ impl<const M: usize> CommandFrame<M> {
 
 /// The rollover controller for `M` muscles.
 ///
-/// About 400 KB at M = 146: the transition memory (133 KB, [`crate::memory`]) and the Fisher
-/// workspace (222 KB, [`crate::fisher`]) dominate. A firmware keeps it in a `static`, a host
-/// in a `Box`, never on a small stack.
+/// About 325 KB at M = 146: the transition memory (133 KB, [`crate::memory`]) and the Fisher
+/// workspace (147 KB, [`crate::fisher`]) dominate. A firmware keeps it in a `static` (built
+/// there by [`Controller::new_in`]), a host in a `Box`, never on a small stack.
 #[derive(Clone, Debug)]
 pub struct Controller<const M: usize> {
     config: ControllerConfig,
@@ -277,6 +277,49 @@ pub struct Controller<const M: usize> {
 }
 
 impl<const M: usize> Controller<M> {
+    /// [`new`](Self::new), built directly in `slot` (a firmware's `static`), so that no
+    /// temporary copy of the whole controller (hundreds of KB at M = 146) is made on the
+    /// stack; returns the controller in the slot. On an error the slot is left as it was.
+    pub fn new_in(
+        slot: &mut core::mem::MaybeUninit<Self>,
+        config: ControllerConfig,
+    ) -> Result<&mut Self, ConfigError> {
+        // Every check first, so that the write below is infallible.
+        let generator = RandomWalkDrift::new(config.drift, config.seed)?;
+        config.learning.validate()?;
+        if config.frozen_after_ticks == 1 {
+            return Err(ConfigError::FrozenAfterTicks);
+        }
+        if config.consolidation_ops_per_tick == 0 {
+            return Err(ConfigError::ConsolidationBudget);
+        }
+        let consolidation = Consolidation::new(config.consolidation, config.drift)
+            .map_err(ConfigError::Consolidation)?;
+        log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
+        Ok(slot.write(Self {
+            config,
+            generator,
+            density: DensityLearner::with_checked_config(config.learning),
+            states: StableStates::new(&config.learning),
+            memory: TransitionMemory::new(&config.learning),
+            consolidation,
+            workspace: FisherWorkspace::new(),
+            executor: Executor::new(config.executor),
+            consolidated: false,
+            explored: 0,
+            output: CommandFrame::safe(0, None),
+            faults: FaultCounters::default(),
+            last_seq: None,
+            anchor: (0, 0),
+            off_schedule: None,
+            last_gravity_bits: [u32::MAX; 3],
+            unchanged: 0,
+            theta: None,
+            ticks: 0,
+            mode: Mode::Explore,
+        }))
+    }
+
     /// A controller in [`Mode::Explore`], all commands at 0, no frame seen yet.
     pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
         let generator = RandomWalkDrift::new(config.drift, config.seed)?;
@@ -319,16 +362,34 @@ impl<const M: usize> Controller<M> {
     /// Never panics and never fails: a bad frame yields the safe command with
     /// [`CommandFrame::fault`] set, and is counted in [`faults`](Self::faults).
     pub fn tick(&mut self, frame: &SensorFrame) -> &CommandFrame<M> {
+        self.run(frame, None);
+        &self.output
+    }
+
+    /// [`tick`](Self::tick), the commands written straight into `activation` (the same bits
+    /// `tick` returns in [`CommandFrame::activation`], without a copy of the frame): returns
+    /// the frame's fault. [`output`](Self::output) then has this tick's `seq` and `fault`,
+    /// but not its activation.
+    pub fn tick_into(&mut self, frame: &SensorFrame, activation: &mut [f32; M]) -> Option<Fault> {
+        self.run(frame, Some(activation));
+        self.output.fault
+    }
+
+    /// The tick; the commands go to `out`, or to the output frame.
+    fn run(&mut self, frame: &SensorFrame, mut out: Option<&mut [f32; M]>) {
         self.ticks = self.ticks.wrapping_add(1);
         match self.accept(frame) {
             Ok(theta) => {
                 self.theta = Some(theta);
                 self.output.fault = None;
                 match self.mode {
-                    Mode::Explore => self.explore(theta),
-                    Mode::Consolidate => self.consolidate(),
-                    Mode::Rest => self.output.activation = [0.0; M],
-                    Mode::Execute => self.execute(Some(theta)),
+                    Mode::Explore => self.explore(theta, out),
+                    Mode::Consolidate => self.consolidate(out),
+                    Mode::Rest => match out {
+                        Some(o) => *o = [0.0; M],
+                        None => self.output.activation = [0.0; M],
+                    },
+                    Mode::Execute => self.execute(Some(theta), out),
                 }
             }
             Err(fault) => {
@@ -340,14 +401,16 @@ impl<const M: usize> Controller<M> {
                 self.theta = None;
                 if self.mode == Mode::Execute {
                     // A fault aborts the chain (reported as such); then rest.
-                    self.execute(None);
+                    self.execute(None, out.as_deref_mut());
                 }
-                self.output.activation = [0.0; M];
+                match out {
+                    Some(o) => *o = [0.0; M],
+                    None => self.output.activation = [0.0; M],
+                }
                 self.output.fault = Some(fault);
             }
         }
         self.output.seq = frame.seq;
-        &self.output
     }
 
     /// Takes a request; it applies from the next tick. Refused requests change nothing.
@@ -392,10 +455,14 @@ impl<const M: usize> Controller<M> {
 
     /// Explore mode: memory, generator, learning; consolidation when the exploration time of
     /// the configuration is over.
-    fn explore(&mut self, theta: f32) {
+    fn explore(&mut self, theta: f32, out: Option<&mut [f32; M]>) {
         self.memory.observe(self.ticks, theta, &self.states, &self.generator);
-        let commands = self.generator.step();
-        self.output.activation = *commands;
+        // The generator writes straight into the frame (no copy of the M commands).
+        let activation = match out {
+            Some(o) => o,
+            None => &mut self.output.activation,
+        };
+        self.generator.step_into(activation);
         self.learn(theta);
         self.explored += 1;
         if self.config.explore_ticks > 0 && self.explored >= self.config.explore_ticks {
@@ -404,8 +471,11 @@ impl<const M: usize> Controller<M> {
     }
 
     /// Consolidate mode: one bounded slice; Rest when every transition is done (or on error).
-    fn consolidate(&mut self) {
-        self.output.activation = [0.0; M];
+    fn consolidate(&mut self, out: Option<&mut [f32; M]>) {
+        match out {
+            Some(o) => *o = [0.0; M],
+            None => self.output.activation = [0.0; M],
+        }
         let budget = self.config.consolidation_ops_per_tick;
         match self.consolidation.work(&mut self.workspace, &self.memory, &self.states, budget) {
             Ok(p) if p.done => {
@@ -426,9 +496,13 @@ impl<const M: usize> Controller<M> {
     }
 
     /// Execute mode: the executor's commands; Rest when the chain is over.
-    fn execute(&mut self, theta: Option<f32>) {
+    fn execute(&mut self, theta: Option<f32>, out: Option<&mut [f32; M]>) {
         let sensed = Sensed::from_theta(&self.states, theta);
-        if let Some(r) = self.executor.tick(sensed, &mut self.output.activation) {
+        let activation = match out {
+            Some(o) => o,
+            None => &mut self.output.activation,
+        };
+        if let Some(r) = self.executor.tick(sensed, activation) {
             log::info!("tick {}: step {} {:?}", self.ticks, r.step, r.outcome);
         }
         if self.executor.is_finished() {
@@ -796,6 +870,52 @@ mod tests {
 
     /// Explore, then consolidate in bounded slices (nothing learns meanwhile), rest, and play
     /// a primitive until its target state is reached; every mode change is explicit.
+    #[test]
+    fn tick_into_is_tick_in_every_mode() {
+        let mut a = Box::new(controller());
+        let mut b = Box::new(controller());
+        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let mut seq = 0u32;
+        let mut both = |a: &mut Controller<16>, b: &mut Controller<16>, theta: f32| {
+            let mut g = [libm::cosf(theta), libm::sinf(theta), 0.0];
+            if seq % 997 == 500 {
+                g = [f32::NAN; 3];
+            }
+            let f = frame(seq, g);
+            seq += 1;
+            let out = *a.tick(&f);
+            let mut buf = [f32::NAN; 16];
+            let fault = b.tick_into(&f, &mut buf);
+            assert_eq!(out.activation.map(f32::to_bits), buf.map(f32::to_bits), "tick {seq}");
+            assert_eq!((out.fault, out.seq), (fault, b.output().seq));
+            assert_eq!(a.mode(), b.mode());
+        };
+        for &t in &thetas {
+            both(&mut a, &mut b, t);
+        }
+        a.request(Request::Consolidate).unwrap();
+        b.request(Request::Consolidate).unwrap();
+        let mut i = 0;
+        while a.mode() == Mode::Consolidate && i < 200_000 {
+            both(&mut a, &mut b, thetas[i % thetas.len()]);
+            i += 1;
+        }
+        assert_eq!(a.mode(), Mode::Rest);
+        both(&mut a, &mut b, thetas[0]);
+        let p = a.consolidation().library().as_slice()[0];
+        let chain = Chain::new(&[p.from, p.to]).unwrap();
+        a.request(Request::Execute(chain)).unwrap();
+        b.request(Request::Execute(chain)).unwrap();
+        let peak = |c: &Controller<16>, label: u8| {
+            let i = c.states().index_of(label).unwrap();
+            c.states().get(i).unwrap().peak_rad
+        };
+        let (start, target) = (peak(&a, p.from), peak(&a, p.to));
+        for k in 0..40 {
+            both(&mut a, &mut b, if k < 20 { start } else { target });
+        }
+    }
+
     #[test]
     fn modes_explore_consolidate_rest_execute() {
         use crate::executor::StepOutcome;

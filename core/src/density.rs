@@ -15,22 +15,42 @@
 //! term that matters and makes narrow components cost one `expf` per bin.
 //!
 //! ## Streaming
-//! [`DensityLearner::observe`] adds one theta to the histogram and to the circular moments:
-//! O(1), two `sinf`/`cosf`. [`DensityLearner::work`] spends a fixed budget of
-//! *component evaluations* (one component at one non-empty bin: at most 3 `expf`; an empty
-//! bin costs 1 unit) on the current refit, then returns. A refit cycle is, for K = 1, 2, ...,
-//! EM passes over the histogram (the E and M step of one pass are folded: a pass accumulates
-//! each component's (N_k, sum r d, sum r d^2) over the bins it visits, then the M-step is
-//! O(K)) until the mean log-likelihood stops improving, then the next K starts from a greedy
+//! [`DensityLearner::observe`] adds one theta to the paper's 3600-bin histogram (kept for the
+//! figures and the batch reference), to a coarse 360-bin histogram ([`EM_BINS`], 1 degree)
+//! with its occupancy bitmap, and to the circular moments: O(1), one f32 [`sincos_f32`].
+//! [`DensityLearner::work`] spends a fixed budget of units on the current refit, then
+//! returns: an occupied coarse bin costs K component evaluations plus
+//! [`BIN_OVERHEAD_UNITS`] (one component: at most 3 [`exp_f32`], only the image at the
+//! wrapped residual unless sigma > 20 degrees; per bin one [`ln_f32`]), a bitmap word of 32
+//! empty bins costs 1 (empty bins are skipped in O(1)), and the end of a pass
+//! [`PASS_END_UNITS_PER_COMPONENT`] per component. A refit cycle is, for K = 1, 2, ...,
+//! EM passes over the coarse histogram (the E and M step of one pass are folded: a pass
+//! accumulates each component's (N_k, sum r d, sum r d^2) over the bins it visits, then the
+//! M-step is O(K), with Sheppard's correction [`SHEPPARD_VARIANCE_RAD2`] for the 1-degree
+//! bins) until the mean log-likelihood stops improving, then the next K starts from a greedy
 //! split (Vlassis & Likas 2002): the K-1 fit plus a component where the histogram most
-//! exceeds it (in 3.6 degree blocks). The cycle stops at K_max, at an invalid fit (a component
-//! emptied), or after MDL rose twice in a row; the K with the least MDL is published, and the
-//! next cycle starts on the updated histogram. The histogram changes during a pass; each pass
-//! normalises by the counts it actually visited, so the statistics stay consistent.
+//! exceeds it (in 4-degree blocks of occupied bins). The cycle stops at K_max, at an invalid
+//! fit (a component emptied), or after MDL rose twice in a row; the K with the least MDL is
+//! published, and the next cycle starts on the updated histogram. The histogram changes
+//! during a pass; each pass normalises by the counts it actually visited, so the statistics
+//! stay consistent.
 //!
-//! Worst case per tick: `budget` units (default [`LearningConfig::evals_per_tick`] = 720,
-//! i.e. 120 bins at K = 6, at most 2160 `expf` + 120 `logf`) plus one O(K_max) M-step and
-//! one O(K_max) cycle start. Measured in BENCHMARKS.md ("Learning per tick (core)").
+//! Why coarse bins: the narrowest component (sigma >= [`SIGMA_MIN_RAD`] = 3 degrees) spans 3
+//! coarse bins either side, so the bin-centre rule biases no mean and Sheppard's h^2 / 12
+//! removes the variance the binning adds; a pass costs 10x fewer evaluations than on the
+//! 3600 bins. Why f32 transcendentals: libm's `expf`/`logf`/`sinf`/`cosf` compute in f64,
+//! which the Cortex-M4F emulates in software (hundreds of instructions each); the f32
+//! versions here are bit-identical on every IEEE-754 target and within [`EXP_F32_MAX_REL_ERROR`],
+//! [`LN_F32_MAX_ABS_ERROR`] and [`SINCOS_F32_MAX_ABS_ERROR`] of libm (pinned by a test).
+//!
+//! Worst case per tick: `budget` units (default [`LearningConfig::evals_per_tick`] = 12: one
+//! occupied bin at K = 6 plus a few words, up to 6 bins at K = 1) plus, at most once, one
+//! O(K_max) pass end (charged in the budget) and one O(1) cycle start. On the Cortex-M4F the
+//! refit slice costs about 55 instructions per unit (BENCHMARKS.md, "Controller per tick,
+//! every mode"). On a recorded 3000 s body run (150,000 ticks) a refit cycle takes 552 to
+//! 16,111 ticks at the default budget (mean 4,915; 9,000-16,000 once the histogram is full;
+//! 30 cycles in the run), and the four stable states match the 720-evaluation fit on the
+//! 3600 bins within 0.14 degrees.
 //!
 //! ## MDL and correlated samples
 //! MDL(K) = -n_eff * l_K + ((3K - 1) / 2) ln n_eff, where l_K is the mean log-likelihood
@@ -41,8 +61,16 @@
 //! (Var(cos) + Var(sin)). Every sample still enters the histogram (no thinning, so no data is
 //! lost); only the evidence is discounted. Before two batches exist, tau is the configured
 //! prior [`LearningConfig::default_tau_ticks`].
+//!
+//! tau is capped at [`LearningConfig::max_tau_ticks`] (default 101 ticks, one movement window
+//! Tm + Tp + 1): on the body, theta dwells tens of seconds in a state, so the batch-means tau
+//! (26 s on a 3000 s run) measures how slowly the *occupancy* of the states fluctuates, not how
+//! much independent evidence the samples carry about the density's shape. Uncapped it left
+//! n_eff = 116 for 150,000 samples and MDL kept 3 states where the histogram shows 4 clear
+//! peaks (the paper's A-D); capped at one window, each 2 s of movement counts once and the
+//! 4 peaks are found (BENCHMARKS.md, "Stable states and n_eff").
 
-use crate::config::{HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS};
+use crate::config::{EM_BIN_GROUP, EM_BINS, HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS, TRIAL_LEN};
 use core::f32::consts::{PI, TAU};
 
 /// Width of one histogram bin in radians (2 pi / 3600, 0.1 degree).
@@ -73,8 +101,26 @@ pub const WEIGHT_MIN: f32 = 1.0e-3;
 /// sigma given to the component a greedy split adds, in radians (5 degrees).
 pub const SPLIT_SIGMA_RAD: f32 = 5.0 * PI / 180.0;
 
-/// Histogram bins per residual block of the greedy split (36 bins, 3.6 degrees).
-const SPLIT_BLOCK_BINS: usize = 36;
+/// Width of one coarse EM bin in radians (1 degree).
+pub const EM_BIN_WIDTH_RAD: f32 = TAU / EM_BINS as f32;
+
+/// Sheppard's correction: the variance a uniform spread over one coarse bin adds to binned
+/// data, h^2 / 12 (h = 1 degree: 2.5e-5 rad^2, 0.9 % of the narrowest component's variance),
+/// subtracted in the M-step.
+pub const SHEPPARD_VARIANCE_RAD2: f32 = EM_BIN_WIDTH_RAD * EM_BIN_WIDTH_RAD / 12.0;
+
+/// Words of the coarse bins' occupancy bitmap.
+const EM_WORDS: usize = EM_BINS.div_ceil(32);
+
+/// Coarse bins per residual block of the greedy split (4 bins, 4 degrees).
+const SPLIT_BLOCK_BINS: usize = 4;
+
+/// Budget units charged per occupied coarse bin on top of its K component evaluations (the
+/// log of the bin probability, the Kahan sum and the responsibilities' normalisation).
+pub const BIN_OVERHEAD_UNITS: u32 = 2;
+
+/// Budget units charged per component for the end of a pass (M-step, convergence test, MDL).
+pub const PASS_END_UNITS_PER_COMPONENT: u32 = 2;
 
 /// 1 / sqrt(2 pi).
 const INV_SQRT_TAU: f32 = 0.398_942_3;
@@ -146,11 +192,124 @@ fn images(theta: f32, mean: f32, inv_two_var: f32) -> ([f32; 3], [f32; 3]) {
     for (ej, &xj) in e.iter_mut().zip(x.iter()) {
         let a = xj * xj * inv_two_var;
         if a <= EXP_CUTOFF {
-            *ej = libm::expf(-a);
+            *ej = exp_f32(-a);
         }
     }
     (x, e)
 }
+
+// ---- Bounded-error f32 transcendentals for the hot loops ----
+//
+// libm's `expf`, `logf`, `sinf` and `cosf` evaluate in f64 (musl's algorithms), which the
+// Cortex-M4F emulates in software: hundreds of instructions each. These f32-only versions
+// (Cephes' polynomials, range reduction by exact bit manipulation) take 20-40 instructions,
+// are bit-identical on every IEEE-754 target (no FMA contraction in Rust, no platform libm),
+// and their error against libm is pinned by tests.
+
+/// exp(x) for x in [-87, 0], in f32 only: x = n ln 2 + r (Cody-Waite, |r| <= ln 2 / 2), a
+/// degree-5 minimax polynomial for e^r (Cephes `expf`), 2^n from the exponent bits. Relative
+/// error against `libm::expf` below [`EXP_F32_MAX_REL_ERROR`] on [-87, 0] (a test sweeps it);
+/// x above 0 is treated as 0 and below -87 gives 0.
+#[inline]
+pub fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = core::f32::consts::LOG2_E;
+    // ln 2 split so that n * LN2_HI is exact for |n| < 2^10.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    if x.is_nan() || x < -87.0 {
+        return 0.0;
+    }
+    let x = if x > 0.0 { 0.0 } else { x };
+    // Round to nearest (x <= 0: subtracting 0.5 and truncating towards zero).
+    let n = (x * LOG2E - 0.5) as i32;
+    let nf = n as f32;
+    let r = (x - nf * LN2_HI) - nf * LN2_LO;
+    let z = r * r;
+    let p = ((((1.987_569_2e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 1.666_666_5e-1)
+        * r
+        + 0.5;
+    let y = p * z + r + 1.0;
+    // 2^n for n in [-126, 0]: the exponent field n + 127 >= 1.
+    let scale = f32::from_bits(((n + 127).clamp(1, 254) as u32) << 23);
+    y * scale
+}
+
+/// exp(-a) for a in [0, [`EXP_CUTOFF`]] (the EM's hot loop, after its cutoff test): the
+/// body of [`exp_f32`] without its range checks (2^n stays a normal number for n >= -58).
+#[inline(always)]
+fn exp_neg_within_cutoff(a: f32) -> f32 {
+    const LOG2E: f32 = core::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let n = (-a * LOG2E - 0.5) as i32;
+    let nf = n as f32;
+    let r = (-a - nf * LN2_HI) - nf * LN2_LO;
+    let z = r * r;
+    let p = ((((1.987_569_2e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 1.666_666_5e-1)
+        * r
+        + 0.5;
+    let y = p * z + r + 1.0;
+    y * f32::from_bits(((n + 127) as u32 & 0xff) << 23)
+}
+
+/// Relative error bound of [`exp_f32`] against `libm::expf` on [-87, 0].
+pub const EXP_F32_MAX_REL_ERROR: f32 = 5.0e-7;
+
+/// ln(x) for finite x > 0 in f32 only: x = 2^e m with m in [sqrt(1/2), sqrt(2)), ln m =
+/// 2 atanh(s), s = (m - 1) / (m + 1), |s| <= 0.172, by its odd series to s^9 (truncation
+/// below 2e-9). Absolute error against `libm::logf` below [`LN_F32_MAX_ABS_ERROR`] for
+/// x in [1e-30, 1e30] (pinned by a test). Returns -104 for x <= 0 or subnormal x, and
+/// treats non-finite x as the largest f32.
+#[inline]
+pub fn ln_f32(x: f32) -> f32 {
+    const LN2: f32 = core::f32::consts::LN_2;
+    const SQRT_HALF_BITS: u32 = 0x3f35_04f3;
+    if x.is_nan() || x < f32::MIN_POSITIVE {
+        return -104.0;
+    }
+    let x = if x > f32::MAX { f32::MAX } else { x };
+    let bits = x.to_bits();
+    // Exponent relative to m in [sqrt(1/2), sqrt(2)).
+    let e = (bits.wrapping_sub(SQRT_HALF_BITS) as i32) >> 23;
+    let m = f32::from_bits(bits.wrapping_sub((e << 23) as u32));
+    let s = (m - 1.0) / (m + 1.0);
+    let z = s * s;
+    let series = (((z * (1.0 / 9.0) + 1.0 / 7.0) * z + 1.0 / 5.0) * z + 1.0 / 3.0) * z;
+    let ln_m = 2.0 * s + 2.0 * s * series;
+    e as f32 * LN2 + ln_m
+}
+
+/// Absolute error bound of [`ln_f32`] against `libm::logf` on [1e-30, 1e30].
+pub const LN_F32_MAX_ABS_ERROR: f32 = 1.0e-5;
+
+/// (sin theta, cos theta) for theta in [0, 2 pi) (any finite theta within a few turns), in
+/// f32 only: quadrant reduction by multiples of pi / 2 (Cody-Waite), Cephes' `sinf`/`cosf`
+/// polynomials on [-pi/4, pi/4]. Absolute error against `libm::sinf`/`cosf` below
+/// [`SINCOS_F32_MAX_ABS_ERROR`] on [0, 2 pi) (pinned by a test).
+#[inline]
+pub fn sincos_f32(theta: f32) -> (f32, f32) {
+    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
+    const PIO2_HI: f32 = 1.570_312_5;
+    const PIO2_LO: f32 = 4.838_268e-4;
+    let k = (theta * TWO_OVER_PI + if theta < 0.0 { -0.5 } else { 0.5 }) as i32;
+    let kf = k as f32;
+    let r = (theta - kf * PIO2_HI) - kf * PIO2_LO;
+    let z = r * r;
+    let sin_r = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
+    let cos_r =
+        ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    match k & 3 {
+        0 => (sin_r, cos_r),
+        1 => (cos_r, -sin_r),
+        2 => (-sin_r, -cos_r),
+        _ => (-cos_r, sin_r),
+    }
+}
+
+/// Absolute error bound of [`sincos_f32`] against `libm::sinf`/`libm::cosf` on [0, 2 pi).
+pub const SINCOS_F32_MAX_ABS_ERROR: f32 = 1.0e-6;
 
 impl Mixture {
     /// A checked mixture; the weights are renormalised to sum to 1.
@@ -196,7 +355,7 @@ impl Mixture {
     }
 
     /// Density p(theta) per radian and its derivative dp/dtheta per radian^2. Cost: K
-    /// components of at most 3 `expf` each.
+    /// components of at most 3 [`exp_f32`] each.
     pub fn density_and_slope(&self, theta: f32) -> (f32, f32) {
         let mut p = 0.0f32;
         let mut dp = 0.0f32;
@@ -218,8 +377,10 @@ impl Mixture {
 /// [`LearningConfig::validate`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LearningConfig {
-    /// Work budget per tick, in component evaluations (one component at one non-empty bin;
-    /// an empty bin costs 1). Default 720 (120 bins at K_max = 6). Range 8..=1_000_000.
+    /// Work budget per tick, in units (module docs, "Streaming": K + 2 per occupied coarse
+    /// bin, 1 per 32 empty ones). Default 12 (about 660 Cortex-M4F instructions: one bin at
+    /// K_max = 6, six at K = 1); a refit cycle then takes 550 to 16,100 ticks on a body run
+    /// (mean 4,900). Range 8..=1_000_000.
     pub evals_per_tick: u32,
     /// Samples in the histogram before the first refit starts. Default 1000 (20 s).
     /// Range >= 1.
@@ -234,6 +395,9 @@ pub struct LearningConfig {
     /// Prior correlation time of theta in ticks, used until two batches of
     /// [`TAU_BATCH_TICKS`] exist. Default 50 (1 s). Must be finite and >= 1.
     pub default_tau_ticks: f32,
+    /// Largest correlation time used for n_eff, in ticks (module docs, "MDL and correlated
+    /// samples"). Default 101 (one trial window, 2.02 s). Must be finite and >= 1.
+    pub max_tau_ticks: f32,
     /// Consecutive ticks theta must stay in a state's region for the entry to count (the
     /// trial outcome and the start of a new trial); 1 is the paper's literal rule. Default 5
     /// (100 ms), which keeps chatter across a boundary from splitting one movement into many
@@ -250,11 +414,12 @@ pub struct LearningConfig {
 impl Default for LearningConfig {
     fn default() -> Self {
         Self {
-            evals_per_tick: 720,
+            evals_per_tick: 12,
             min_samples: 1000,
             em_max_passes: 150,
             em_tolerance_nats: 2.0e-6,
             default_tau_ticks: 50.0,
+            max_tau_ticks: TRIAL_LEN as f32,
             entry_dwell_ticks: 5,
             label_tolerance_rad: 20.0 * PI / 180.0,
             region_move_tolerance_rad: 2.0 * PI / 180.0,
@@ -275,6 +440,8 @@ pub enum LearningError {
     EmTolerance,
     /// `default_tau_ticks` not finite or < 1.
     DefaultTau,
+    /// `max_tau_ticks` not finite or < 1.
+    MaxTau,
     /// `entry_dwell_ticks` outside 1..=1000.
     EntryDwell,
     /// `label_tolerance_rad` not finite or outside (0, pi).
@@ -291,6 +458,7 @@ impl core::fmt::Display for LearningError {
             Self::EmMaxPasses => "em_max_passes must be in 1..=10000",
             Self::EmTolerance => "em_tolerance_nats must be finite and > 0",
             Self::DefaultTau => "default_tau_ticks must be finite and >= 1",
+            Self::MaxTau => "max_tau_ticks must be finite and >= 1",
             Self::EntryDwell => "entry_dwell_ticks must be in 1..=1000",
             Self::LabelTolerance => "label_tolerance_rad must be in (0, pi)",
             Self::RegionMoveTolerance => "region_move_tolerance_rad must be finite and >= 0",
@@ -317,6 +485,9 @@ impl LearningConfig {
         }
         if !(self.default_tau_ticks.is_finite() && self.default_tau_ticks >= 1.0) {
             return Err(LearningError::DefaultTau);
+        }
+        if !(self.max_tau_ticks.is_finite() && self.max_tau_ticks >= 1.0) {
+            return Err(LearningError::MaxTau);
         }
         if !(1..=1000).contains(&self.entry_dwell_ticks) {
             return Err(LearningError::EntryDwell);
@@ -376,8 +547,9 @@ struct Moments {
 
 impl Moments {
     fn add(&mut self, theta: f32) {
-        self.batch_cos += libm::cosf(theta);
-        self.batch_sin += libm::sinf(theta);
+        let (sin, cos) = sincos_f32(theta);
+        self.batch_cos += cos;
+        self.batch_sin += sin;
         self.batch_len += 1;
         if self.batch_len >= TAU_BATCH_TICKS {
             let l = self.batch_len as f32;
@@ -444,6 +616,8 @@ struct Pass {
     /// Per component: 1/(2 sigma^2), weight / (sigma sqrt(2 pi)).
     inv_two_var: [f32; MAX_COMPONENTS],
     norm: [f32; MAX_COMPONENTS],
+    /// Whether the images one turn away can pass [`EXP_CUTOFF`] (sigma above 20 degrees).
+    wide: [bool; MAX_COMPONENTS],
     acc_n: [f32; MAX_COMPONENTS],
     acc_d: [f32; MAX_COMPONENTS],
     acc_d2: [f32; MAX_COMPONENTS],
@@ -455,6 +629,8 @@ struct Pass {
     /// Expected count of a bin per unit density (n at pass start * bin width).
     expected_scale: f32,
     block_resid: f32,
+    /// The block `block_resid` belongs to (`usize::MAX` before the first occupied bin).
+    block: usize,
     best_block_resid: f32,
     best_block: usize,
     /// Best block of the previous completed pass (the split point for K + 1).
@@ -470,6 +646,7 @@ impl Pass {
             comps,
             inv_two_var: [0.0; MAX_COMPONENTS],
             norm: [0.0; MAX_COMPONENTS],
+            wide: [false; MAX_COMPONENTS],
             acc_n: [0.0; MAX_COMPONENTS],
             acc_d: [0.0; MAX_COMPONENTS],
             acc_d2: [0.0; MAX_COMPONENTS],
@@ -479,6 +656,7 @@ impl Pass {
             prev_mean_ll: f32::NEG_INFINITY,
             expected_scale: 0.0,
             block_resid: 0.0,
+            block: usize::MAX,
             best_block_resid: f32::NEG_INFINITY,
             best_block: 0,
             split_block: 0,
@@ -496,46 +674,69 @@ impl Pass {
         self.ll = 0.0;
         self.ll_carry = 0.0;
         self.count = 0.0;
-        self.expected_scale = n as f32 * BIN_WIDTH_RAD;
+        self.expected_scale = n as f32 * EM_BIN_WIDTH_RAD;
         self.block_resid = 0.0;
+        self.block = usize::MAX;
         self.best_block_resid = f32::NEG_INFINITY;
         self.best_block = 0;
-        for ((c, itv), norm) in
-            self.comps.iter().zip(self.inv_two_var.iter_mut()).zip(self.norm.iter_mut())
+        for (((c, itv), norm), wide) in self
+            .comps
+            .iter()
+            .zip(self.inv_two_var.iter_mut())
+            .zip(self.norm.iter_mut())
+            .zip(self.wide.iter_mut())
         {
             *itv = 0.5 / (c.sigma_rad * c.sigma_rad);
             *norm = c.weight * INV_SQRT_TAU / c.sigma_rad;
+            *wide = PI * PI * *itv <= EXP_CUTOFF;
         }
     }
 
-    /// E-step accumulation of one bin with count `c` > 0.
+    /// E-step accumulation of one coarse bin with count `c` > 0.
     fn visit(&mut self, bin: usize, c: u32) {
-        let theta = (bin as f32 + 0.5) * BIN_WIDTH_RAD;
+        let block = bin / SPLIT_BLOCK_BINS;
+        if block != self.block {
+            self.end_block();
+            self.block = block;
+        }
+        let theta = (bin as f32 + 0.5) * EM_BIN_WIDTH_RAD;
         let k = self.k.min(MAX_COMPONENTS);
-        let mut xs = [[0.0f32; 3]; MAX_COMPONENTS];
-        let mut qs = [[0.0f32; 3]; MAX_COMPONENTS];
+        // Per component: sum_j q_j, sum_j q_j x_j, sum_j q_j x_j^2 over its images
+        // (q_j = weight N(x_j; 0, sigma)); the responsibilities are these times count / p.
+        let mut q0 = [0.0f32; MAX_COMPONENTS];
+        let mut q1 = [0.0f32; MAX_COMPONENTS];
+        let mut q2 = [0.0f32; MAX_COMPONENTS];
         let mut p = 0.0f32;
-        for i in 0..k {
-            if let (Some(comp), Some(&itv), Some(&norm), Some(x_out), Some(q_out)) = (
-                self.comps.get(i),
-                self.inv_two_var.get(i),
-                self.norm.get(i),
-                xs.get_mut(i),
-                qs.get_mut(i),
-            ) {
-                let (x, e) = images(theta, comp.mean_rad, itv);
-                *x_out = x;
-                for (q, &ej) in q_out.iter_mut().zip(e.iter()) {
-                    *q = norm * ej;
-                    p += *q;
+        let comps = self.comps.iter().zip(self.inv_two_var.iter()).zip(self.norm.iter());
+        let outs = q0.iter_mut().zip(q1.iter_mut()).zip(q2.iter_mut());
+        for ((((comp, &itv), &norm), ((s0, s1), s2)), &wide) in
+            comps.zip(outs).zip(self.wide.iter()).take(k)
+        {
+            let d = wrapped_residual(theta, comp.mean_rad);
+            let mut add = |x: f32| {
+                let a = x * x * itv;
+                if a <= EXP_CUTOFF {
+                    let q = norm * exp_neg_within_cutoff(a);
+                    let qx = q * x;
+                    *s0 += q;
+                    *s1 += qx;
+                    *s2 += qx * x;
                 }
+            };
+            add(d);
+            if wide {
+                // The images one turn away (|x| >= pi) only matter for wide components.
+                let s = if d >= 0.0 { TAU } else { -TAU };
+                add(d - s);
+                add(d + s);
             }
+            p += *s0;
         }
         let cf = c as f32;
         // log of the bin probability; a bin the model gives no mass is floored (it only
         // happens with a degenerate start, and keeps the sum finite).
-        let mass = libm::fmaxf(p * BIN_WIDTH_RAD, 1.0e-30);
-        let term = cf * libm::logf(mass) - self.ll_carry;
+        let mass = libm::fmaxf(p * EM_BIN_WIDTH_RAD, 1.0e-30);
+        let term = cf * ln_f32(mass) - self.ll_carry;
         let t = self.ll + term;
         self.ll_carry = (t - self.ll) - term;
         self.ll = t;
@@ -544,29 +745,23 @@ impl Pass {
         self.block_resid += cf - self.expected_scale * p;
         if p > 0.0 {
             let w = cf / p;
-            for i in 0..k {
-                if let (Some(x), Some(q), Some(an), Some(ad), Some(ad2)) = (
-                    xs.get(i),
-                    qs.get(i),
-                    self.acc_n.get_mut(i),
-                    self.acc_d.get_mut(i),
-                    self.acc_d2.get_mut(i),
-                ) {
-                    for (&xj, &qj) in x.iter().zip(q.iter()) {
-                        let r = w * qj;
-                        *an += r;
-                        *ad += r * xj;
-                        *ad2 += r * xj * xj;
-                    }
-                }
+            let accs = self.acc_n.iter_mut().zip(self.acc_d.iter_mut()).zip(self.acc_d2.iter_mut());
+            for (((an, ad), ad2), ((&s0, &s1), &s2)) in
+                accs.zip(q0.iter().zip(q1.iter()).zip(q2.iter())).take(k)
+            {
+                *an += w * s0;
+                *ad += w * s1;
+                *ad2 += w * s2;
             }
         }
     }
 
-    fn end_block(&mut self, block: usize) {
-        if self.block_resid > self.best_block_resid {
+    /// Closes the residual block in progress (blocks without an occupied bin are never
+    /// candidates: their residual is not positive).
+    fn end_block(&mut self) {
+        if self.block != usize::MAX && self.block_resid > self.best_block_resid {
             self.best_block_resid = self.block_resid;
-            self.best_block = block;
+            self.best_block = self.block;
         }
         self.block_resid = 0.0;
     }
@@ -591,7 +786,8 @@ impl Pass {
                 continue;
             }
             let shift = d / n;
-            let var = libm::fmaxf(d2 / n - shift * shift, 0.0);
+            // Sheppard's correction for the coarse bins.
+            let var = libm::fmaxf(d2 / n - shift * shift - SHEPPARD_VARIANCE_RAD2, 0.0);
             let sigma = libm::sqrtf(var);
             c.weight = w;
             c.mean_rad = crate::sense::wrap_angle(c.mean_rad + shift);
@@ -607,6 +803,9 @@ impl Pass {
 pub struct DensityLearner {
     config: LearningConfig,
     hist: [u32; HIST_BINS],
+    /// The coarse histogram of the refits and its occupancy bitmap (bit b of word b / 32).
+    coarse: [u32; EM_BINS],
+    occupied: [u32; EM_WORDS],
     n: u32,
     moments: Moments,
     phase: Phase,
@@ -625,9 +824,16 @@ impl DensityLearner {
     /// An empty learner with checked parameters.
     pub fn new(config: LearningConfig) -> Result<Self, LearningError> {
         config.validate()?;
-        Ok(Self {
+        Ok(Self::with_checked_config(config))
+    }
+
+    /// [`new`](Self::new) for a configuration the caller has validated.
+    pub(crate) fn with_checked_config(config: LearningConfig) -> Self {
+        Self {
             config,
             hist: [0; HIST_BINS],
+            coarse: [0; EM_BINS],
+            occupied: [0; EM_WORDS],
             n: 0,
             moments: Moments::default(),
             phase: Phase::Waiting,
@@ -640,7 +846,7 @@ impl DensityLearner {
             published_fits: [FitSummary::NONE; MAX_COMPONENTS],
             published_n_eff: 0.0,
             cycles: 0,
-        })
+        }
     }
 
     /// The parameters it was built with.
@@ -659,6 +865,13 @@ impl DensityLearner {
         if let Some(h) = self.hist.get_mut(bin) {
             *h = h.saturating_add(1);
         }
+        let coarse = bin / EM_BIN_GROUP;
+        if let Some(h) = self.coarse.get_mut(coarse) {
+            *h = h.saturating_add(1);
+        }
+        if let Some(w) = self.occupied.get_mut(coarse / 32) {
+            *w |= 1 << (coarse % 32);
+        }
         self.n += 1;
         self.moments.add(theta);
     }
@@ -673,14 +886,16 @@ impl DensityLearner {
         &self.hist
     }
 
-    /// Estimated correlation time of theta in ticks (the prior until two batches exist).
+    /// Estimated correlation time of theta in ticks (the prior until two batches exist),
+    /// before the cap [`LearningConfig::max_tau_ticks`].
     pub fn tau_ticks(&self) -> f32 {
         self.moments.tau(self.n).unwrap_or(self.config.default_tau_ticks)
     }
 
-    /// Effective sample size n / tau (at least 1 once a sample exists).
+    /// Effective sample size n / min(tau, max_tau_ticks) (at least 1 once a sample exists).
     pub fn effective_samples(&self) -> f32 {
-        if self.n == 0 { 0.0 } else { libm::fmaxf(self.n as f32 / self.tau_ticks(), 1.0) }
+        let tau = libm::fminf(self.tau_ticks(), self.config.max_tau_ticks);
+        if self.n == 0 { 0.0 } else { libm::fmaxf(self.n as f32 / tau, 1.0) }
     }
 
     /// The last published mixture (the least-MDL fit of the last complete refit cycle).
@@ -724,22 +939,40 @@ impl DensityLearner {
                 }
                 Phase::Fitting { .. } => {
                     let k = self.pass.k.max(1) as u32;
-                    while self.pass.cursor < HIST_BINS {
-                        let bin = self.pass.cursor;
-                        let c = self.hist.get(bin).copied().unwrap_or(0);
-                        let cost = if c > 0 { k } else { 1 };
+                    let cost = k + BIN_OVERHEAD_UNITS;
+                    while self.pass.cursor < EM_BINS {
+                        // The next occupied coarse bin, a bitmap word at a time.
+                        let cursor = self.pass.cursor;
+                        let w = cursor / 32;
+                        let word = self.occupied.get(w).copied().unwrap_or(0)
+                            & (u32::MAX << (cursor % 32));
+                        if word == 0 {
+                            if used + 1 > budget {
+                                return false;
+                            }
+                            used += 1;
+                            self.pass.cursor = (w + 1) * 32;
+                            continue;
+                        }
+                        let bin = w * 32 + word.trailing_zeros() as usize;
+                        if bin >= EM_BINS {
+                            self.pass.cursor = EM_BINS;
+                            break;
+                        }
                         if used + cost > budget {
                             return false;
                         }
                         used += cost;
-                        if c > 0 {
-                            self.pass.visit(bin, c);
-                        }
-                        self.pass.cursor += 1;
-                        if self.pass.cursor.is_multiple_of(SPLIT_BLOCK_BINS) {
-                            self.pass.end_block(bin / SPLIT_BLOCK_BINS);
-                        }
+                        let c = self.coarse.get(bin).copied().unwrap_or(0);
+                        self.pass.visit(bin, c);
+                        self.pass.cursor = bin + 1;
                     }
+                    // The pass end (M-step, MDL) is charged too, so that it never rides on a
+                    // full slice.
+                    if used > 0 && used + PASS_END_UNITS_PER_COMPONENT * k > budget {
+                        return false;
+                    }
+                    self.pass.end_block();
                     if self.end_pass() {
                         return true;
                     }
@@ -760,7 +993,7 @@ impl DensityLearner {
         let r = libm::sqrtf((sc / nf) * (sc / nf) + (ss / nf) * (ss / nf));
         let mean = crate::sense::wrap_angle(libm::atan2f(ss, sc));
         // Wrapped normal: R = exp(-sigma^2 / 2).
-        let sigma = if r > 0.0 { libm::sqrtf(-2.0 * libm::logf(r)) } else { SIGMA_MAX_RAD };
+        let sigma = if r > 0.0 { libm::sqrtf(-2.0 * ln_f32(r)) } else { SIGMA_MAX_RAD };
         let mut comps = [Component::ZERO; MAX_COMPONENTS];
         comps[0] = Component {
             weight: 1.0,
@@ -794,7 +1027,7 @@ impl DensityLearner {
         let mixture = if ok { Mixture::new(comps.get(..k).unwrap_or(&[])).ok() } else { None };
         let kp = (3 * k - 1) as f32;
         let mdl = if mixture.is_some() && mean_ll.is_finite() {
-            -self.n_eff * mean_ll + 0.5 * kp * libm::logf(libm::fmaxf(self.n_eff, 1.0))
+            -self.n_eff * mean_ll + 0.5 * kp * ln_f32(libm::fmaxf(self.n_eff, 1.0))
         } else {
             f32::INFINITY
         };
@@ -828,8 +1061,8 @@ impl DensityLearner {
         for c in next.iter_mut().take(k) {
             c.weight *= 1.0 - share;
         }
-        let centre = (self.pass.split_block * SPLIT_BLOCK_BINS) as f32 * BIN_WIDTH_RAD
-            + 0.5 * SPLIT_BLOCK_BINS as f32 * BIN_WIDTH_RAD;
+        let centre = (self.pass.split_block * SPLIT_BLOCK_BINS) as f32 * EM_BIN_WIDTH_RAD
+            + 0.5 * SPLIT_BLOCK_BINS as f32 * EM_BIN_WIDTH_RAD;
         if let Some(c) = next.get_mut(k) {
             *c = Component {
                 weight: share,
@@ -892,6 +1125,42 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn fast_transcendentals_are_within_their_bounds() {
+        // exp on [-87, 0], relative, and on the EM's range [-40, 0] more densely.
+        let mut worst = 0f64;
+        for i in 0..=2_000_000u32 {
+            let x = -87.0 * i as f32 / 2_000_000.0;
+            let (got, want) = (exp_f32(x) as f64, libm::expf(x) as f64);
+            worst = worst.max(((got - want) / want).abs());
+        }
+        std::println!("exp_f32: max relative error {worst:.3e}");
+        assert!(worst < EXP_F32_MAX_REL_ERROR as f64, "{worst}");
+        assert_eq!(exp_f32(0.0), 1.0);
+        assert_eq!(exp_f32(-100.0), 0.0);
+        assert_eq!(exp_f32(f32::NAN), 0.0);
+        // ln on [1e-30, 1e30], absolute.
+        let mut worst = 0f64;
+        for i in 0..=2_000_000u32 {
+            let x = libm::powf(10.0, -30.0 + 60.0 * i as f32 / 2_000_000.0);
+            worst = worst.max((ln_f32(x) as f64 - libm::logf(x) as f64).abs());
+        }
+        std::println!("ln_f32: max absolute error {worst:.3e}");
+        assert!(worst < LN_F32_MAX_ABS_ERROR as f64, "{worst}");
+        assert_eq!(ln_f32(1.0), 0.0);
+        assert_eq!(ln_f32(0.0), -104.0);
+        // sin and cos on [0, 2 pi), absolute.
+        let mut worst = 0f64;
+        for i in 0..2_000_000u32 {
+            let t = TAU * i as f32 / 2_000_000.0;
+            let (s, c) = sincos_f32(t);
+            worst = worst.max((s as f64 - libm::sinf(t) as f64).abs());
+            worst = worst.max((c as f64 - libm::cosf(t) as f64).abs());
+        }
+        std::println!("sincos_f32: max absolute error {worst:.3e}");
+        assert!(worst < SINCOS_F32_MAX_ABS_ERROR as f64, "{worst}");
+    }
+
+    #[test]
     fn three_images_are_exact_to_the_bound() {
         // Compare with 21 images at the widest sigma.
         let m = Mixture::new(&[Component { weight: 1.0, mean_rad: 0.3, sigma_rad: SIGMA_MAX_RAD }])
@@ -946,6 +1215,7 @@ pub(crate) mod tests {
             (LearningConfig { em_max_passes: 0, ..c }, LearningError::EmMaxPasses),
             (LearningConfig { em_tolerance_nats: f32::NAN, ..c }, LearningError::EmTolerance),
             (LearningConfig { default_tau_ticks: 0.5, ..c }, LearningError::DefaultTau),
+            (LearningConfig { max_tau_ticks: f32::INFINITY, ..c }, LearningError::MaxTau),
             (LearningConfig { entry_dwell_ticks: 0, ..c }, LearningError::EntryDwell),
             (LearningConfig { label_tolerance_rad: 4.0, ..c }, LearningError::LabelTolerance),
             (
@@ -1058,11 +1328,83 @@ pub(crate) mod tests {
         assert_peaks(&streamed_peaks(&d), &[40.0, 160.0, 270.0], 2.0, "correlated");
     }
 
+    /// The controller's learning schedule (one scan or refit slice per tick) on a recorded
+    /// theta stream: raw little-endian f32 radians in the file named by `ROLLOVER_THETA_F32`
+    /// (e.g. converted from a host-sim run's theta_trace.bin). Prints every published cycle
+    /// (its tick and length), the passes per K, and the final stable states. Run with
+    /// `ROLLOVER_THETA_F32=FILE cargo test --release -p rollover-core --lib
+    /// body_trace_learning -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn body_trace_learning() {
+        let Ok(path) = std::env::var("ROLLOVER_THETA_F32") else {
+            std::println!("ROLLOVER_THETA_F32 not set");
+            return;
+        };
+        let bytes = std::fs::read(path).unwrap();
+        let thetas: Vec<f32> =
+            bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let cfg = LearningConfig::default();
+        let mut d = DensityLearner::new(cfg).unwrap();
+        let mut st = crate::states::StableStates::new(&cfg);
+        let budget = cfg.evals_per_tick;
+        let mut last = 0usize;
+        for (i, &t) in thetas.iter().enumerate() {
+            if !t.is_finite() {
+                continue;
+            }
+            d.observe(t);
+            if st.scanning() {
+                if st.work(budget) {
+                    let peaks: Vec<String> = st
+                        .states()
+                        .iter()
+                        .map(|s| format!("{:.1}", s.peak_rad * 180.0 / PI))
+                        .collect();
+                    std::println!("  tick {}: states {:?}", i + 1, peaks);
+                }
+            } else if d.work(budget) {
+                let passes: Vec<u32> =
+                    d.fits().iter().filter(|f| f.k > 0).map(|f| f.passes).collect();
+                std::println!(
+                    "cycle {} published at tick {} (length {} ticks): K {} passes {:?}",
+                    d.cycles(),
+                    i + 1,
+                    i + 1 - last,
+                    d.mixture().map_or(0, |m| m.k()),
+                    passes
+                );
+                last = i + 1;
+                if let Some(m) = d.mixture() {
+                    st.begin(m);
+                }
+            }
+        }
+        let m = d.mixture().unwrap();
+        for c in m.components() {
+            std::println!(
+                "component w {:.4} mean {:.2} sigma {:.2}",
+                c.weight,
+                c.mean_rad * 180.0 / PI,
+                c.sigma_rad * 180.0 / PI
+            );
+        }
+        for s in st.states() {
+            std::println!(
+                "state {} peak {:.2} [{:.2}, {:.2}]",
+                crate::states::label_char(s.label),
+                s.peak_rad * 180.0 / PI,
+                s.lower_rad * 180.0 / PI,
+                s.upper_rad * 180.0 / PI
+            );
+        }
+    }
+
     #[test]
     fn learner_state_size() {
         let size = core::mem::size_of::<DensityLearner>();
         std::println!("DensityLearner: {size} bytes");
-        assert!(size < HIST_BINS * 4 + 2048, "{size}");
+        assert!(size < (HIST_BINS + EM_BINS) * 4 + 2048, "{size}");
     }
 
     proptest::proptest! {

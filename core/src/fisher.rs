@@ -57,17 +57,21 @@
 //! Every unit is O(M) or O(T): a generator step (with the dot product of x = H' w in the
 //! second pass), a row of a Cholesky factor, an outer-product row, or a chunk of
 //! [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the EISPACK loops are split so that
-//! no unit is O(T^2)). [`max_unit_ops`] bounds a unit (3,265 ops at M = 146), so a call
-//! costs at most `budget + max_unit_ops::<M>()` ops plus N for the input check. The total
+//! no unit is O(T^2)). [`max_unit_ops`] bounds a unit (1,906 ops at M = 146: a generator
+//! step), so a call costs at most `budget + max_unit_ops::<M>()` ops plus N for the input check. The total
 //! at M = 146 and 16 + 16 trials is 110 M ops (369 M M4F instructions), mostly the S_W
 //! accumulation (N T M (M + 1) / 2 multiply-adds) and the two regenerations (2 N T M
 //! draws); see BENCHMARKS.md.
 //!
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
-//! time. At M = 146: S_W and L (M x M, 85 KB), D and B (T x M, 59 KB), G, its eigenvectors
-//! and later S_x (T x T, 41 KB), the lock-step generators (620 B per trial) and x (404 B per
-//! trial); `size_of::<FisherWorkspace<146>>()` = 222,408 bytes (pinned by a test).
+//! time. Buffers that are never live at once share storage: a packed buffer of
+//! [`PACKED_FLOATS`] holds the lower triangle of S_W and then L (M (M + 1) / 2 floats, 43 KB
+//! at M = 146), and in the discriminant stage, when L is dead, the lower triangle of S_x and
+//! x = H' w; D and B (T x M, 59 KB); one scratch holds the lock-step generators (620 B per
+//! trial, first and second pass) or G and its eigenvectors (T x T, 41 KB, between the passes).
+//! `size_of::<FisherWorkspace<146>>()` = 147,176 bytes (pinned by a test; it was 222,408 with
+//! every buffer apart). M is at most [`FISHER_MAX_MUSCLES`].
 //!
 //! Errors are explicit ([`FisherError`]): no pivot is ever divided by zero silently, and a
 //! non-finite value anywhere ends the computation with [`FisherError::NonFinite`].
@@ -100,10 +104,11 @@ pub const MAX_SHRINKAGE: f32 = 1e3;
 pub const QL_MAX_ITERATIONS: u32 = 30;
 
 /// Columns per unit in the split tred2 loops (each column up to 8 T ops), and twice the
-/// Givens rotations per unit of a QL iteration (each 16 T ops): about 3,300 ops per unit.
+/// Givens rotations per unit of a QL iteration (each 16 T ops): about 1,630 ops per unit (2:
+/// one rotation or two columns per unit, so that no unit exceeds a generator step; it was 4).
 /// (The element accesses of these loops are bounds-checked `get`s, so they are charged about
 /// four times their multiply-adds; calibrated against Cortex-M4F instruction counts.)
-pub const EIG_CHUNK: usize = 4;
+pub const EIG_CHUNK: usize = 2;
 
 /// Regularisation of the Fisher weight map and of the discriminant (module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -244,18 +249,47 @@ impl<const M: usize> FisherMap<M> {
     }
 }
 
-/// The large buffers of a Fisher computation (module docs: about 222 KB at M = 146). Keep it
+/// Floats of the workspace's packed buffer: the lower triangle of S_W / L (M (M + 1) / 2 for
+/// M up to [`FISHER_MAX_MUSCLES`]), and later, when S_W and L are dead, the lower triangle of
+/// S_x (T (T + 1) / 2) followed by x = H' w ([`FISHER_MAX_TRIALS`] rows of T).
+pub const PACKED_FLOATS: usize = {
+    let sw = FISHER_MAX_MUSCLES * (FISHER_MAX_MUSCLES + 1) / 2;
+    let sx = T * (T + 1) / 2 + FISHER_MAX_TRIALS * T;
+    if sw > sx { sw } else { sx }
+};
+
+/// Most muscles a [`FisherWorkspace`] takes ([`crate::config::MUSCLES`]): its packed buffer is
+/// sized for them, because an array length cannot be an expression of the const generic M on
+/// stable Rust.
+pub const FISHER_MAX_MUSCLES: usize = crate::config::MUSCLES;
+
+/// Start of x = H' w in the packed buffer (after the lower triangle of S_x).
+const X_BASE: usize = T * (T + 1) / 2;
+
+/// Index of row i of a packed lower triangle.
+const fn tri(i: usize) -> usize {
+    i * (i + 1) / 2
+}
+
+/// The lock-step generators (first and second pass) and G = B'B with its eigenvectors (between
+/// the passes) are never live at once: they share this storage.
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
+enum Scratch<const M: usize> {
+    Gens([Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS]),
+    Gram([[f32; T]; T]),
+}
+
+/// The large buffers of a Fisher computation (module docs: about 147 KB at M = 146). Keep it
 /// in a `static` or a `Box`; [`new`](Self::new) is `const` so that a `static` needs no stack.
 #[derive(Clone, Debug)]
 pub struct FisherWorkspace<const M: usize> {
-    /// S_W, then L in its lower triangle.
-    sw: [[f32; M]; M],
+    /// S_W, then L (packed lower triangle); later S_x and its Cholesky, and x = H' w.
+    packed: [f32; PACKED_FLOATS],
     /// Column t of D, then of B.
     d: [[f32; M]; T],
-    /// G = B'B (full), then its eigenvectors (columns); later S_x and its Cholesky.
-    g: [[f32; T]; T],
-    gens: [Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS],
-    x: [[f32; T]; FISHER_MAX_TRIALS],
+    /// The generators, or G (full), then its eigenvectors (columns).
+    scratch: Scratch<M>,
     mean_s: [f32; M],
     mean_f: [f32; M],
     cen: [f32; M],
@@ -274,11 +308,9 @@ impl<const M: usize> FisherWorkspace<M> {
     /// Zeroed buffers.
     pub const fn new() -> Self {
         Self {
-            sw: [[0.0; M]; M],
+            packed: [0.0; PACKED_FLOATS],
             d: [[0.0; M]; T],
-            g: [[0.0; T]; T],
-            gens: [const { None }; FISHER_MAX_TRIALS],
-            x: [[0.0; T]; FISHER_MAX_TRIALS],
+            scratch: Scratch::Gens([const { None }; FISHER_MAX_TRIALS]),
             mean_s: [0.0; M],
             mean_f: [0.0; M],
             cen: [0.0; M],
@@ -291,11 +323,37 @@ impl<const M: usize> FisherWorkspace<M> {
             xactive: [false; T],
         }
     }
+
+    /// Row j of x = H' w (T values) in the packed buffer.
+    fn x_row(&self, j: usize) -> &[f32] {
+        self.packed.get(X_BASE + j * T..X_BASE + (j + 1) * T).unwrap_or(&[])
+    }
 }
 
 impl<const M: usize> Default for FisherWorkspace<M> {
     fn default() -> Self {
         Self::new()
+    }
+}
+/// The generators (switching the scratch to them, all `None`, if it held G).
+fn gens_of<const M: usize>(
+    scratch: &mut Scratch<M>,
+) -> &mut [Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS] {
+    loop {
+        match scratch {
+            Scratch::Gens(g) => return g,
+            Scratch::Gram(_) => *scratch = Scratch::Gens([const { None }; FISHER_MAX_TRIALS]),
+        }
+    }
+}
+
+/// G (switching the scratch to it, zeroed, if it held the generators).
+fn gram_of<const M: usize>(scratch: &mut Scratch<M>) -> &mut [[f32; T]; T] {
+    loop {
+        match scratch {
+            Scratch::Gram(g) => return g,
+            Scratch::Gens(_) => *scratch = Scratch::Gram([[0.0; T]; T]),
+        }
     }
 }
 
@@ -444,49 +502,62 @@ fn vset(v: &mut [f32], i: usize, x: f32) {
     }
 }
 
-/// Rows i (mutable) and j < i (shared) of a matrix.
-fn rows_mut<const N: usize>(
-    m: &mut [[f32; N]],
-    i: usize,
-    j: usize,
-) -> Option<(&mut [f32; N], &[f32; N])> {
-    let (lo, hi) = m.split_at_mut_checked(i)?;
-    Some((hi.first_mut()?, lo.get(j)?))
+/// Row i (i + 1 values) of the packed lower triangle at `base`.
+fn prow(p: &[f32], base: usize, i: usize) -> &[f32] {
+    p.get(base + tri(i)..base + tri(i) + i + 1).unwrap_or(&[])
 }
 
-/// One element (i, j <= i) of an in-place Cholesky-Banachiewicz factorisation of the lower
-/// triangle of `a`. Returns the ops spent.
-fn chol_unit<const N: usize>(a: &mut [[f32; N]], i: usize, j: usize) -> Result<u32, FisherError> {
+/// Row i of the packed lower triangle at `base`, mutable.
+fn prow_mut(p: &mut [f32], base: usize, i: usize) -> &mut [f32] {
+    p.get_mut(base + tri(i)..base + tri(i) + i + 1).unwrap_or(&mut [])
+}
+
+/// Element (i, j), j <= i, of the packed lower triangle at `base`.
+fn pget(p: &[f32], base: usize, i: usize, j: usize) -> f32 {
+    vget(p, base + tri(i) + j)
+}
+
+/// One element (i, j <= i) of an in-place Cholesky-Banachiewicz factorisation of the packed
+/// lower triangle at `base` of `a`. Returns the ops spent.
+fn chol_unit(a: &mut [f32], base: usize, i: usize, j: usize) -> Result<u32, FisherError> {
     if i == j {
-        let Some(row) = a.get_mut(i) else { return Ok(1) };
-        let head = row.get(..i).unwrap_or(&[]);
-        let s = vget(row, i) - dot(head, head);
-        if !s.is_finite() {
-            return Err(FisherError::NonFinite);
-        }
-        if s <= 0.0 {
-            return Err(FisherError::NotPositiveDefinite);
-        }
-        vset(row, i, libm::sqrtf(s));
-    } else {
-        let Some((ri, rj)) = rows_mut(a, i, j) else { return Ok(1) };
-        let pivot = vget(rj, j);
-        let s = vget(ri, j) - dot(ri.get(..j).unwrap_or(&[]), rj.get(..j).unwrap_or(&[]));
-        if pivot.is_nan() || pivot <= 0.0 {
-            return Err(FisherError::NotPositiveDefinite);
-        }
-        let v = s / pivot;
-        if !v.is_finite() {
-            return Err(FisherError::NonFinite);
-        }
-        vset(ri, j, v);
+        return chol_diag(a, base, i);
     }
+    // Rows j < i lie before row i: split there.
+    let Some((lo, hi)) = a.split_at_mut_checked(base + tri(i)) else { return Ok(1) };
+    let ri = hi.get_mut(..i + 1).unwrap_or(&mut []);
+    let rj = lo.get(base + tri(j)..base + tri(j) + j + 1).unwrap_or(&[]);
+    let pivot = vget(rj, j);
+    let s = vget(ri, j) - dot(ri.get(..j).unwrap_or(&[]), rj.get(..j).unwrap_or(&[]));
+    if pivot.is_nan() || pivot <= 0.0 {
+        return Err(FisherError::NotPositiveDefinite);
+    }
+    let v = s / pivot;
+    if !v.is_finite() {
+        return Err(FisherError::NonFinite);
+    }
+    vset(ri, j, v);
     Ok(j as u32 + 1)
 }
 
-/// Row i of the forward substitution L b = b (in place, rows < i done).
-fn forward_unit<const N: usize>(l: &[[f32; N]], b: &mut [f32], i: usize) -> u32 {
-    let Some(row) = l.get(i) else { return 1 };
+/// The diagonal element of row i of the packed Cholesky.
+fn chol_diag(a: &mut [f32], base: usize, i: usize) -> Result<u32, FisherError> {
+    let row = prow_mut(a, base, i);
+    let Some((diag, head)) = row.split_last_mut() else { return Ok(1) };
+    let s = *diag - dot(head, head);
+    if !s.is_finite() {
+        return Err(FisherError::NonFinite);
+    }
+    if s <= 0.0 {
+        return Err(FisherError::NotPositiveDefinite);
+    }
+    *diag = libm::sqrtf(s);
+    Ok(i as u32 + 1)
+}
+
+/// Row i of the forward substitution L b = b (in place, rows < i done), L packed at `base`.
+fn forward_unit(l: &[f32], base: usize, b: &mut [f32], i: usize) -> u32 {
+    let row = prow(l, base, i);
     let Some((head, tail)) = b.split_at_mut_checked(i) else { return 1 };
     if let Some(bi) = tail.first_mut() {
         let s = *bi - dot(row.get(..i).unwrap_or(&[]), head);
@@ -495,14 +566,15 @@ fn forward_unit<const N: usize>(l: &[[f32; N]], b: &mut [f32], i: usize) -> u32 
     i as u32 + 1
 }
 
-/// Row i of the back substitution L' w = w (in place, rows > i done).
-fn back_unit<const N: usize>(l: &[[f32; N]], w: &mut [f32], i: usize) -> u32 {
+/// Row i of the back substitution L' w = w (in place, rows > i done) for an n x n L packed
+/// at `base`.
+fn back_unit(l: &[f32], base: usize, n: usize, w: &mut [f32], i: usize) -> u32 {
     let mut s = vget(w, i);
-    for (row, wk) in l.iter().zip(w.iter()).skip(i + 1) {
-        s -= vget(row, i) * wk;
+    for (k, wk) in w.iter().enumerate().take(n).skip(i + 1) {
+        s -= pget(l, base, k, i) * wk;
     }
-    vset(w, i, s / at(l, i, i));
-    3 * (N - i) as u32
+    vset(w, i, s / pget(l, base, i, i));
+    3 * (n - i) as u32
 }
 
 impl<const M: usize> FisherWeightMap<M> {
@@ -514,7 +586,7 @@ impl<const M: usize> FisherWeightMap<M> {
         successes: &[Trial<M>],
         failures: &[Trial<M>],
     ) -> Result<Self, FisherError> {
-        const { assert!(M >= 1 && M <= crate::config::MASK_CAPACITY) };
+        const { assert!(M >= 1 && M <= crate::config::MASK_CAPACITY && M <= FISHER_MAX_MUSCLES) };
         config.validate()?;
         params.validate().map_err(FisherError::Params)?;
         let (ns, nf) = (successes.len(), failures.len());
@@ -629,9 +701,9 @@ impl<const M: usize> FisherWeightMap<M> {
         let m_ops = M as u32;
         match self.phase {
             Phase::Clear => {
-                // Row i of S_W, then column i - M of D.
-                if let Some(r) = ws.sw.get_mut(self.i) {
-                    *r = [0.0; M];
+                // Row i of S_W (packed), then column i - M of D.
+                if self.i < M {
+                    prow_mut(&mut ws.packed, 0, self.i).fill(0.0);
                 } else if let Some(c) = ws.d.get_mut(self.i - M) {
                     *c = [0.0; M];
                 }
@@ -647,7 +719,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 // Trial j: restore (i = 0), then its replay offset steps (i = 1..).
                 let trial = successes.iter().chain(failures).nth(self.j);
                 let Some(trial) = trial else { return Ok(1) };
-                let slot = ws.gens.get_mut(self.j);
+                let slot = gens_of(&mut ws.scratch).get_mut(self.j);
                 let mut ops = 8;
                 if self.i == 0 {
                     let g = start_generator(trial, self.params).map_err(FisherError::Params)?;
@@ -676,7 +748,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(ops)
             }
             Phase::Fetch => {
-                if let Some(Some(g)) = ws.gens.get_mut(self.j) {
+                if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(self.j) {
                     g.step();
                 }
                 self.j += 1;
@@ -692,7 +764,8 @@ impl<const M: usize> FisherWeightMap<M> {
                 let i = self.i;
                 let mut s = 0.0f32;
                 let mut f = 0.0f32;
-                for (k, g) in ws.gens.iter().take(n).enumerate() {
+                let gens = gens_of(&mut ws.scratch);
+                for (k, g) in gens.iter().take(n).enumerate() {
                     let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
                     if k < ns {
                         s += v;
@@ -722,7 +795,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 let mut ops = 2 * i as u32 + 10;
                 if i == 0 {
                     let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
-                    if let Some(Some(g)) = ws.gens.get(j) {
+                    if let Some(Some(g)) = gens_of(&mut ws.scratch).get(j) {
                         for ((c, &h), &mu) in ws.cen.iter_mut().zip(g.commands()).zip(mean) {
                             *c = h - mu;
                         }
@@ -730,10 +803,8 @@ impl<const M: usize> FisherWeightMap<M> {
                     ops += m_ops;
                 }
                 let ci = vget(&ws.cen, i);
-                if let Some(row) = ws.sw.get_mut(i) {
-                    for (s, &c) in row.iter_mut().zip(ws.cen.iter()).take(i + 1) {
-                        *s += ci * c;
-                    }
+                for (s, &c) in prow_mut(&mut ws.packed, 0, i).iter_mut().zip(ws.cen.iter()) {
+                    *s += ci * c;
                 }
                 self.i += 1;
                 if self.i >= M {
@@ -749,8 +820,8 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::Trace => {
                 let mut tr = 0.0f32;
-                for (i, row) in ws.sw.iter().enumerate() {
-                    tr += vget(row, i) / n as f32;
+                for i in 0..M {
+                    tr += pget(&ws.packed, 0, i, i) / n as f32;
                 }
                 if !tr.is_finite() {
                     return Err(FisherError::NonFinite);
@@ -765,8 +836,8 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::Active => {
                 let mut active = MuscleMask::EMPTY;
-                for (i, row) in ws.sw.iter().enumerate() {
-                    if vget(row, i) / n as f32 > self.floor {
+                for i in 0..M {
+                    if pget(&ws.packed, 0, i, i) / n as f32 > self.floor {
                         active.insert(i);
                     }
                 }
@@ -784,8 +855,9 @@ impl<const M: usize> FisherWeightMap<M> {
                 let active = self.result.active;
                 let ai = active.contains(i);
                 let gamma = self.config.shrinkage;
-                if let Some(row) = ws.sw.get_mut(i) {
-                    for (k, v) in row.iter_mut().enumerate().take(i + 1) {
+                {
+                    let row = prow_mut(&mut ws.packed, 0, i);
+                    for (k, v) in row.iter_mut().enumerate() {
                         *v = if k == i {
                             if ai { *v / n as f32 * (1.0 + gamma) } else { 1.0 }
                         } else if ai && active.contains(k) {
@@ -820,7 +892,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(3 * m_ops)
             }
             Phase::Chol => {
-                let ops = chol_unit(&mut ws.sw, self.i, self.j)?;
+                let ops = chol_unit(&mut ws.packed, 0, self.i, self.j)?;
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
@@ -835,7 +907,7 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::Forward => {
                 let ops = match ws.d.get_mut(self.t) {
-                    Some(col) => forward_unit(&ws.sw, col, self.i),
+                    Some(col) => forward_unit(&ws.packed, 0, col, self.i),
                     None => 1,
                 };
                 self.i += 1;
@@ -860,22 +932,24 @@ impl<const M: usize> FisherWeightMap<M> {
                 if !v.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
-                set(&mut ws.g, i, j, v);
-                set(&mut ws.g, j, i, v);
+                let g = gram_of(&mut ws.scratch);
+                set(g, i, j, v);
+                set(g, j, i, v);
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
                     self.i += 1;
                     if self.i >= T {
                         let mut tr = 0.0f32;
-                        for (k, row) in ws.g.iter().enumerate() {
+                        let g = gram_of(&mut ws.scratch);
+                        for (k, row) in g.iter().enumerate() {
                             tr += vget(row, k);
                         }
                         if tr.is_nan() || tr <= 0.0 {
                             return Err(FisherError::NoSeparation);
                         }
                         // tred2 starts with d = the last row.
-                        if let Some(last) = ws.g.last() {
+                        if let Some(last) = g.last() {
                             ws.ed = *last;
                         }
                         self.i = T - 1;
@@ -887,7 +961,7 @@ impl<const M: usize> FisherWeightMap<M> {
             Phase::Tred => self.tred_unit(ws),
             Phase::TredAccum => self.accum_unit(ws),
             Phase::TredFinish => {
-                if let Some(last) = ws.g.last_mut() {
+                if let Some(last) = gram_of(&mut ws.scratch).last_mut() {
                     ws.ed = *last;
                     *last = [0.0; T];
                     vset(last, T - 1, 1.0);
@@ -937,8 +1011,9 @@ impl<const M: usize> FisherWeightMap<M> {
                 // y_i = sum_t B[t][i] u_t, u = column `top` of the eigenvectors.
                 let i = self.i;
                 let mut s = 0.0f32;
-                for (col, row) in ws.d.iter().zip(ws.g.iter()) {
-                    s += vget(col, i) * vget(row, self.top);
+                let top = self.top;
+                for (col, row) in ws.d.iter().zip(gram_of(&mut ws.scratch).iter()) {
+                    s += vget(col, i) * vget(row, top);
                 }
                 vset(&mut ws.y, i, s);
                 self.norm2 += s * s;
@@ -958,7 +1033,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 // Sign: sum_t u_t > 0 (the successful mean projects above the failed one).
                 let mut su = 0.0f32;
-                for row in ws.g.iter() {
+                for row in gram_of(&mut ws.scratch).iter() {
                     su += vget(row, self.top);
                 }
                 let scale = if su < 0.0 { -1.0 } else { 1.0 } / libm::sqrtf(norm2);
@@ -973,7 +1048,7 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::Back => {
                 self.i -= 1;
-                let ops = back_unit(&ws.sw, &mut ws.y, self.i);
+                let ops = back_unit(&ws.packed, 0, M, &mut ws.y, self.i);
                 if self.i == 0 {
                     if ws.y.iter().any(|v| !v.is_finite()) {
                         return Err(FisherError::NonFinite);
@@ -994,12 +1069,10 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::XFetch => {
                 let j = self.j;
-                if let Some(Some(g)) = ws.gens.get_mut(j) {
+                if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(j) {
                     let h = g.step();
                     let v = dot(h, &self.result.weights);
-                    if let Some(row) = ws.x.get_mut(j) {
-                        vset(row, self.t, v);
-                    }
+                    vset(&mut ws.packed, X_BASE + j * T + self.t, v);
                 }
                 self.j += 1;
                 if self.j >= n {
@@ -1015,7 +1088,8 @@ impl<const M: usize> FisherWeightMap<M> {
             Phase::XMeans => {
                 let t = self.t;
                 let (mut s, mut f) = (0.0f32, 0.0f32);
-                for (k, row) in ws.x.iter().take(n).enumerate() {
+                for k in 0..n {
+                    let row = ws.x_row(k);
                     if k < ns {
                         s += vget(row, t);
                     } else {
@@ -1037,13 +1111,13 @@ impl<const M: usize> FisherWeightMap<M> {
             Phase::XScatter => {
                 let (i, j) = (self.i, self.j);
                 let mut s = 0.0f32;
-                for (k, row) in ws.x.iter().take(n).enumerate() {
+                for k in 0..n {
+                    let row = ws.x_row(k);
                     let mean = if k < ns { &ws.mxs } else { &ws.mxf };
                     s += (vget(row, i) - vget(mean, i)) * (vget(row, j) - vget(mean, j));
                 }
-                let v = s / n as f32;
-                set(&mut ws.g, i, j, v);
-                set(&mut ws.g, j, i, v);
+                // S_x, lower triangle, packed at the start of the buffer (S_W and L are dead).
+                vset(&mut ws.packed, tri(i) + j, s / n as f32);
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
@@ -1056,8 +1130,8 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::XActive => {
                 let mut tr = 0.0f32;
-                for (k, row) in ws.g.iter().enumerate() {
-                    tr += vget(row, k);
+                for k in 0..T {
+                    tr += pget(&ws.packed, 0, k, k);
                 }
                 if !tr.is_finite() {
                     return Err(FisherError::NonFinite);
@@ -1066,8 +1140,8 @@ impl<const M: usize> FisherWeightMap<M> {
                     return Err(FisherError::NoSeparation);
                 }
                 let floor = ACTIVE_VARIANCE_FLOOR * tr / T as f32;
-                for (k, (a, row)) in ws.xactive.iter_mut().zip(ws.g.iter()).enumerate() {
-                    *a = vget(row, k) > floor;
+                for (k, a) in ws.xactive.iter_mut().enumerate() {
+                    *a = pget(&ws.packed, 0, k, k) > floor;
                     if !*a {
                         vset(&mut ws.dx, k, 0.0);
                     }
@@ -1080,8 +1154,9 @@ impl<const M: usize> FisherWeightMap<M> {
                 let i = self.i;
                 let ai = ws.xactive.get(i).copied().unwrap_or(false);
                 let beta = self.config.discriminant_shrinkage;
-                if let Some(row) = ws.g.get_mut(i) {
-                    for (k, v) in row.iter_mut().enumerate().take(i + 1) {
+                {
+                    let row = prow_mut(&mut ws.packed, 0, i);
+                    for (k, v) in row.iter_mut().enumerate() {
                         let ak = ws.xactive.get(k).copied().unwrap_or(false);
                         *v = if k == i {
                             if ai { *v * (1.0 + beta) } else { 1.0 }
@@ -1101,7 +1176,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(5 * i as u32 + 5)
             }
             Phase::XChol => {
-                let ops = chol_unit(&mut ws.g, self.i, self.j)?;
+                let ops = chol_unit(&mut ws.packed, 0, self.i, self.j)?;
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
@@ -1116,7 +1191,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(ops)
             }
             Phase::XForward => {
-                let ops = forward_unit(&ws.g, &mut ws.ee, self.i);
+                let ops = forward_unit(&ws.packed, 0, &mut ws.ee, self.i);
                 self.i += 1;
                 if self.i >= T {
                     self.i = T;
@@ -1126,7 +1201,7 @@ impl<const M: usize> FisherWeightMap<M> {
             }
             Phase::XBack => {
                 self.i -= 1;
-                let ops = back_unit(&ws.g, &mut ws.ee, self.i);
+                let ops = back_unit(&ws.packed, 0, T, &mut ws.ee, self.i);
                 if self.i == 0 {
                     self.phase = Phase::XNormalize;
                 }
@@ -1149,7 +1224,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(2 * T as u32)
             }
             Phase::Scores => {
-                let z = ws.x.get(self.j).map_or(0.0, |row| dot(row, &ws.ee));
+                let z = dot(ws.x_row(self.j), &ws.ee);
                 if !z.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
@@ -1178,7 +1253,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.result.representative = best as u8;
                 self.result.representative_distance = best_d;
                 // Free the generators (they are large and belong to this map only).
-                for g in ws.gens.iter_mut() {
+                for g in gens_of(&mut ws.scratch).iter_mut() {
                     *g = None;
                 }
                 self.phase = Phase::Done;
@@ -1219,7 +1294,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// normalisation (O(i)) and the rank-2 update in chunks (JAMA's tred2, loop by loop).
     fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
         let i = self.i;
-        let (v, d, e) = (&mut ws.g, &mut ws.ed, &mut ws.ee);
+        let (v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
         let mut ops = 3 * i as u32 + 4;
         let mut step_done = false;
         match self.sub {
@@ -1330,7 +1405,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// columns in chunks of [`EIG_CHUNK`], tail.
     fn accum_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
         let i = self.i;
-        let (v, d) = (&mut ws.g, &mut ws.ed);
+        let (v, d) = (gram_of(&mut ws.scratch), &mut ws.ed);
         let ops;
         match self.sub {
             0 => {
@@ -1387,7 +1462,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// the last of which closes the iteration and tests convergence.
     fn ql_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
         let (l, m) = (self.ql_l, self.ql_m);
-        let (v, d, e) = (&mut ws.g, &mut ws.ed, &mut ws.ee);
+        let (v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
         if self.sub == 0 {
             self.ql_iter += 1;
             if self.ql_iter > QL_MAX_ITERATIONS {
@@ -1777,6 +1852,6 @@ pub(crate) mod tests {
             "FisherWorkspace<146>: {size} bytes, FisherWeightMap<146>: {} bytes",
             core::mem::size_of::<FisherWeightMap<146>>()
         );
-        assert_eq!(size, 222_408);
+        assert_eq!(size, 147_176);
     }
 }

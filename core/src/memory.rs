@@ -352,10 +352,10 @@ impl<const M: usize> Bank<M> {
     const EMPTY: Self = Self { trials: [Trial::EMPTY; TRIALS_PER_OUTCOME], len: 0, next: 0 };
 
     /// Stores a trial; returns whether an older one was overwritten.
-    fn push(&mut self, t: Trial<M>) -> bool {
+    fn push(&mut self, t: &Trial<M>) -> bool {
         let overwrote = self.len >= TRIALS_PER_OUTCOME;
         if let Some(slot) = self.trials.get_mut(self.next) {
-            *slot = t;
+            *slot = *t;
         }
         self.next = (self.next + 1) % TRIALS_PER_OUTCOME;
         self.len = (self.len + 1).min(TRIALS_PER_OUTCOME);
@@ -462,7 +462,10 @@ impl<const M: usize> TransitionMemory<M> {
         for banks in self.store.iter_mut() {
             for b in banks.iter_mut() {
                 cleared = cleared.saturating_add(b.len as u32);
-                *b = Bank::EMPTY;
+                // Only the length and cursor: the stale trials are never read again, and
+                // overwriting 121 KB would cost ~100,000 instructions in one tick.
+                b.len = 0;
+                b.next = 0;
             }
         }
         self.counts = [[0; 2]; TRANSITIONS];
@@ -492,13 +495,6 @@ impl<const M: usize> TransitionMemory<M> {
                     c.dropped_too_early = c.dropped_too_early.saturating_add(1);
                     return;
                 };
-                let trial = Trial {
-                    snapshot: ring.snapshot,
-                    replay_offset: (start - base) as u8,
-                    window_start_step: start,
-                    departure: d,
-                    outcome: Outcome::Failure,
-                };
                 let slot = match self.in_flight.iter().position(|f| !f.active) {
                     Some(s) => s,
                     None => {
@@ -515,8 +511,15 @@ impl<const M: usize> TransitionMemory<M> {
                         oldest
                     }
                 };
+                // Field by field: the snapshot is copied once, straight into the slot.
                 if let Some(f) = self.in_flight.get_mut(slot) {
-                    *f = InFlight { trial, resolved: false, active: true };
+                    f.trial.snapshot = ring.snapshot;
+                    f.trial.replay_offset = (start - base) as u8;
+                    f.trial.window_start_step = start;
+                    f.trial.departure = d;
+                    f.trial.outcome = Outcome::Failure;
+                    f.resolved = false;
+                    f.active = true;
                 }
             }
             SegmentEvent::Resolved(d, outcome) => {
@@ -558,7 +561,8 @@ impl<const M: usize> TransitionMemory<M> {
                 continue;
             }
             f.active = false;
-            let t = f.trial;
+            // By reference: one copy of the 632-byte trial, into its bank.
+            let t = &f.trial;
             let s = slot(t.departure.from, t.departure.direction);
             let o = t.outcome as usize;
             if let Some(n) = self.counts.get_mut(s).and_then(|c| c.get_mut(o)) {

@@ -167,89 +167,191 @@ fn swap(a: &mut [u16], i: usize, j: usize) {
 
 /// The smallest set of muscles whose accumulated contribution (eq. 13) reaches
 /// `contribution`, under `convention` (module docs). Work: a heap sort, at most about
-/// 2 M log2 M comparisons (2,100 at M = 146).
+/// 2 M log2 M comparisons (2,100 at M = 146); [`MuscleSelection`] is the same selection in
+/// bounded units.
 pub fn select_muscles<const M: usize>(
     weights: &[f32; M],
     contribution: f32,
     convention: WeightConvention,
 ) -> Result<MuscleMask, PrimitiveError> {
-    const { assert!(M <= MASK_CAPACITY) };
-    if !(contribution > 0.0 && contribution <= 1.0) {
-        return Err(PrimitiveError::BadContribution);
-    }
-    if weights.iter().any(|w| !w.is_finite()) {
-        return Err(PrimitiveError::NonFiniteWeight);
-    }
-    let value = |i: u16| {
-        let w = weights.get(i as usize).copied().unwrap_or(0.0);
-        match convention {
-            WeightConvention::Magnitude => libm::fabsf(w),
-            WeightConvention::Signed => w,
+    let mut s = MuscleSelection::new(weights, contribution, convention)?;
+    // Every unit makes progress: M / 2 sifts, M - 1 extractions, then the two scans.
+    for _ in 0..(2 * M + 2 * M.div_ceil(SELECT_CHUNK) + 4) {
+        if let Some(r) = s.result() {
+            return r;
         }
-    };
-    let mut order = [0u16; M];
-    for (k, o) in order.iter_mut().enumerate() {
-        *o = k as u16;
+        s.step();
     }
-    // Heap sort (O(M log M), no allocation, no panic path) into descending value, ascending
-    // index on ties: a total order, so the result is that of a stable sort.
-    let before = |a: u16, b: u16| {
-        let (va, vb) = (value(a), value(b));
+    s.result().unwrap_or(Err(PrimitiveError::NoPositiveWeight))
+}
+
+/// Muscles summed or added to the mask per [`MuscleSelection::step`] in its last two phases.
+pub const SELECT_CHUNK: usize = 16;
+
+/// Ops charged per [`MuscleSelection::step`] (a sift of the heap: at most 2 log2 M
+/// comparisons, or [`SELECT_CHUNK`] muscles summed), in the units of [`crate::fisher`].
+pub const SELECT_UNIT_OPS: u32 = 96;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SelectPhase {
+    /// Building the heap: the next root to sift down (counting down to 0), plus one.
+    Heapify(usize),
+    /// Sorting: the heap's current end.
+    Extract(usize),
+    /// Summing the sorted values from this position.
+    Sum { k: usize, total: f32 },
+    /// Adding muscles to the mask from this position.
+    Mask { k: usize, partial: f32, target: f32 },
+    /// Finished.
+    Done(Result<MuscleMask, PrimitiveError>),
+}
+
+/// [`select_muscles`] as a state machine of bounded units ([`step`](Self::step), at most one
+/// sift of the heap or [`SELECT_CHUNK`] muscles each), bit-identical to it: the same heap
+/// sort, the same summation order.
+#[derive(Clone, Debug)]
+pub struct MuscleSelection<const M: usize> {
+    values: [f32; M],
+    order: [u16; M],
+    contribution: f32,
+    mask: MuscleMask,
+    phase: SelectPhase,
+}
+
+impl<const M: usize> MuscleSelection<M> {
+    /// Checks the inputs (the errors [`select_muscles`] reports before sorting) and takes the
+    /// values of `weights` under `convention`. Work: O(M).
+    pub fn new(
+        weights: &[f32; M],
+        contribution: f32,
+        convention: WeightConvention,
+    ) -> Result<Self, PrimitiveError> {
+        const { assert!(M <= MASK_CAPACITY) };
+        if !(contribution > 0.0 && contribution <= 1.0) {
+            return Err(PrimitiveError::BadContribution);
+        }
+        if weights.iter().any(|w| !w.is_finite()) {
+            return Err(PrimitiveError::NonFiniteWeight);
+        }
+        let mut values = [0.0f32; M];
+        for (v, &w) in values.iter_mut().zip(weights.iter()) {
+            *v = match convention {
+                WeightConvention::Magnitude => libm::fabsf(w),
+                WeightConvention::Signed => w,
+            };
+        }
+        let mut order = [0u16; M];
+        for (k, o) in order.iter_mut().enumerate() {
+            *o = k as u16;
+        }
+        Ok(Self {
+            values,
+            order,
+            contribution,
+            mask: MuscleMask::EMPTY,
+            phase: SelectPhase::Heapify(M / 2),
+        })
+    }
+
+    /// The mask (or why there is none) once every unit has run.
+    pub fn result(&self) -> Option<Result<MuscleMask, PrimitiveError>> {
+        match self.phase {
+            SelectPhase::Done(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    fn value(&self, i: u16) -> f32 {
+        self.values.get(i as usize).copied().unwrap_or(0.0)
+    }
+
+    // Descending value, ascending index on ties: a total order, so the result is that of a
+    // stable sort.
+    fn before(&self, a: u16, b: u16) -> bool {
+        let (va, vb) = (self.value(a), self.value(b));
         va > vb || (va == vb && a < b)
-    };
+    }
+
     // A max-heap of "comes last" (the smallest value, then the highest index, on top).
-    let sift = |order: &mut [u16; M], mut root: usize, end: usize| {
+    fn sift(&mut self, mut root: usize, end: usize) {
         loop {
             let mut child = 2 * root + 1;
             if child >= end {
                 break;
             }
-            let (Some(&c0), Some(&c1)) = (order.get(child), order.get(child + 1)) else {
+            let (Some(&c0), Some(&c1)) = (self.order.get(child), self.order.get(child + 1)) else {
                 // Only the left child exists.
-                if let (Some(&r), Some(&c)) = (order.get(root), order.get(child))
-                    && before(r, c)
+                if let (Some(&r), Some(&c)) = (self.order.get(root), self.order.get(child))
+                    && self.before(r, c)
                 {
-                    swap(order, root, child);
+                    swap(&mut self.order, root, child);
                 }
                 break;
             };
-            if child + 1 < end && before(c0, c1) {
+            if child + 1 < end && self.before(c0, c1) {
                 child += 1;
             }
-            match (order.get(root), order.get(child)) {
-                (Some(&r), Some(&c)) if before(r, c) => {
-                    swap(order, root, child);
+            match (self.order.get(root), self.order.get(child)) {
+                (Some(&r), Some(&c)) if self.before(r, c) => {
+                    swap(&mut self.order, root, child);
                     root = child;
                 }
                 _ => break,
             }
         }
-    };
-    for start in (0..M / 2).rev() {
-        sift(&mut order, start, M);
     }
-    for end in (1..M).rev() {
-        swap(&mut order, 0, end);
-        sift(&mut order, 0, end);
+
+    /// One unit of the selection; returns the ops it cost ([`SELECT_UNIT_OPS`], 0 when done).
+    pub fn step(&mut self) -> u32 {
+        self.phase = match self.phase {
+            SelectPhase::Heapify(0) => SelectPhase::Extract(M),
+            SelectPhase::Heapify(n) => {
+                self.sift(n - 1, M);
+                SelectPhase::Heapify(n - 1)
+            }
+            SelectPhase::Extract(end) if end <= 1 => SelectPhase::Sum { k: 0, total: 0.0 },
+            SelectPhase::Extract(end) => {
+                swap(&mut self.order, 0, end - 1);
+                self.sift(0, end - 1);
+                SelectPhase::Extract(end - 1)
+            }
+            SelectPhase::Sum { k, mut total } => {
+                let stop = (k + SELECT_CHUNK).min(M);
+                for &i in self.order.get(k..stop).unwrap_or(&[]) {
+                    total += self.values.get(i as usize).copied().unwrap_or(0.0);
+                }
+                if stop < M {
+                    SelectPhase::Sum { k: stop, total }
+                } else if total.is_nan() || total <= 0.0 {
+                    SelectPhase::Done(Err(PrimitiveError::NoPositiveWeight))
+                } else {
+                    SelectPhase::Mask { k: 0, partial: 0.0, target: self.contribution * total }
+                }
+            }
+            SelectPhase::Mask { k, mut partial, target } => {
+                let stop = (k + SELECT_CHUNK).min(M);
+                let mut done = stop >= M;
+                for &i in self.order.get(k..stop).unwrap_or(&[]) {
+                    partial += self.values.get(i as usize).copied().unwrap_or(0.0);
+                    self.mask.insert(i as usize);
+                    if partial >= target {
+                        done = true;
+                        break;
+                    }
+                }
+                if done {
+                    SelectPhase::Done(Ok(self.mask))
+                } else {
+                    SelectPhase::Mask { k: stop, partial, target }
+                }
+            }
+            SelectPhase::Done(r) => {
+                self.phase = SelectPhase::Done(r);
+                return 0;
+            }
+        };
+        SELECT_UNIT_OPS
     }
-    let mut total = 0.0f32;
-    for &i in order.iter() {
-        total += value(i);
-    }
-    if total.is_nan() || total <= 0.0 {
-        return Err(PrimitiveError::NoPositiveWeight);
-    }
-    let target = contribution * total;
-    let mut mask = MuscleMask::EMPTY;
-    let mut partial = 0.0f32;
-    for &i in order.iter() {
-        partial += value(i);
-        mask.insert(i as usize);
-        if partial >= target {
-            break;
-        }
-    }
-    Ok(mask)
 }
 
 /// A motor primitive: the commands of one recorded trial, regenerated from its snapshot, on a
@@ -763,6 +865,117 @@ mod tests {
     use super::*;
     use crate::fisher::tests::random_trial;
     use crate::memory::Outcome;
+
+    // The one-shot heap sort select_muscles was before it became a MuscleSelection.
+    fn select_reference<const M: usize>(
+        weights: &[f32; M],
+        contribution: f32,
+        convention: WeightConvention,
+    ) -> Result<MuscleMask, PrimitiveError> {
+        const { assert!(M <= MASK_CAPACITY) };
+        if !(contribution > 0.0 && contribution <= 1.0) {
+            return Err(PrimitiveError::BadContribution);
+        }
+        if weights.iter().any(|w| !w.is_finite()) {
+            return Err(PrimitiveError::NonFiniteWeight);
+        }
+        let value = |i: u16| {
+            let w = weights.get(i as usize).copied().unwrap_or(0.0);
+            match convention {
+                WeightConvention::Magnitude => libm::fabsf(w),
+                WeightConvention::Signed => w,
+            }
+        };
+        let mut order = [0u16; M];
+        for (k, o) in order.iter_mut().enumerate() {
+            *o = k as u16;
+        }
+        // Heap sort (O(M log M), no allocation, no panic path) into descending value, ascending
+        // index on ties: a total order, so the result is that of a stable sort.
+        let before = |a: u16, b: u16| {
+            let (va, vb) = (value(a), value(b));
+            va > vb || (va == vb && a < b)
+        };
+        // A max-heap of "comes last" (the smallest value, then the highest index, on top).
+        let sift = |order: &mut [u16; M], mut root: usize, end: usize| {
+            loop {
+                let mut child = 2 * root + 1;
+                if child >= end {
+                    break;
+                }
+                let (Some(&c0), Some(&c1)) = (order.get(child), order.get(child + 1)) else {
+                    // Only the left child exists.
+                    if let (Some(&r), Some(&c)) = (order.get(root), order.get(child))
+                        && before(r, c)
+                    {
+                        swap(order, root, child);
+                    }
+                    break;
+                };
+                if child + 1 < end && before(c0, c1) {
+                    child += 1;
+                }
+                match (order.get(root), order.get(child)) {
+                    (Some(&r), Some(&c)) if before(r, c) => {
+                        swap(order, root, child);
+                        root = child;
+                    }
+                    _ => break,
+                }
+            }
+        };
+        for start in (0..M / 2).rev() {
+            sift(&mut order, start, M);
+        }
+        for end in (1..M).rev() {
+            swap(&mut order, 0, end);
+            sift(&mut order, 0, end);
+        }
+        let mut total = 0.0f32;
+        for &i in order.iter() {
+            total += value(i);
+        }
+        if total.is_nan() || total <= 0.0 {
+            return Err(PrimitiveError::NoPositiveWeight);
+        }
+        let target = contribution * total;
+        let mut mask = MuscleMask::EMPTY;
+        let mut partial = 0.0f32;
+        for &i in order.iter() {
+            partial += value(i);
+            mask.insert(i as usize);
+            if partial >= target {
+                break;
+            }
+        }
+        Ok(mask)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn sliced_selection_is_the_one_shot(
+            w in proptest::collection::vec(
+                proptest::prop_oneof![-4.0f32..4.0, proptest::strategy::Just(0.0f32),
+                    proptest::strategy::Just(-0.0f32), proptest::strategy::Just(1.5f32)],
+                146),
+            c in 0.01f32..=1.0,
+            signed in proptest::bool::ANY,
+        ) {
+            let w: [f32; 146] = w.try_into().unwrap();
+            let conv = if signed { WeightConvention::Signed } else { WeightConvention::Magnitude };
+            let one = select_reference(&w, c, conv);
+            proptest::prop_assert_eq!(select_muscles(&w, c, conv), one);
+            // Stepped by hand, a bounded number of units.
+            let mut s = MuscleSelection::new(&w, c, conv).unwrap();
+            let mut units = 0;
+            while s.result().is_none() {
+                proptest::prop_assert_eq!(s.step(), SELECT_UNIT_OPS);
+                units += 1;
+            }
+            proptest::prop_assert!(units <= 2 * 146 + 2 * 146usize.div_ceil(SELECT_CHUNK) + 4);
+            proptest::prop_assert_eq!(s.result().unwrap(), one);
+        }
+    }
 
     fn kept<const M: usize>(w: &[f32; M], c: f32, conv: WeightConvention) -> Vec<usize> {
         let m = select_muscles(w, c, conv).unwrap();

@@ -7,7 +7,7 @@
 //! ([`TraceEncoder`]), so a firmware can record too, and read from a byte slice
 //! ([`TraceReader`]), which detects corruption and resumes after it.
 //!
-//! ## Layout (version 1, all integers and floats little-endian)
+//! ## Layout (version 2, all integers and floats little-endian)
 //! ```text
 //! header:  "RLVRTRC1" | version u16 | muscles u16 | source u8 | config (CONFIG_BYTES) | crc32 u32
 //! record:  tag u8 | len u8 | payload (len bytes) | crc32 u32 (of tag, len and payload)
@@ -41,9 +41,9 @@ static CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 /// First bytes of every trace.
 pub const MAGIC: [u8; 8] = *b"RLVRTRC1";
 /// Format version this code writes and reads.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Bytes of the encoded [`ControllerConfig`] in the header.
-pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 8 * 4 + 4 + CONSOLIDATION_BYTES;
+pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 9 * 4 + 4 + CONSOLIDATION_BYTES;
 /// Bytes of the exploration-time, consolidation and executor part of the configuration.
 const CONSOLIDATION_BYTES: usize = 8 + 4 + 1 + 2 * 4 + 2 + 4 + 4 + 4 * 4;
 /// Bytes of the header.
@@ -305,6 +305,7 @@ fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
     for v in [
         l.em_tolerance_nats,
         l.default_tau_ticks,
+        l.max_tau_ticks,
         l.label_tolerance_rad,
         l.region_move_tolerance_rad,
     ] {
@@ -341,6 +342,7 @@ fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
         entry_dwell_ticks: r.u32()?,
         em_tolerance_nats: r.f32()?,
         default_tau_ticks: r.f32()?,
+        max_tau_ticks: r.f32()?,
         label_tolerance_rad: r.f32()?,
         region_move_tolerance_rad: r.f32()?,
     };

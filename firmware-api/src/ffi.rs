@@ -126,17 +126,14 @@ impl Slot {
         if previous == BUSY {
             return Status::ErrBusy;
         }
-        let controller = match FirmwareController::new(config) {
-            Ok(c) => c,
-            Err(_) => {
-                self.state.store(previous, Ordering::Release);
-                return Status::ErrConfig;
-            }
-        };
-        // SAFETY: we hold BUSY, so nothing else references the slot. Writing through
-        // MaybeUninit does not drop the previous value, which is fine: Controller owns no
-        // resources (no heap, no handles).
-        unsafe { (*self.controller.get()).write(controller) };
+        // SAFETY: we hold BUSY, so nothing else references the slot. Building into the
+        // MaybeUninit (in place: no copy of the controller on the stack) does not drop the
+        // previous value, which is fine: Controller owns no resources (no heap, no handles).
+        let slot = unsafe { &mut *self.controller.get() };
+        if FirmwareController::new_in(slot, config).is_err() {
+            self.state.store(previous, Ordering::Release);
+            return Status::ErrConfig;
+        }
         self.state.store(READY, Ordering::Release);
         Status::Ok
     }
@@ -188,11 +185,11 @@ pub unsafe extern "C" fn rollover_tick(
     let sensor =
         SensorFrame { seq: frame.seq, time_us: frame.time_us, gravity_head: frame.gravity_head };
     let result = SLOT.with(|c| {
-        let command = c.tick(&sensor);
-        let status = Status::from_fault(command.fault) as i32;
-        out.seq = command.seq;
+        // The commands go straight into the caller's frame (no copy of the 146 floats).
+        let fault = c.tick_into(&sensor, &mut out.activation);
+        let status = Status::from_fault(fault) as i32;
+        out.seq = sensor.seq;
         out.status = status;
-        out.activation = command.activation;
         out.theta_rad = c.theta().unwrap_or(-1.0);
         out.mode = c.mode() as u32;
         status

@@ -11,11 +11,17 @@
 //! instead of the plant's frame, cycling through every kind the controller knows: NaN,
 //! infinity, a zero vector, an axis-aligned vector, a lost frame (sequence gap) and a repeated
 //! frame.
+//!
+//! The run goes through every mode of the controller: 60,000 ticks exploring with learning,
+//! the automatic consolidation (a bounded slice per tick), 100 ticks of rest, one chain of two
+//! states played by the executor with a primitive the consolidation made, and rest to the end.
+//! Each tick is bracketed by `marker_tick_start` and the end marker of the mode it ran in, for
+//! the per-mode instruction counts of `scripts/m4f-insns.sh`.
 
 use crate::ffi::{
-    ROLLOVER_FAULT_KINDS, ROLLOVER_MUSCLES, ROLLOVER_REQUEST_EXECUTE, ROLLOVER_REQUEST_EXPLORE,
-    RolloverCommandFrame, RolloverConfig, RolloverSensorFrame, rollover_fault_counters,
-    rollover_init, rollover_request, rollover_tick,
+    ROLLOVER_FAULT_KINDS, ROLLOVER_MUSCLES, ROLLOVER_REQUEST_EXECUTE, RolloverCommandFrame,
+    RolloverConfig, RolloverSensorFrame, rollover_fault_counters, rollover_init, rollover_request,
+    rollover_tick,
 };
 use crate::{ControllerConfig, DriftParams, FrameDigest, Mode, SensorFrame, Status};
 use core::f32::consts::TAU;
@@ -28,8 +34,9 @@ use rollover_core::trace::{
     HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder, TraceHeader,
 };
 
-/// Ticks of the scenario: 400 s of plant time at 20 ms.
-pub const SCENARIO_TICKS: u32 = 20_000;
+/// Ticks of the scenario: 2,500 s of plant time at 20 ms (exploring, the automatic
+/// consolidation at 2,000 ops per tick, rest, one chain played, rest).
+pub const SCENARIO_TICKS: u32 = 125_000;
 /// Seed of the scenario's controller.
 pub const SCENARIO_SEED: u64 = 2007;
 /// A fault is injected every this many ticks (a prime, so it meets every phase of the plant).
@@ -146,10 +153,47 @@ pub fn marker_tick_start() {
     core::hint::black_box(0x5a5a_0001u32);
 }
 
-/// Marker entered right after each `rollover_tick` returns.
+/// Marker entered right after each `rollover_tick` returns (every mode; kept for tools that
+/// count all ticks alike).
 #[inline(never)]
 pub fn marker_tick_end() {
     core::hint::black_box(0xa5a5_0002u32);
+}
+
+/// Marker entered after [`marker_tick_end`] when the tick ran in [`Mode::Explore`] (the mode
+/// the controller was in when the frame arrived), so that `scripts/m4f-insns.sh` can count
+/// instructions per mode. Each per-mode marker has its own body, so none are merged.
+#[inline(never)]
+pub fn marker_end_explore() {
+    core::hint::black_box(0xa5a5_0010u32);
+}
+
+/// Marker entered after a tick in [`Mode::Consolidate`].
+#[inline(never)]
+pub fn marker_end_consolidate() {
+    core::hint::black_box(0xa5a5_0011u32);
+}
+
+/// Marker entered after a tick in [`Mode::Rest`].
+#[inline(never)]
+pub fn marker_end_rest() {
+    core::hint::black_box(0xa5a5_0012u32);
+}
+
+/// Marker entered after a tick in [`Mode::Execute`].
+#[inline(never)]
+pub fn marker_end_execute() {
+    core::hint::black_box(0xa5a5_0013u32);
+}
+
+/// Enters the end marker of the mode the tick ran in.
+fn mark_end(mode: u32) {
+    match mode {
+        0 => marker_end_explore(),
+        1 => marker_end_consolidate(),
+        2 => marker_end_rest(),
+        _ => marker_end_execute(),
+    }
 }
 
 /// A fault injected in place of the plant's frame.
@@ -181,11 +225,16 @@ const INJECTIONS: [Injection; 8] = [
 const FREEZE_TICKS: u32 = 30;
 /// The scenario's frozen-sensor threshold (the Rust API's default).
 const FROZEN_AFTER: u32 = 25;
-/// Exploration ticks before the controller consolidates by itself (4 minutes of plant time).
-const EXPLORE_TICKS: u64 = 12_000;
-/// Consolidation work per tick in the scenario: larger than the default so that consolidation
-/// and a chain both fit in the 20,000 ticks (the cost per tick is measured separately).
-const CONSOLIDATION_OPS: u32 = 200_000;
+/// Exploration ticks before the controller consolidates by itself (20 minutes of plant time:
+/// enough for the toy plant to show its four wells and store trials with successes).
+const EXPLORE_TICKS: u64 = 60_000;
+/// Consolidation work per tick in the scenario (the controller's default is 4,000): the slice
+/// whose Cortex-M4F cost scripts/m4f-insns.sh reports; consolidation then takes about 61,000
+/// ticks of the scenario.
+const CONSOLIDATION_OPS: u32 = 2_000;
+
+/// Ticks the scenario rests after consolidation before it plays a chain.
+const REST_TICKS: u32 = 100;
 
 /// How late an injected late frame is, in microseconds (the tolerance is 5,000).
 const LATE_BY_US: u64 = 8_000;
@@ -259,6 +308,9 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
     let mut frame = plant.frame();
     let mut previous = frame;
     let mut frozen: Option<([f32; 3], u32)> = None;
+    // The mode the controller is in when the next frame arrives (for the per-mode markers).
+    let mut mode_before = Mode::Explore as u32;
+    let mut rested = 0u32;
     for t in 1..=SCENARIO_TICKS {
         let mut sent = frame;
         let mut duplicate = false;
@@ -327,6 +379,7 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         marker_tick_start();
         let status = unsafe { rollover_tick(core::hint::black_box(&sent), &mut out) };
         marker_tick_end();
+        mark_end(mode_before);
         if status < 0 {
             report.error = status;
             return report;
@@ -357,31 +410,30 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         if let Some(m) = report.mode_ticks.get_mut(out.mode as usize) {
             *m += 1;
         }
-        // After the automatic consolidation the controller rests: play the first chain of two
-        // states it has a primitive for, once; when that is over, explore again.
+        mode_before = out.mode;
+        // After the automatic consolidation the controller rests: after REST_TICKS, play the
+        // first chain of two states it has a primitive for, once; when that is over, rest
+        // until the end.
         if out.mode == Mode::Rest as u32 {
-            let request = if report.executed == 0 {
-                (0..MAX_LABEL)
-                    .flat_map(|a| (0..MAX_LABEL).map(move |b| [a, b]))
-                    .filter(|[a, b]| a != b)
-                    .find(|labels| {
-                        // SAFETY: `labels` is a valid 2-byte array for the call.
-                        let s = unsafe {
-                            rollover_request(ROLLOVER_REQUEST_EXECUTE, labels.as_ptr(), 2)
-                        };
-                        s == Status::Ok as i32
-                    })
-                    .and_then(|labels| {
-                        report.chain = labels;
-                        report.executed += 1;
-                        Chain::new(&labels).map(Request::Execute)
-                    })
-            } else {
-                // SAFETY: no labels are read for this kind.
-                let s = unsafe { rollover_request(ROLLOVER_REQUEST_EXPLORE, core::ptr::null(), 0) };
-                (s == Status::Ok as i32).then_some(Request::Explore)
-            };
+            rested += 1;
+        }
+        if out.mode == Mode::Rest as u32 && report.executed == 0 && rested >= REST_TICKS {
+            let request = (0..MAX_LABEL)
+                .flat_map(|a| (0..MAX_LABEL).map(move |b| [a, b]))
+                .filter(|[a, b]| a != b)
+                .find(|labels| {
+                    // SAFETY: `labels` is a valid 2-byte array for the call.
+                    let s =
+                        unsafe { rollover_request(ROLLOVER_REQUEST_EXECUTE, labels.as_ptr(), 2) };
+                    s == Status::Ok as i32
+                })
+                .and_then(|labels| {
+                    report.chain = labels;
+                    report.executed += 1;
+                    Chain::new(&labels).map(Request::Execute)
+                });
             if let Some(request) = request {
+                mode_before = Mode::Execute as u32;
                 let r = Record::Request { tick: t as u64, request };
                 if let Ok(n) = encoder.record(&r, &mut buf) {
                     sink(buf.get(..n).unwrap_or(&[]));

@@ -5,8 +5,8 @@
 //!
 //! It is the oracle for the streaming model of `rollover_core::density` and shares its
 //! definitions (wrapped normals with the images j = -1, 0, 1 of the wrapped residual, the same
-//! sigma bounds, MDL = -n_eff l + ((3K - 1) / 2) ln n_eff with n_eff = n / tau from batch
-//! means of (cos, sin) over 30 s batches), but runs every EM to convergence (1e-9 nats per
+//! sigma bounds, MDL = -n_eff l + ((3K - 1) / 2) ln n_eff with n_eff = n / min(tau, 101 ticks),
+//! tau from batch means of (cos, sin) over 30 s batches), but runs every EM to convergence (1e-9 nats per
 //! pass, up to 2000 passes) from several starts per K (the greedy split of the K - 1 fit, and
 //! K components at the circular quantiles of the data), keeping the most likely. Peaks are
 //! located on a grid 10x finer than the histogram.
@@ -62,7 +62,7 @@ pub struct BatchResult {
     pub n: u64,
     /// Correlation time, ticks.
     pub tau_ticks: f64,
-    /// n / tau.
+    /// n / min(tau, LearningConfig::max_tau_ticks).
     pub n_eff: f64,
     /// Fits for K = 1..=K_max (index K - 1).
     pub fits: Vec<Fit>,
@@ -376,8 +376,10 @@ pub fn analyse(thetas: &[f32], k_max: usize) -> BatchResult {
     let k_max = k_max.clamp(1, MAX_COMPONENTS);
     let hist = histogram(thetas);
     let n: u64 = hist.iter().sum();
-    let tau = correlation_time(thetas).unwrap_or(50.0);
-    let n_eff = (n as f64 / tau).max(1.0);
+    let learning = rollover_core::density::LearningConfig::default();
+    let tau = correlation_time(thetas).unwrap_or(f64::from(learning.default_tau_ticks));
+    // The same cap as the streaming model (rollover_core::density, "MDL and correlated samples").
+    let n_eff = (n as f64 / tau.min(f64::from(learning.max_tau_ticks))).max(1.0);
     let mut fits: Vec<Fit> = Vec::new();
     for k in 1..=k_max {
         let mut starts = vec![quantile_start(&hist, k)];

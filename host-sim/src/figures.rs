@@ -52,6 +52,37 @@ pub fn line_chart(
     series: &[Series<'_>],
     bands: &[Band<'_>],
 ) -> Result<()> {
+    banded_chart(path, title, x_label, y_label, x_range, y_range, series, bands, true)
+}
+
+/// A line chart whose bands are y ranges (`Band::x` then holds the y edges): the stable
+/// regions behind a head direction plotted over time (Fig. 15-16).
+#[allow(clippy::too_many_arguments)]
+pub fn line_chart_y_bands(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    series: &[Series<'_>],
+    bands: &[Band<'_>],
+) -> Result<()> {
+    banded_chart(path, title, x_label, y_label, x_range, y_range, series, bands, false)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn banded_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    series: &[Series<'_>],
+    bands: &[Band<'_>],
+    along_x: bool,
+) -> Result<()> {
     init_fonts();
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
@@ -70,27 +101,31 @@ pub fn line_chart(
         .draw()
         .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     let yellow = RGBColor(255, 236, 110).mix(0.55);
+    let range = if along_x { x_range } else { y_range };
     for band in bands {
         let pieces: Vec<(f64, f64)> = if band.x.0 <= band.x.1 {
             vec![band.x]
         } else {
-            vec![(band.x.0, x_range.1), (x_range.0, band.x.1)]
+            vec![(band.x.0, range.1), (range.0, band.x.1)]
         };
         for (a, b) in &pieces {
+            let corners = if along_x {
+                [(*a, y_range.0), (*b, y_range.1)]
+            } else {
+                [(x_range.0, *a), (x_range.1, *b)]
+            };
             chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(*a, y_range.0), (*b, y_range.1)],
-                    yellow.filled(),
-                )))
+                .draw_series(std::iter::once(Rectangle::new(corners, yellow.filled())))
                 .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
         }
         let (a, b) = pieces[0];
+        let at = if along_x {
+            ((a + b) / 2.0, y_range.1 - (y_range.1 - y_range.0) * 0.04)
+        } else {
+            (x_range.1 - (x_range.1 - x_range.0) * 0.03, (a + b) / 2.0)
+        };
         chart
-            .draw_series(std::iter::once(Text::new(
-                band.label.to_string(),
-                ((a + b) / 2.0, y_range.1 - (y_range.1 - y_range.0) * 0.04),
-                ("sans-serif", 18),
-            )))
+            .draw_series(std::iter::once(Text::new(band.label.to_string(), at, ("sans-serif", 18))))
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     }
     let mut any_label = false;

@@ -9,5 +9,7 @@ pub mod interrupt;
 pub mod logging;
 pub mod output;
 pub mod plant;
+pub mod report;
+pub mod run_memory;
 pub mod run_trace;
 pub mod trace_file;

@@ -29,6 +29,14 @@ enum Command {
     Replay(experiments::replay::Args),
     /// Fisher weight maps and motor primitives of an explore run (paper, section 3.4).
     Primitives(experiments::primitives::Args),
+    /// Play the primitives in the body from many start postures, and chain them (Fig. 15-16).
+    Realize(experiments::realize::Args),
+    /// The whole scenario on the paper's defaults, one report (DIR/report.html).
+    Demo(experiments::demo::Args),
+    /// Regenerate DIR/report.html (and DIR/rollover.html) of a demo directory.
+    Report(rollover_host_sim::report::Args),
+    /// The scenario over a grid of ages and seeds, in parallel, resumable; or a Slurm array.
+    Sweep(experiments::sweep::Args),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +53,10 @@ fn main() -> ExitCode {
         Command::Analyze(args) => experiments::analyze::run(&args),
         Command::Replay(args) => experiments::replay::run(&args),
         Command::Primitives(args) => experiments::primitives::run(&args),
+        Command::Realize(args) => experiments::realize::run(&args),
+        Command::Demo(args) => experiments::demo::run(&args),
+        Command::Report(args) => rollover_host_sim::report::run(&args),
+        Command::Sweep(args) => experiments::sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

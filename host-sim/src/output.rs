@@ -80,6 +80,12 @@ pub fn read_json(path: &Path) -> Result<serde_json::Value> {
     Ok(v)
 }
 
+/// An f32 parameter as the decimal it was written as (0.9f32 is 0.899999976... as f64): the
+/// shortest decimal that round-trips to the same f32, for result files.
+pub fn decimal(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

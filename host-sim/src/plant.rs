@@ -11,8 +11,18 @@
 //! Every physics step: each muscle's activation advances (activation dynamics), its path
 //! length and lengthening velocity are read from the two links, and its Hill force is applied
 //! at both attachment points, equal and opposite along the line (rapier's user forces persist,
-//! so they are reset first). Passive joint viscoelasticity is rapier's force-based joint
-//! motor towards the neutral pose, limits are rapier joint limits.
+//! so they are reset first; the forces are summed per link with rapier's own arithmetic and
+//! written once per link, bit for bit what one `add_force_at_point` per muscle end gives).
+//! Passive joint viscoelasticity is rapier's force-based joint motor towards the neutral
+//! pose, limits are rapier joint limits.
+//!
+//! Speed (BENCHMARKS.md, "Simulation speed"; instruction counts): rapier's step is 88 % of
+//! the plant's time (the joint rows rebuilt and solved on each of the 3 substeps 29 %, the
+//! narrow phase of ~180 collider pairs 20 %, contact constraints, body integration and solver
+//! setup about 26 %), the 146 muscles 12 %. The runs are chaotic (a one-ulp change of the
+//! muscle forces gives another run for the same seed), so everything that changes bits (a
+//! 4 ms step, `filter_jointed_pairs`, fewer stabilization passes) is an option here, not the
+//! default.
 //!
 //! Determinism: rapier is built with `enhanced-determinism` (workspace `Cargo.toml`) and
 //! nothing here depends on time, threads or hash order, so the same body, commands and steps
@@ -26,7 +36,7 @@
 
 use crate::body::Body;
 use crate::body::joints::JointKind;
-use crate::body::muscles::{MUSCLE_COUNT, activation_step};
+use crate::body::muscles::{HillParams, MUSCLE_COUNT, activation_step};
 use crate::body::segments::MassModel;
 use crate::body::segments::{Shape, link};
 use rapier3d::prelude::*;
@@ -58,6 +68,17 @@ pub struct PlantConfig {
     /// Largest tolerated link angular speed, rad/s (300 rad/s, ten times any limb's
     /// plausible rate).
     pub max_spin_rad_s: f32,
+    /// Keep jointed links (and the pelvis and chest) out of the broad phase with per-link
+    /// collision groups (default off). Their contacts are disabled by the joints anyway, so
+    /// the model is the same, but the broad phase no longer keeps their ~75 of ~180 collider
+    /// pairs (6 % of the step). Off by default because the remaining pairs are then ordered
+    /// differently in rapier's contact graph, which changes the rounding of the contact
+    /// solve: same model, different bits, and (the runs being chaotic) a different run for
+    /// the same seed.
+    pub filter_jointed_pairs: bool,
+    /// Stabilization (relax) passes per solver iteration (rapier's default, 1). 0 saves 9 %
+    /// of the step but leaves the bias velocities of the position correction in the bodies.
+    pub stabilization_iterations: usize,
 }
 
 impl Default for PlantConfig {
@@ -68,6 +89,8 @@ impl Default for PlantConfig {
             max_joint_separation_m: 0.02,
             max_speed_m_s: 20.0,
             max_spin_rad_s: 300.0,
+            filter_jointed_pairs: false,
+            stabilization_iterations: 1,
         }
     }
 }
@@ -165,13 +188,33 @@ impl PlantState {
     }
 }
 
-/// A muscle resolved to rapier handles.
+/// A muscle resolved to link indices (into [`InfantPlant::links`]), with its Hill constants.
 #[derive(Clone, Copy, Debug)]
 struct MuscleRt {
-    origin: RigidBodyHandle,
+    origin: usize,
     origin_point: Vector,
-    insertion: RigidBodyHandle,
+    insertion: usize,
     insertion_point: Vector,
+    hill: HillParams,
+}
+
+/// What the muscle loop reads of one link, copied once per physics step.
+#[derive(Clone, Copy, Debug)]
+struct LinkKinematics {
+    pose: Pose,
+    vels: RigidBodyVelocity<f32>,
+    world_com: Vector,
+}
+
+/// The muscle forces on one link, summed over a physics step.
+#[derive(Clone, Copy, Debug)]
+struct LinkLoad {
+    force: Vector,
+    torque: Vector,
+}
+
+impl LinkLoad {
+    const ZERO: Self = Self { force: Vector::ZERO, torque: Vector::ZERO };
 }
 
 /// A joint resolved to rapier handles, for the health check.
@@ -193,6 +236,9 @@ pub struct InfantPlant {
     joints: Vec<JointRt>,
     muscles: Vec<MuscleRt>,
     activation: Vec<f32>,
+    /// Per-step scratch of the muscle loop (one entry per link), kept to avoid allocation.
+    kinematics: Vec<LinkKinematics>,
+    loads: Vec<LinkLoad>,
     steps_per_tick: u32,
     seq: u32,
     tick: u64,
@@ -223,16 +269,48 @@ impl InfantPlant {
         // swings faster than that, and hips then passed their limits by up to a radian.
         // MAX_CORRECTIVE_VELOCITY lets the limits catch up within a step or two.
         world.integration_parameters.normalized_max_corrective_velocity = MAX_CORRECTIVE_VELOCITY;
+        // No continuous collision detection: rapier's CCD only acts on a body moving more than
+        // half its thinnest collider (the hand: 1.7 cm) in one step, against fixed colliders;
+        // the fastest link (3.4 m/s in 3000 s runs) covers 7 mm per 2 ms step, and the floor is
+        // a half-space that cannot be tunnelled through. The CCD pass then only costs its
+        // per-step checks (1.6 % of the step); without it the runs are bit-identical.
+        world.integration_parameters.max_ccd_substeps = 0;
+        world.integration_parameters.num_internal_stabilization_iterations =
+            config.stabilization_iterations;
 
-        // Group 2: the floor; group 1: the body. Body parts collide with the floor and with
-        // each other; the pairs joined by a joint are excluded by `contacts_enabled(false)`.
-        let floor_groups =
-            InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
-        let body_groups = InteractionGroups::new(
-            Group::GROUP_1,
-            Group::GROUP_1 | Group::GROUP_2,
-            InteractionTestMode::And,
-        );
+        // Collision groups. By default group 2 is the floor and group 1 the body: body parts
+        // collide with the floor and with each other, and the pairs joined by a joint are
+        // excluded by `contacts_enabled(false)` (in the narrow phase, pair by pair, every
+        // step). With `filter_jointed_pairs`, link i is group bit i and the floor bit 31, and a
+        // link's filter leaves out the links it is jointed to and, for the pelvis and the
+        // chest, each other (the abdomen lies between them): the broad phase then never makes
+        // those pairs.
+        let n_links = body.links.len();
+        if config.filter_jointed_pairs && n_links > 31 {
+            return Err(PlantError::Config(format!("{n_links} links: at most 31")));
+        }
+        let all_links = (1u32 << n_links) - 1;
+        let mut link_filter: Vec<u32> = (0..n_links).map(|i| all_links & !(1 << i)).collect();
+        let mut exclude = |a: usize, b: usize| {
+            if a < n_links && b < n_links {
+                link_filter[a] &= !(1 << b);
+                link_filter[b] &= !(1 << a);
+            }
+        };
+        for j in &body.joints {
+            exclude(j.parent, j.child);
+        }
+        exclude(link::PELVIS, link::CHEST);
+        const FLOOR_BIT: u32 = 1 << 31;
+        let floor_groups = if config.filter_jointed_pairs {
+            InteractionGroups::new(
+                Group::from_bits_truncate(FLOOR_BIT),
+                Group::from_bits_truncate(all_links),
+                InteractionTestMode::And,
+            )
+        } else {
+            InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And)
+        };
         let friction = body.params.friction;
         // The floor is a half-space (y <= 0): an unbounded plane whose contacts with the
         // body's capsules and spheres are cheaper to compute than a large box's.
@@ -244,7 +322,20 @@ impl InfantPlant {
         );
 
         let mut links = Vec::with_capacity(body.links.len());
-        for l in &body.links {
+        for (li, l) in body.links.iter().enumerate() {
+            let body_groups = if config.filter_jointed_pairs {
+                InteractionGroups::new(
+                    Group::from_bits_truncate(1 << li),
+                    Group::from_bits_truncate(link_filter[li] | FLOOR_BIT),
+                    InteractionTestMode::And,
+                )
+            } else {
+                InteractionGroups::new(
+                    Group::GROUP_1,
+                    Group::GROUP_1 | Group::GROUP_2,
+                    InteractionTestMode::And,
+                )
+            };
             let mut rb = RigidBodyBuilder::dynamic()
                 .translation(l.origin)
                 .can_sleep(false)
@@ -333,17 +424,18 @@ impl InfantPlant {
         let mut muscles = Vec::with_capacity(body.muscles.len());
         for m in &body.muscles {
             let (o, i) = (m.origin(), m.insertion());
-            let (Some(&ho), Some(&hi)) = (links.get(o.link), links.get(i.link)) else {
+            if o.link >= links.len() || i.link >= links.len() {
                 return Err(PlantError::Config(format!(
                     "muscle {} refers to a missing link",
                     m.name
                 )));
-            };
+            }
             muscles.push(MuscleRt {
-                origin: ho,
+                origin: o.link,
                 origin_point: o.point,
-                insertion: hi,
+                insertion: i.link,
                 insertion_point: i.point,
+                hill: HillParams::of(m),
             });
         }
         Ok(Self {
@@ -354,6 +446,8 @@ impl InfantPlant {
             joints,
             muscles,
             activation: vec![0.0; body.muscles.len()],
+            kinematics: Vec::with_capacity(body.links.len()),
+            loads: vec![LinkLoad::ZERO; body.links.len()],
             steps_per_tick: steps_per_tick as u32,
             seq: 0,
             tick: 0,
@@ -426,29 +520,32 @@ impl InfantPlant {
     }
 
     /// Advances activations by `dt` and applies every muscle's force for the next step.
+    ///
+    /// The links' poses and velocities are read once, the forces are summed per link in
+    /// muscle order and written with one mutable access per link. The arithmetic is rapier's
+    /// own (`Pose::transform_point`, `RigidBodyVelocity::velocity_at_point`, and
+    /// `add_force_at_point`'s `force += f`, `torque += (p - com) x f` in the same order from
+    /// zero), so the bits are those of calling `add_force_at_point` per muscle.
     fn apply_muscles(&mut self, command: &[f32; MUSCLE_COUNT], dt: f32) {
+        self.kinematics.clear();
         for &h in &self.links {
-            if let Some(rb) = self.world.bodies.get_mut(h) {
-                // add_force_at_point accumulates into both the force and the torque, and
-                // reset_forces clears only the force.
-                rb.reset_forces(false);
-                rb.reset_torques(false);
-            }
+            let rb = &self.world.bodies[h];
+            self.kinematics.push(LinkKinematics {
+                pose: *rb.position(),
+                vels: *rb.vels(),
+                world_com: rb.center_of_mass(),
+            });
         }
-        for (i, m) in self.muscles.iter().enumerate() {
-            let u = command[i].clamp(0.0, 1.0);
-            let a = activation_step(self.activation[i], u, dt);
-            self.activation[i] = a;
-            let (po, vo) = {
-                let rb = &self.world.bodies[m.origin];
-                let p = rb.position().transform_point(m.origin_point);
-                (p, rb.velocity_at_point(p))
-            };
-            let (pi, vi) = {
-                let rb = &self.world.bodies[m.insertion];
-                let p = rb.position().transform_point(m.insertion_point);
-                (p, rb.velocity_at_point(p))
-            };
+        self.loads.fill(LinkLoad::ZERO);
+        let kin = &self.kinematics;
+        let loads = &mut self.loads;
+        for ((m, &u), a) in self.muscles.iter().zip(command).zip(self.activation.iter_mut()) {
+            *a = activation_step(*a, u.clamp(0.0, 1.0), dt);
+            let (ko, ki) = (&kin[m.origin], &kin[m.insertion]);
+            let po = ko.pose.transform_point(m.origin_point);
+            let vo = ko.vels.velocity_at_point(po, ko.world_com);
+            let pi = ki.pose.transform_point(m.insertion_point);
+            let vi = ki.vels.velocity_at_point(pi, ki.world_com);
             let e = pi - po;
             let length = e.length();
             if length <= 1e-6 {
@@ -456,13 +553,29 @@ impl InfantPlant {
             }
             let dir = e / length;
             let velocity = (vi - vo).dot(dir);
-            let spec = &self.body.muscles[i];
-            let f = spec.force(a, length, velocity);
-            if let Some(rb) = self.world.bodies.get_mut(m.origin) {
-                rb.add_force_at_point(dir * f, po, false);
+            let f = m.hill.force(*a, length, velocity);
+            // add_force_at_point ignores a zero force (and so does this).
+            let fo = dir * f;
+            if fo != Vector::ZERO {
+                let l = &mut loads[m.origin];
+                l.force += fo;
+                l.torque += (po - ko.world_com).cross(fo);
             }
-            if let Some(rb) = self.world.bodies.get_mut(m.insertion) {
-                rb.add_force_at_point(-dir * f, pi, false);
+            let fi = -dir * f;
+            if fi != Vector::ZERO {
+                let l = &mut loads[m.insertion];
+                l.force += fi;
+                l.torque += (pi - ki.world_com).cross(fi);
+            }
+        }
+        for (&h, load) in self.links.iter().zip(loads.iter()) {
+            if let Some(rb) = self.world.bodies.get_mut(h) {
+                // add_force_at_point accumulates into both the force and the torque, and
+                // reset_forces clears only the force.
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+                rb.add_force(load.force, false);
+                rb.add_torque(load.torque, false);
             }
         }
     }
@@ -511,6 +624,21 @@ impl InfantPlant {
                 (p1 - p2).length()
             })
             .fold(0.0, f32::max)
+    }
+
+    /// The narrow phase's collider pairs now, as link-index pairs (`None` for the floor), each
+    /// with whether it has an active contact. Pairs whose bounding boxes overlap are kept by
+    /// rapier even while apart, and each costs a contact computation per physics step.
+    pub fn contact_pairs(&self) -> Vec<(Option<usize>, Option<usize>, bool)> {
+        let link_of = |c: ColliderHandle| {
+            let parent = self.world.colliders.get(c).and_then(|c| c.parent())?;
+            self.links.iter().position(|&h| h == parent)
+        };
+        self.world
+            .narrow_phase
+            .contact_pairs()
+            .map(|p| (link_of(p.collider1), link_of(p.collider2), p.has_any_active_contact()))
+            .collect()
     }
 
     /// Largest link speed now, m/s.
@@ -565,8 +693,8 @@ impl InfantPlant {
         self.muscles
             .iter()
             .map(|m| {
-                let ro = &self.world.bodies[m.origin];
-                let ri = &self.world.bodies[m.insertion];
+                let ro = &self.world.bodies[self.links[m.origin]];
+                let ri = &self.world.bodies[self.links[m.insertion]];
                 let po = ro.position().transform_point(m.origin_point);
                 let pi = ri.position().transform_point(m.insertion_point);
                 let e = pi - po;
@@ -614,5 +742,105 @@ impl InfantPlant {
         self.activation.clone_from(&state.activation);
         self.seq = state.seq;
         self.tick = state.tick;
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+mod tests {
+    use super::*;
+    use crate::body::BodyParams;
+
+    fn commands(t: u64) -> [f32; MUSCLE_COUNT] {
+        core::array::from_fn(|i| ((i as u64 * 7 + t * 13) % 101) as f32 / 100.0)
+    }
+
+    fn moving_plant(config: PlantConfig) -> InfantPlant {
+        let body = Body::new(BodyParams::at_age(5.0)).unwrap();
+        let mut p = InfantPlant::new(&body, config).unwrap();
+        for t in 0..100 {
+            p.tick(&commands(t)).unwrap();
+        }
+        p
+    }
+
+    /// The summed per-link loads are bit for bit what rapier's `add_force_at_point`, called
+    /// once per muscle end as the plant used to, accumulates.
+    #[test]
+    fn summed_muscle_loads_equal_per_muscle_add_force_at_point() {
+        let mut p = moving_plant(PlantConfig::default());
+        let u = commands(100);
+        let dt = p.config.physics_step_s;
+        let a0 = p.activation.clone();
+        p.apply_muscles(&u, dt);
+        let summed: Vec<_> = p
+            .links
+            .iter()
+            .map(|&h| {
+                let rb = &p.world.bodies[h];
+                (
+                    rb.user_force().to_array().map(f32::to_bits),
+                    rb.user_torque().to_array().map(f32::to_bits),
+                )
+            })
+            .collect();
+        for &h in &p.links {
+            let rb = p.world.bodies.get_mut(h).unwrap();
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+        }
+        for (i, m) in p.muscles.iter().enumerate() {
+            let a = activation_step(a0[i], u[i].clamp(0.0, 1.0), dt);
+            assert_eq!(a.to_bits(), p.activation[i].to_bits(), "activation {i}");
+            let (ho, hi) = (p.links[m.origin], p.links[m.insertion]);
+            let (po, vo) = {
+                let rb = &p.world.bodies[ho];
+                let q = rb.position().transform_point(m.origin_point);
+                (q, rb.velocity_at_point(q))
+            };
+            let (pi, vi) = {
+                let rb = &p.world.bodies[hi];
+                let q = rb.position().transform_point(m.insertion_point);
+                (q, rb.velocity_at_point(q))
+            };
+            let e = pi - po;
+            let length = e.length();
+            if length <= 1e-6 {
+                continue;
+            }
+            let dir = e / length;
+            let f = p.body.muscles[i].force(a, length, (vi - vo).dot(dir));
+            p.world.bodies.get_mut(ho).unwrap().add_force_at_point(dir * f, po, false);
+            p.world.bodies.get_mut(hi).unwrap().add_force_at_point(-dir * f, pi, false);
+        }
+        for (li, &h) in p.links.iter().enumerate() {
+            let rb = &p.world.bodies[h];
+            let reference = (
+                rb.user_force().to_array().map(f32::to_bits),
+                rb.user_torque().to_array().map(f32::to_bits),
+            );
+            assert_eq!(summed[li], reference, "link {li}");
+        }
+    }
+
+    /// With `filter_jointed_pairs`, the collision groups keep jointed links, and the pelvis
+    /// and chest, out of the narrow phase, and the floor in it.
+    #[test]
+    fn filtered_jointed_links_make_no_collider_pairs() {
+        let p = moving_plant(PlantConfig { filter_jointed_pairs: true, ..PlantConfig::default() });
+        let jointed = |a: usize, b: usize| {
+            p.body
+                .joints
+                .iter()
+                .any(|j| (j.parent, j.child) == (a, b) || (j.parent, j.child) == (b, a))
+                || (a.min(b), a.max(b)) == (link::PELVIS, link::CHEST)
+        };
+        let pairs = p.contact_pairs();
+        assert!(pairs.iter().any(|&(a, b, touching)| (a.is_none() || b.is_none()) && touching));
+        for (a, b, _) in pairs {
+            if let (Some(a), Some(b)) = (a, b) {
+                assert!(!jointed(a, b), "pair {a}-{b}");
+            }
+        }
     }
 }

@@ -6,10 +6,25 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use rollover_core::memory::{Direction, Outcome};
 use rollover_core::replay::{Field, ReplayError, replay};
+use rollover_core::trace::{Record, commands_digest};
 use rollover_core::trace::{Source, TraceError, TraceReader};
 use rollover_core::{Controller, MUSCLES};
 use rollover_host_sim::experiments::explore::{self, CommandKind};
+use rollover_host_sim::experiments::realize;
+use rollover_host_sim::run_memory::{self, MemorySource};
+
+/// The commands digest of every tick record, in order.
+fn tick_digests(bytes: &[u8]) -> Vec<u64> {
+    let (_, reader) = TraceReader::new(bytes).unwrap();
+    reader
+        .filter_map(|r| match r {
+            Ok(Record::Tick(t)) => Some(t.commands_digest),
+            _ => None,
+        })
+        .collect()
+}
 
 fn replay_bytes(bytes: &[u8]) -> Result<rollover_core::replay::ReplayReport, ReplayError> {
     let (header, reader) = TraceReader::new(bytes).map_err(ReplayError::Trace)?;
@@ -63,8 +78,11 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
 
     // The primitives command rebuilds the memory from the trace and writes a library that
     // the core's decoder reads back (this short run has too few trials for a primitive).
-    let args =
-        rollover_host_sim::experiments::primitives::Args { dir: dir.clone(), contribution: 0.9 };
+    let args = rollover_host_sim::experiments::primitives::Args {
+        dir: dir.clone(),
+        contribution: 0.9,
+        memory: MemorySource::BatchStates,
+    };
     rollover_host_sim::experiments::primitives::run(&args).unwrap();
     let json: serde_json::Value =
         rollover_host_sim::output::read_json(&dir.join("primitives.json")).unwrap();
@@ -73,5 +91,52 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
     assert_eq!(library.decode(&library_bytes).unwrap(), library_bytes.len());
     assert_eq!(json["primitives"].as_u64().unwrap() as usize, library.len());
     assert_eq!(json["library_bytes"].as_u64().unwrap() as usize, library_bytes.len());
+
+    // The online memory is the replayed controller's; the re-segmented ones hold trials whose
+    // regenerated windows are, column by column, the commands the run sent (tick digests).
+    let digests = tick_digests(&bytes);
+    let online = run_memory::load(&dir, MemorySource::Online).unwrap();
+    assert_eq!(online.ticks, 3000);
+    let mut stored = 0;
+    for source in [MemorySource::FinalStates, MemorySource::BatchStates] {
+        let run = run_memory::load(&dir, source).unwrap();
+        assert_eq!(run.thetas.len(), 3000);
+        for from in 0..run.states().len() as u8 {
+            for d in [Direction::Next, Direction::Prev] {
+                let (s, f) = run.memory.counts(from, d);
+                if source == MemorySource::FinalStates {
+                    // Segmenting the whole run with the final states sees what the online
+                    // memory saw since its last relabelling (up to the trial that straddled
+                    // the relabelling, which the online memory dropped or split).
+                    let (os, of) = online.memory.counts(from, d);
+                    assert!(s + f + 1 >= os + of, "{from} {d:?}: {s}+{f} < {os}+{of}");
+                }
+                for outcome in [Outcome::Success, Outcome::Failure] {
+                    for trial in run.memory.trials(from, d, outcome) {
+                        let mut r = trial.replay(run.header.config.drift).unwrap();
+                        let mut tick = trial.window_start_step as usize; // no faults: step = tick - 1
+                        while let Some(column) = r.next_column() {
+                            assert_eq!(commands_digest(column), digests[tick], "tick {}", tick + 1);
+                            tick += 1;
+                        }
+                        stored += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(stored > 0, "the 60 s run stored no trial to check");
+    // realize needs a primitive: a clear error, not a panic.
+    let err = realize::run(&realize::Args {
+        dir: dir.clone(),
+        contribution: vec![0.9],
+        sequence: vec!["C,B,C".into()],
+        starts: 2,
+        chain_contribution: 0.9,
+        memory: MemorySource::BatchStates,
+        jobs: 1,
+    })
+    .unwrap_err();
+    assert!(err.to_string().contains("no primitive"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -99,19 +99,81 @@ mod target {
         }
     }
 
+    /// The word the free stack is painted with before the run.
+    const STACK_PAINT: u32 = 0x57AC_C0DE;
+    /// Bytes below the painting function's own stack pointer that are left unpainted (its
+    /// frame, and a margin for the loop).
+    const PAINT_MARGIN: usize = 256;
+
+    unsafe extern "C" {
+        /// cortex-m-rt's linker script: the lowest address the stack may grow down to (the
+        /// end of .bss/.uninit).
+        static _stack_end: u32;
+        /// cortex-m-rt's linker script: the initial stack pointer (the end of RAM).
+        static _stack_start: u32;
+    }
+
+    /// Fills the free stack (from `_stack_end` up to a little below the current stack
+    /// pointer) with [`STACK_PAINT`], so that [`stack_peak_bytes`] can find how deep the run
+    /// went. Called first thing in `main`; nothing below the stack pointer is live then.
+    #[inline(never)]
+    fn paint_stack() {
+        let bottom = (&raw const _stack_end) as usize;
+        let sp = cortex_m::register::msp::read() as usize;
+        let top = sp.saturating_sub(PAINT_MARGIN) & !3;
+        let mut p = bottom;
+        while p < top {
+            // SAFETY: [bottom, top) is RAM between the end of the static data and the live
+            // stack (top is below the stack pointer minus a margin, and no interrupt runs),
+            // so no live object is overwritten; the address is 4-byte aligned.
+            unsafe { core::ptr::write_volatile(p as *mut u32, STACK_PAINT) };
+            p += 4;
+        }
+    }
+
+    /// Peak stack use in bytes: from the initial stack pointer down to the lowest word that
+    /// no longer holds [`STACK_PAINT`] (the whole run, `main`'s own frame included).
+    fn stack_peak_bytes() -> usize {
+        let bottom = (&raw const _stack_end) as usize;
+        let top = (&raw const _stack_start) as usize;
+        let mut p = bottom;
+        // SAFETY: reads 4-byte aligned RAM words in [bottom, top), the stack region.
+        while p < top && unsafe { core::ptr::read_volatile(p as *const u32) } == STACK_PAINT {
+            p += 4;
+        }
+        top - p
+    }
+
     #[entry]
     fn main() -> ! {
+        paint_stack();
         if log::set_logger(&LOGGER).is_ok() {
             log::set_max_level(log::LevelFilter::Info);
         }
         // The run is recorded as a trace in QEMU's working directory, for the host to replay.
         let mut file = HostFile::create(TRACE_FILE);
+        // The first bytes (the trace header) come right after `rollover_init`: the stack
+        // peak so far is the initialisation's; then the stack is painted again, and the final
+        // scan gives the peak of the ticks (every mode).
+        let mut init_peak = None;
         let report = scenario::run_recording(&mut |bytes| {
+            if init_peak.is_none() {
+                init_peak = Some(stack_peak_bytes());
+                paint_stack();
+            }
             if let Some(f) = file.as_mut() {
                 f.write(bytes);
             }
         });
         let recorded = file.map(HostFile::close).unwrap_or(false);
+        // A log line (the host test compares only the report lines): read by
+        // scripts/m4f-size.sh.
+        log::info!(
+            target: "m4f",
+            "stack peak {} bytes (rollover_init {} bytes)",
+            stack_peak_bytes(),
+            init_peak.unwrap_or(0)
+        );
         hprint!("{}", report);
         hprintln!("trace {}", if recorded { "written" } else { "failed" });
         if report.error == 0 && recorded {

@@ -4,7 +4,8 @@
 //!   scaled to the paper's 5-month model, AnthroKids proportions, Sun & Jensen 1994 masses);
 //! - [`segments`]: the shapes (spheres and capsules) and the rigid links carrying them;
 //! - [`joints`]: the 22 degrees of freedom, their ranges and passive viscoelasticity;
-//! - [`muscles`]: the 146 Hill-type muscles.
+//! - [`muscles`]: the 146 Hill-type muscles;
+//! - [`mjcf`]: the same body as a MuJoCo model (MJCF), for running it side by side.
 //!
 //! [`Body::new`] assembles them for one age; [`crate::plant::InfantPlant`] puts the result in a
 //! rapier world.
@@ -48,6 +49,7 @@
 
 pub mod anthropometry;
 pub mod joints;
+pub mod mjcf;
 pub mod muscles;
 pub mod segments;
 

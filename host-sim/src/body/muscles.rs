@@ -125,6 +125,35 @@ pub fn activation_step(a: f32, u: f32, dt: f32) -> f32 {
     u + (a - u) * (-dt / tau).exp()
 }
 
+/// The constants of one muscle's Hill force, copied out of [`Muscle`] so that the plant's
+/// per-step loop reads a few packed floats instead of the whole table entry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HillParams {
+    /// Maximum isometric force, N.
+    pub fmax: f32,
+    /// Optimal fibre length, m.
+    pub optimal_length: f32,
+    /// Tendon (rigid) length, m.
+    pub tendon_length: f32,
+}
+
+impl HillParams {
+    /// The constants of `m`.
+    pub fn of(m: &Muscle) -> Self {
+        Self { fmax: m.fmax, optimal_length: m.optimal_length, tendon_length: m.tendon_length }
+    }
+
+    /// Force along the path in N for activation `a`, path length `length` m and lengthening
+    /// velocity `velocity` m/s (see [`Muscle::force`]).
+    #[inline]
+    pub fn force(&self, a: f32, length: f32, velocity: f32) -> f32 {
+        let l = (length - self.tendon_length) / self.optimal_length;
+        let v = velocity / (V_MAX_PER_S * self.optimal_length);
+        let f = a * active_force_length(l) * force_velocity(v) + passive_force_length(l);
+        (self.fmax * f).max(0.0)
+    }
+}
+
 /// One attachment point of a muscle path.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Attachment {
@@ -162,10 +191,7 @@ impl Muscle {
     /// Force along the path in N for activation `a`, path length `length` m and lengthening
     /// velocity `velocity` m/s. Never negative (muscles only pull).
     pub fn force(&self, a: f32, length: f32, velocity: f32) -> f32 {
-        let l = (length - self.tendon_length) / self.optimal_length;
-        let v = velocity / (V_MAX_PER_S * self.optimal_length);
-        let f = a * active_force_length(l) * force_velocity(v) + passive_force_length(l);
-        (self.fmax * f).max(0.0)
+        HillParams::of(self).force(a, length, velocity)
     }
 
     /// Origin (first point of the path).

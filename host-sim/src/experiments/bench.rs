@@ -1,9 +1,10 @@
 //! `rollover bench`: simulation speed of the host-in-the-loop exploration on one thread.
 //!
-//! Runs the controller and the infant plant (2 ms physics, 20 ms tick, 146 Hill muscles,
-//! rapier with enhanced determinism) for `--seconds` of simulated time and prints simulated
-//! seconds per wall-clock second. rapier is built without its `parallel` feature, so this is
-//! one thread.
+//! Runs the controller and the infant plant (2 ms physics unless `--physics-step-ms`, 20 ms
+//! tick, 146 Hill muscles, rapier with enhanced determinism) for `--seconds` of simulated
+//! time and prints simulated seconds per wall-clock second. rapier is built without its
+//! `parallel` feature, so this is one thread. The other flags select the plant's
+//! bit-changing speed options (BENCHMARKS.md, "Simulation speed").
 
 use crate::body::{Body, BodyParams};
 use crate::experiments::explore::{CommandKind, Explorer, parse_age};
@@ -27,13 +28,31 @@ pub struct Args {
     /// Solver iterations per physics step.
     #[arg(long, default_value_t = PlantConfig::default().solver_iterations)]
     pub solver_iterations: usize,
+    /// Physics step in ms; must divide the 20 ms tick (explore uses the default, 2 ms).
+    #[arg(long, default_value_t = PlantConfig::default().physics_step_s * 1e3)]
+    pub physics_step_ms: f32,
+    /// Keep jointed links out of the broad phase (`PlantConfig::filter_jointed_pairs`).
+    #[arg(long)]
+    pub filter_jointed_pairs: bool,
+    /// Stabilization passes per solver iteration (`PlantConfig::stabilization_iterations`).
+    #[arg(long, default_value_t = PlantConfig::default().stabilization_iterations)]
+    pub stabilization_iterations: usize,
+    /// After the timed run, run the same ticks again and print the collider pairs the
+    /// narrow phase keeps (sampled every 10th tick), by link pair.
+    #[arg(long)]
+    pub contacts: bool,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let body = Body::new(BodyParams::at_age(args.age_months)).map_err(|e| anyhow!("{e}"))?;
-    let config =
-        PlantConfig { solver_iterations: args.solver_iterations, ..PlantConfig::default() };
+    let config = PlantConfig {
+        solver_iterations: args.solver_iterations,
+        physics_step_s: args.physics_step_ms * 1e-3,
+        filter_jointed_pairs: args.filter_jointed_pairs,
+        stabilization_iterations: args.stabilization_iterations,
+        ..PlantConfig::default()
+    };
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
     let mut explorer = Explorer::new(&body, config, args.seed, CommandKind::RandomWalk, ticks)?;
     let start = Instant::now();
@@ -54,5 +73,37 @@ pub fn run(args: &Args) -> Result<()> {
         config.solver_iterations,
         max_sep * 1e3
     );
+    if args.contacts {
+        print_contact_pairs(&body, config, args.seed, ticks)?;
+    }
+    Ok(())
+}
+
+/// Mean number of narrow-phase collider pairs (and of those touching) per link pair.
+fn print_contact_pairs(body: &Body, config: PlantConfig, seed: u64, ticks: u64) -> Result<()> {
+    let mut explorer = Explorer::new(body, config, seed, CommandKind::RandomWalk, ticks)?;
+    let mut stats: std::collections::BTreeMap<(String, String), (u64, u64)> = Default::default();
+    let mut samples = 0u64;
+    let name =
+        |l: Option<usize>| l.map_or_else(|| "floor".to_string(), |l| body.links[l].name.clone());
+    for t in 0..ticks {
+        explorer.step().map_err(|e| anyhow!("{e}"))?;
+        if t % 10 == 0 {
+            samples += 1;
+            for (a, b, touching) in explorer.plant().contact_pairs() {
+                let e = stats.entry((name(a), name(b))).or_default();
+                e.0 += 1;
+                e.1 += u64::from(touching);
+            }
+        }
+    }
+    let per = |n: u64| n as f64 / samples.max(1) as f64;
+    let (mut all, mut touching) = (0, 0);
+    for ((a, b), &(n, t)) in &stats {
+        println!("  {a} - {b}: {:.2} collider pairs, {:.2} touching", per(n), per(t));
+        all += n;
+        touching += t;
+    }
+    println!("contact pairs: {:.1} per step, {:.1} touching", per(all), per(touching));
     Ok(())
 }

@@ -6,15 +6,19 @@
 //! limits, passive stiffness and damping, the peak torque at full activation in each direction
 //! with a reference value from scaled child strength data) and DIR/body.png (the neutral pose
 //! from above and from the feet).
+//!
+//! With `--mjcf FILE` it writes the same body as a MuJoCo model (see
+//! [`crate::body::mjcf`] for the mapping); `--out` and `--mjcf` can be given together, at
+//! least one is needed.
 
 use crate::body::joints::JointKind;
-use crate::body::{Body, BodyParams};
+use crate::body::{Body, BodyParams, mjcf};
 use crate::experiments::explore::{parse_age, posture_solids};
 use crate::figures;
 use crate::output;
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `rollover body`.
 #[derive(clap::Args, Debug)]
@@ -22,9 +26,12 @@ pub struct Args {
     /// Age of the infant model in months, 0-12.
     #[arg(long, default_value_t = 5.0, value_parser = parse_age)]
     pub age_months: f32,
-    /// Output directory (created if missing).
+    /// Output directory (created if missing) for the tables and the picture.
+    #[arg(long, required_unless_present = "mjcf")]
+    pub out: Option<PathBuf>,
+    /// Also (or only) write the body as a MuJoCo MJCF model to this file.
     #[arg(long)]
-    pub out: PathBuf,
+    pub mjcf: Option<PathBuf>,
 }
 
 /// Reference peak torques for a joint family, N m at 5 months, with their source. Maximal
@@ -115,10 +122,37 @@ pub fn joints_csv(body: &Body) -> String {
     s
 }
 
+/// Writes the MJCF model of `body` to `path` (its directory created if missing).
+fn write_mjcf(body: &Body, path: &Path) -> Result<()> {
+    if path.is_dir() {
+        bail!("--mjcf {} is a directory, give a file name", path.display());
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create directory {}", parent.display()))?;
+    }
+    let xml = mjcf::to_mjcf(body, &mjcf::MjcfOptions::default());
+    output::write_atomic(path, xml.as_bytes())?;
+    println!(
+        "{} months: MuJoCo model with {} bodies, {} hinge joints + free root, {} muscle actuators, {:.3} kg; wrote {}",
+        body.params.age_months,
+        body.links.len(),
+        body.joints.iter().map(|j| j.kind.dof()).sum::<usize>(),
+        body.muscles.len(),
+        body.mass(),
+        path.display()
+    );
+    Ok(())
+}
+
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let body = Body::new(BodyParams::at_age(args.age_months)).map_err(|e| anyhow!("{e}"))?;
-    let dir = output::prepare_dir(&args.out)?;
+    if let Some(path) = &args.mjcf {
+        write_mjcf(&body, path)?;
+    }
+    let Some(out) = &args.out else { return Ok(()) };
+    let dir = output::prepare_dir(out)?;
     output::write_atomic(&dir.join("muscles.csv"), muscles_csv(&body).as_bytes())?;
     output::write_atomic(&dir.join("joints.csv"), joints_csv(&body).as_bytes())?;
     let solids = posture_solids(&body, &body.neutral_poses());

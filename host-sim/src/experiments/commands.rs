@@ -4,6 +4,14 @@
 //! `zero_fraction`, `one_fraction`, the parameters), DIR/commands.png (four muscles' commands
 //! over the first 20 s, like Fig. 3) and DIR/command_distribution.png (the distribution of all
 //! commands, like Fig. 4).
+//!
+//! With `--raw` it also writes DIR/commands.f32, every tick's commands for driving another
+//! simulator with exactly this series (`scripts/mujoco-bench.py` does): a 32-byte header, then
+//! `ticks` rows of `muscles` little-endian `f32`, row t being the commands the controller sends
+//! on tick t (a controller exploring with the same seed sends this same series:
+//! `Controller` steps one `RandomWalkDrift` of `DriftParams::PAPER` and its seed per explore
+//! tick). Header, all little-endian: the magic `RLVRCMD1` (8 bytes), `muscles` (u32),
+//! the tick in microseconds (u32, 20000), `ticks` (u64), `seed` (u64). See [`RAW_MAGIC`].
 
 use crate::figures::{self, Series};
 use crate::output;
@@ -31,6 +39,25 @@ pub struct Args {
     /// Step deviation sigma (> 0).
     #[arg(long, default_value_t = DriftParams::PAPER.sigma)]
     pub sigma: f32,
+    /// Also write DIR/commands.f32, the raw series (header + ticks x muscles f32 LE).
+    #[arg(long)]
+    pub raw: bool,
+}
+
+/// Magic of the raw command file (first 8 bytes of DIR/commands.f32).
+pub const RAW_MAGIC: [u8; 8] = *b"RLVRCMD1";
+/// Length of the raw command file's header, bytes.
+pub const RAW_HEADER_LEN: usize = 32;
+
+/// The raw file's header for `ticks` rows of `MUSCLES` commands generated from `seed`.
+pub fn raw_header(ticks: u64, seed: u64) -> [u8; RAW_HEADER_LEN] {
+    let mut h = [0u8; RAW_HEADER_LEN];
+    h[..8].copy_from_slice(&RAW_MAGIC);
+    h[8..12].copy_from_slice(&(MUSCLES as u32).to_le_bytes());
+    h[12..16].copy_from_slice(&(rollover_core::config::TICK_US as u32).to_le_bytes());
+    h[16..24].copy_from_slice(&ticks.to_le_bytes());
+    h[24..32].copy_from_slice(&seed.to_le_bytes());
+    h
 }
 
 /// Parses a positive, finite number of simulated seconds (at most 10^7, about 116 days).
@@ -81,8 +108,22 @@ pub fn run(args: &Args) -> Result<()> {
     let mut ones = 0u64;
     let mut bins = [0u64; DISTRIBUTION_BINS];
     let mut traces: Vec<Vec<(f64, f64)>> = vec![Vec::new(); FIG3_MUSCLES.len()];
+    let mut raw: Vec<u8> = Vec::new();
+    if args.raw {
+        let bytes = usize::try_from(ticks)
+            .ok()
+            .and_then(|t| t.checked_mul(MUSCLES * 4))
+            .context("too many ticks for a raw file")?;
+        raw.reserve_exact(RAW_HEADER_LEN + bytes);
+        raw.extend_from_slice(&raw_header(ticks, args.seed));
+    }
     for t in 0..ticks {
         let m = generator.step();
+        if args.raw {
+            for &a in m.iter() {
+                raw.extend_from_slice(&a.to_le_bytes());
+            }
+        }
         for &a in m.iter() {
             sum += a as f64;
             zeros += (a == 0.0) as u64;
@@ -141,6 +182,9 @@ pub fn run(args: &Args) -> Result<()> {
         width,
         &density,
     )?;
+    if args.raw {
+        output::write_atomic(&dir.join("commands.f32"), &raw)?;
+    }
     output::write_json(&dir.join("summary.json"), &summary).context("writing summary.json")?;
     println!(
         "{} ticks x {} muscles: mean command {:.4}, {:.1} % at 0; wrote {}",
@@ -151,4 +195,45 @@ pub fn run(args: &Args) -> Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use rollover_core::config::TICK_US;
+    use rollover_core::{Controller, ControllerConfig, SensorFrame};
+
+    /// The raw series is what an exploring controller of the same seed sends, tick for tick.
+    #[test]
+    fn raw_series_is_the_exploring_controllers() {
+        let seed = 7;
+        let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, seed).unwrap();
+        let mut c = Box::new(
+            Controller::<MUSCLES>::new(ControllerConfig {
+                seed,
+                drift: DriftParams::PAPER,
+                ..ControllerConfig::default()
+            })
+            .unwrap(),
+        );
+        for t in 0..200u32 {
+            // A slowly turning, never frozen gravity vector.
+            let a = 0.01 * t as f32;
+            let frame = SensorFrame {
+                seq: t,
+                time_us: t as u64 * TICK_US,
+                gravity_head: [-9.81 * a.cos(), 9.81 * a.sin(), 0.5],
+            };
+            let out = c.tick(&frame).activation;
+            assert_eq!(out, *g.step(), "tick {t}");
+        }
+        let h = raw_header(3, seed);
+        assert_eq!(&h[..8], b"RLVRCMD1");
+        assert_eq!(u32::from_le_bytes(h[8..12].try_into().unwrap()), 146);
+        assert_eq!(u32::from_le_bytes(h[12..16].try_into().unwrap()), 20_000);
+        assert_eq!(u64::from_le_bytes(h[16..24].try_into().unwrap()), 3);
+        assert_eq!(u64::from_le_bytes(h[24..32].try_into().unwrap()), seed);
+    }
 }

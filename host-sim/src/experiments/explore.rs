@@ -182,19 +182,34 @@ impl Explorer {
         kind: CommandKind,
         ticks: u64,
     ) -> Result<Self> {
-        let plant = InfantPlant::new(body, config).map_err(|e| anyhow!("{e}"))?;
-        let controller = Box::new(
-            Controller::new(ControllerConfig {
-                seed,
-                drift: DriftParams::PAPER,
-                ..ControllerConfig::default()
-            })
-            .map_err(|e| anyhow!("controller: {e}"))?,
-        );
+        let controller =
+            ControllerConfig { seed, drift: DriftParams::PAPER, ..ControllerConfig::default() };
         let shuffled = match kind {
             CommandKind::RandomWalk => None,
             CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
         };
+        Self::build(body, config, controller, shuffled)
+    }
+
+    /// A random-walk run with a given controller configuration (a recorded run's, to simulate
+    /// it again).
+    pub fn with_controller(
+        body: &Body,
+        config: PlantConfig,
+        controller: ControllerConfig,
+    ) -> Result<Self> {
+        Self::build(body, config, controller, None)
+    }
+
+    fn build(
+        body: &Body,
+        config: PlantConfig,
+        controller: ControllerConfig,
+        shuffled: Option<ShuffledSeries>,
+    ) -> Result<Self> {
+        let plant = InfantPlant::new(body, config).map_err(|e| anyhow!("{e}"))?;
+        let controller =
+            Box::new(Controller::new(controller).map_err(|e| anyhow!("controller: {e}"))?);
         let frame = plant.sense();
         Ok(Self { plant, controller, shuffled, frame, sent: frame })
     }

@@ -2,9 +2,11 @@
 //! (paper, section 3.4).
 //!
 //! The run's `run.trace` is replayed through a fresh controller, which rebuilds exactly the
-//! transition memory and stable states the run ended with; the core's [`Consolidation`] then
-//! computes every Fisher weight map and primitive, in the same bounded slices a firmware would
-//! run, and the results are written:
+//! stable states the run ended with, and the trials are taken from the whole run segmented with
+//! those states (or, with `--memory online`, from the controller's own memory as it ended; see
+//! [`crate::run_memory`]); the core's [`Consolidation`] then computes every Fisher weight map
+//! and primitive, in the same bounded slices a firmware would run, and the results are
+//! written:
 //! - DIR/primitives.json: per transition `transition`, `successes`, `failures`,
 //!   `muscles_total`, `muscles_active`, `muscles_kept` at 0.85 / 0.90 / 0.95 (eq. 13),
 //!   `eigenvalue`, `status`; the consolidation's work figures; the library file's name, size
@@ -16,15 +18,13 @@
 
 use crate::figures::{self, Series};
 use crate::output;
-use crate::run_trace;
-use anyhow::{Context, Result, anyhow, bail};
+use crate::run_memory::{self, MemorySource, RunMemory};
+use anyhow::{Result, anyhow};
+use rollover_core::MUSCLES;
 use rollover_core::consolidate::{Consolidation, ConsolidationConfig, TransitionStatus};
 use rollover_core::fisher::FisherWorkspace;
 use rollover_core::primitive::select_muscles;
-use rollover_core::replay::replay;
 use rollover_core::states::label_char;
-use rollover_core::trace::TraceReader;
-use rollover_core::{Controller, MUSCLES};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -36,6 +36,9 @@ pub struct Args {
     /// Accumulated contribution C of eq. 13 for the library, in (0, 1].
     #[arg(long, default_value_t = 0.9, value_parser = parse_contribution)]
     pub contribution: f32,
+    /// Which trials to consolidate.
+    #[arg(long, value_enum, default_value_t = MemorySource::BatchStates)]
+    pub memory: MemorySource,
 }
 
 /// Parses a contribution in (0, 1].
@@ -50,13 +53,13 @@ pub fn parse_contribution(s: &str) -> Result<f32, String> {
 /// Contribution levels reported for every transition (the paper's Fig. 14-16 levels).
 pub const LEVELS: [f32; 3] = [0.85, 0.90, 0.95];
 /// Work per consolidation call (the controller's default slice).
-const OPS_PER_CALL: u32 = 4_000;
+pub const OPS_PER_CALL: u32 = 4_000;
 /// Library file name.
 pub const LIBRARY_FILE: &str = "primitives.bin";
 
 #[derive(Serialize)]
 struct Kept {
-    contribution: f32,
+    contribution: f64,
     muscles: u32,
 }
 
@@ -81,6 +84,7 @@ struct TransitionOut {
 #[derive(Serialize)]
 struct Summary {
     run: String,
+    memory: &'static str,
     stable_states: Vec<String>,
     contribution: f32,
     transitions: Vec<TransitionOut>,
@@ -91,45 +95,69 @@ struct Summary {
     consolidation_max_call_ops: u32,
     consolidation_total_ops: u64,
     consolidation_wall_seconds: f64,
+    consolidation_ops_per_call: u32,
+    consolidation_timing: SliceTiming,
 }
 
 fn name(from: u8, to: u8) -> String {
     format!("{}to{}", label_char(from), label_char(to))
 }
 
-/// Runs the command.
-pub fn run(args: &Args) -> Result<()> {
-    let path = args.dir.join(run_trace::FILE_NAME);
-    let bytes = std::fs::read(&path).with_context(|| {
-        format!("cannot read {} (is {} an explore run?)", path.display(), args.dir.display())
-    })?;
-    let (header, reader) =
-        TraceReader::new(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    let mut controller = Box::new(
-        Controller::<MUSCLES>::new(header.config)
-            .map_err(|e| anyhow!("{}: {e}", path.display()))?,
-    );
-    let report = replay(&header, &mut controller, reader)
-        .map_err(|e| anyhow!("{}: cannot rebuild the run's memory: {e}", path.display()))?;
-    if report.ticks == 0 {
-        bail!("{}: the run has no ticks", path.display());
-    }
+/// Wall time of a consolidation in the controller's slices.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct SliceTiming {
+    /// All calls, s.
+    pub total_s: f64,
+    /// Median call, us.
+    pub median_call_us: f64,
+    /// 99th percentile call, us.
+    pub p99_call_us: f64,
+    /// Slowest call, us (includes the scheduler preempting this process).
+    pub max_call_us: f64,
+}
 
-    let config =
-        ConsolidationConfig { contribution: args.contribution, ..header.config.consolidation };
-    let mut consolidation = Consolidation::<MUSCLES>::new(config, header.config.drift)
-        .map_err(|e| anyhow!("invalid consolidation parameters: {e:?}"))?;
+/// Every Fisher map and primitive of a run's memory at `contribution`, in the controller's
+/// slices ([`OPS_PER_CALL`] ops each); returns the consolidation and its timing.
+pub fn consolidate(
+    run: &RunMemory,
+    contribution: f32,
+) -> Result<(Box<Consolidation<MUSCLES>>, SliceTiming)> {
+    let header = &run.header;
+    let config = ConsolidationConfig { contribution, ..header.config.consolidation };
+    let mut consolidation = Box::new(
+        Consolidation::<MUSCLES>::new(config, header.config.drift)
+            .map_err(|e| anyhow!("invalid consolidation parameters: {e:?}"))?,
+    );
     let mut workspace = Box::new(FisherWorkspace::<MUSCLES>::new());
-    let start = std::time::Instant::now();
+    let mut calls_us = Vec::new();
     loop {
+        let start = std::time::Instant::now();
         let p = consolidation
-            .work(&mut workspace, controller.memory(), controller.states(), OPS_PER_CALL)
+            .work(&mut workspace, &run.memory, run.states(), OPS_PER_CALL)
             .map_err(|e| anyhow!("consolidation failed: {e:?}"))?;
+        calls_us.push(start.elapsed().as_secs_f64() * 1e6);
         if p.done {
             break;
         }
     }
-    let wall = start.elapsed().as_secs_f64();
+    let total_s = calls_us.iter().sum::<f64>() / 1e6;
+    calls_us.sort_by(f64::total_cmp);
+    let at = |q: f64| calls_us[((calls_us.len() - 1) as f64 * q).round() as usize];
+    let timing = SliceTiming {
+        total_s,
+        median_call_us: at(0.5),
+        p99_call_us: at(0.99),
+        max_call_us: at(1.0),
+    };
+    Ok((consolidation, timing))
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let run = run_memory::load(&args.dir, args.memory)?;
+    let (consolidation, timing) = consolidate(&run, args.contribution)?;
+    let wall = timing.total_s;
+    let config = *consolidation.config();
 
     let maps = consolidation.maps();
     let mut transitions = Vec::new();
@@ -144,7 +172,7 @@ pub fn run(args: &Args) -> Result<()> {
             for c in LEVELS {
                 let mask = select_muscles(&m.weights, c, config.convention)
                     .map_err(|e| anyhow!("{tname}: {e:?}"))?;
-                kept.push(Kept { contribution: c, muscles: mask.count() });
+                kept.push(Kept { contribution: output::decimal(c), muscles: mask.count() });
             }
             let curve: Vec<(f64, f64)> = (1..=100)
                 .filter_map(|k| {
@@ -201,12 +229,8 @@ pub fn run(args: &Args) -> Result<()> {
     let stats = consolidation.stats();
     let summary = Summary {
         run: args.dir.display().to_string(),
-        stable_states: controller
-            .states()
-            .states()
-            .iter()
-            .map(|s| format!("{} at {:.1} deg", label_char(s.label), s.peak_rad.to_degrees()))
-            .collect(),
+        memory: args.memory.name(),
+        stable_states: run_memory::describe(run.states()),
         contribution: args.contribution,
         primitives: library.len(),
         library: LIBRARY_FILE.into(),
@@ -216,15 +240,23 @@ pub fn run(args: &Args) -> Result<()> {
         consolidation_max_call_ops: stats.max_call_ops,
         consolidation_total_ops: stats.total_ops,
         consolidation_wall_seconds: wall,
+        consolidation_ops_per_call: OPS_PER_CALL,
+        consolidation_timing: timing,
     };
     output::write_json(&args.dir.join("primitives.json"), &summary)?;
     println!(
-        "{} transitions, {} primitives at C = {} ({} bytes) in {:.2} s; wrote {}",
+        "{} transitions, {} primitives at C = {} ({} bytes) in {:.3} s ({} calls of {} ops: \
+         median {:.1} us, p99 {:.1} us, max {:.1} us); wrote {}",
         summary.transitions.len(),
         summary.primitives,
         args.contribution,
         n,
         wall,
+        stats.calls,
+        OPS_PER_CALL,
+        timing.median_call_us,
+        timing.p99_call_us,
+        timing.max_call_us,
         args.dir.join("primitives.json").display()
     );
     for t in &summary.transitions {
