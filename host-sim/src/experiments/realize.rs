@@ -8,11 +8,12 @@
 //!    the generator's stationary mean.
 //! 2. **Start postures**: ticks of the exploration at which the body had been in the start
 //!    state for at least [`START_DWELL_TICKS`], spread over the whole run (at least
-//!    [`START_SPACING_TICKS`] apart), never within [`OWN_TRIAL_MARGIN_TICKS`] of the
-//!    representative trial's own departure. The exploration is simulated again from its first
-//!    tick with the recorded controller configuration; every tick's theta must equal the
-//!    recorded one bit for bit (else the body or its build changed since the run, and the
-//!    command stops), and the plant's full state is kept at the chosen ticks.
+//!    [`START_SPACING_TICKS`] apart, none in the first [`SETTLE_TICKS`]), never within
+//!    [`OWN_TRIAL_MARGIN_TICKS`] of the representative trial's own departure. The exploration
+//!    is simulated again from its first tick with the recorded controller configuration;
+//!    every tick's theta must equal the recorded one bit for bit (else the body or its build
+//!    changed since the run, and the command stops), and the plant's full state is kept at
+//!    the chosen ticks.
 //! 3. **Realisation**: from each start posture the core's `Executor` plays the primitive
 //!    (waits for the start state, plays, ends when the target state is reached or the step
 //!    times out), with the body in the loop at 20 ms ticks. The same start postures with every
@@ -78,6 +79,9 @@ pub const START_DWELL_TICKS: usize = TICKS_PER_SECOND as usize / 2;
 /// no two starts share the commands that shaped their posture; the side-lying states of a
 /// 3000 s run then still give 20 starts).
 pub const START_SPACING_TICKS: usize = 4 * TICKS_PER_SECOND as usize;
+/// No start posture in the first ticks of the run (10 s), while the body settles from the
+/// pose it was built in.
+pub const SETTLE_TICKS: usize = 10 * TICKS_PER_SECOND as usize;
 /// No start posture within this many ticks of the representative trial's departure (10 s).
 pub const OWN_TRIAL_MARGIN_TICKS: u64 = 10 * TICKS_PER_SECOND as u64;
 /// Stack of a worker thread: a plant plus an executor with its chain.
@@ -721,7 +725,11 @@ fn start_ticks(
         dwell = if inside { dwell + 1 } else { 0 };
         let tick = i as u64 + 1;
         let own = own_departure > 0 && tick.abs_diff(own_departure) <= OWN_TRIAL_MARGIN_TICKS;
-        if dwell >= START_DWELL_TICKS && !own && last.is_none_or(|l| i - l >= START_SPACING_TICKS) {
+        if dwell >= START_DWELL_TICKS
+            && i >= SETTLE_TICKS
+            && !own
+            && last.is_none_or(|l| i - l >= START_SPACING_TICKS)
+        {
             candidates.push(i);
             last = Some(i);
         }
@@ -1122,6 +1130,7 @@ mod tests {
             assert!(w[1] - w[0] >= START_SPACING_TICKS, "{w:?}");
         }
         for &t in &ticks {
+            assert!(t >= SETTLE_TICKS, "{t}");
             assert!((t as u64 + 1).abs_diff(own) > OWN_TRIAL_MARGIN_TICKS, "{t}");
             // A whole second in B before it.
             assert!(t + 1 >= START_DWELL_TICKS);
