@@ -9,29 +9,14 @@
 # for scripts/m4f-profile.sh TICK), then the scenario's report and the stack peak.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target/m4f}"
-plugin="$CARGO_TARGET_DIR/libinsnmodes.so"
-mkdir -p "$CARGO_TARGET_DIR"
-gcc -shared -fPIC -O2 -o "$plugin" scripts/qemu-insn-modes.c
-cargo build --quiet --release -p rollover-m4f --target thumbv7em-none-eabihf
-elf="$CARGO_TARGET_DIR/thumbv7em-none-eabihf/release/rollover-m4f"
-# Thumb function symbols carry the low bit; the plugin wants the even address.
-addr() {
-  local hex
-  hex=$(nm "$elf" | awk -v s="[0-9]$1(17h[0-9a-f]+E)?$" '$3 ~ s { print $1; exit }')
-  [ -n "$hex" ] || { echo "marker $1 not found in $elf" >&2; exit 1; }
-  printf '0x%x\n' $(( 0x$hex & ~1 ))
-}
+. scripts/m4f-common.sh
+m4f_build scripts/qemu-insn-modes.c libinsnmodes.so
 modes=(explore consolidate rest execute)
 args="start=$(addr marker_tick_start)"
 for i in "${!modes[@]}"; do args="$args,stop$i=$(addr "marker_end_${modes[$i]}")"; done
-plugin=$(realpath "$plugin")
-elf=$(realpath "$elf")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-(cd "$work" && qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
-  -semihosting-config enable=on,target=native -icount shift=0,align=off,sleep=off \
-  -plugin "$plugin,$args" -d plugin -kernel "$elf") >"$work/out" 2>&1 || true
+m4f_run "$args" "$work/out"
 awk -v names="${modes[*]}" '
   BEGIN { split(names, n, " ") }
   /^insns stop/ {

@@ -9,28 +9,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 from="${1:?usage: scripts/m4f-profile.sh FROM [TO]}"
 to="${2:-$from}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target/m4f}"
-plugin="$CARGO_TARGET_DIR/libinsnprofile.so"
-mkdir -p "$CARGO_TARGET_DIR"
-gcc -shared -fPIC -O2 -o "$plugin" scripts/qemu-insn-profile.c
-cargo build --quiet --release -p rollover-m4f --target thumbv7em-none-eabihf
-elf="$CARGO_TARGET_DIR/thumbv7em-none-eabihf/release/rollover-m4f"
-addr() {
-  local hex
-  hex=$(nm "$elf" | awk -v s="[0-9]$1(17h[0-9a-f]+E)?$" '$3 ~ s { print $1; exit }')
-  [ -n "$hex" ] || { echo "marker $1 not found in $elf" >&2; exit 1; }
-  printf '0x%x\n' $(( 0x$hex & ~1 ))
-}
+. scripts/m4f-common.sh
+m4f_build scripts/qemu-insn-profile.c libinsnprofile.so
 args="start=$(addr marker_tick_start),from=$from,to=$to"
 i=0
 for m in explore consolidate rest execute; do args="$args,stop$i=$(addr "marker_end_$m")"; i=$((i + 1)); done
-plugin=$(realpath "$plugin")
-elf=$(realpath "$elf")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-(cd "$work" && qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
-  -semihosting-config enable=on,target=native -icount shift=0,align=off,sleep=off \
-  -plugin "$plugin,$args" -d plugin -kernel "$elf") >"$work/out" 2>&1 || true
+m4f_run "$args" "$work/out"
 nm -n -C "$elf" | awk '$2 ~ /^[tTwW]$/ && $3 !~ /^[$]/ { $2 = ""; print }' >"$work/syms"
 python3 - "$work/syms" "$work/out" "$from" "$to" <<'PY'
 import bisect, sys

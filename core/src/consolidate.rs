@@ -210,16 +210,7 @@ impl<const M: usize> Consolidation<M> {
         config: ConsolidationConfig,
         params: DriftParams,
     ) -> Result<Self, ConsolidationError> {
-        config.fisher.validate().map_err(ConsolidationError::Fisher)?;
-        let ok = config.contribution > 0.0
-            && config.contribution <= 1.0
-            && (0.0..=1.0).contains(&config.rest_command)
-            && config.min_successes >= 1
-            && config.min_failures >= 1
-            && params.validate().is_ok();
-        if !ok {
-            return Err(ConsolidationError::Config);
-        }
+        check(&config, &params)?;
         Ok(Self {
             config,
             params,

@@ -32,6 +32,15 @@ pub struct Series<'a> {
     pub color: RGBColor,
 }
 
+/// One series per labelled curve, in [`PALETTE`] order (cycling).
+pub fn labelled_series(curves: &[(String, Vec<(f64, f64)>)]) -> Vec<Series<'_>> {
+    curves
+        .iter()
+        .zip(PALETTE.iter().cycle())
+        .map(|((label, points), &color)| Series { label, points, color })
+        .collect()
+}
+
 /// Shaded vertical bands (x ranges) drawn behind the series, with a label at the top.
 pub struct Band<'a> {
     /// Left and right edge in x units (left > right wraps: drawn as two pieces).

@@ -16,7 +16,7 @@
 //! - DIR/discriminant.png: every trial's discriminant score, successes and failures (Fig. 11);
 //! - DIR/remaining_muscles.png: muscles kept against the contribution (Fig. 14).
 
-use crate::figures::{self, Series};
+use crate::figures;
 use crate::output;
 use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Result, anyhow};
@@ -315,11 +315,7 @@ fn discriminant_figure(
 
 /// Fig. 14: muscles kept against the accumulated contribution.
 fn remaining_figure(dir: &std::path::Path, curves: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
-    let series: Vec<Series<'_>> = curves
-        .iter()
-        .zip(figures::PALETTE.iter().cycle())
-        .map(|((label, points), &color)| Series { label, points, color })
-        .collect();
+    let series = figures::labelled_series(curves);
     figures::line_chart(
         &dir.join("remaining_muscles.png"),
         "Remaining muscles against accumulated contribution (eq. 13)",

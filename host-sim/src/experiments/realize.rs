@@ -1049,11 +1049,7 @@ fn success_figure(path: &Path, transitions: &[TransitionOut]) -> Result<()> {
             (t.transition.clone(), pts)
         })
         .collect();
-    let series: Vec<Series<'_>> = curves
-        .iter()
-        .zip(figures::PALETTE.iter().cycle())
-        .map(|((label, points), &color)| Series { label, points, color })
-        .collect();
+    let series = figures::labelled_series(&curves);
     figures::line_chart(
         path,
         "Primitives realised against contribution (0 = control: all muscles at the mean)",
