@@ -211,8 +211,8 @@ struct Summary {
 struct Job {
     start: usize,
     chain: Vec<Primitive<MUSCLES>>,
-    /// For the control: the start and target labels, and ticks to hold the rest command.
-    control: Option<(u8, u8, u32)>,
+    /// For the control: the target label, and ticks to hold the stationary mean.
+    control: Option<(u8, u32)>,
     record_theta: bool,
     /// Keep the body's link poses every [`POSE_EVERY_TICKS`] (for the animation).
     record_poses: bool,
@@ -223,13 +223,31 @@ struct Job {
 
 struct JobResult {
     reports: Vec<StepReport>,
-    control_reached: bool,
+    /// Without the executor (the control, the own-trial check): the target was reached.
+    reached: bool,
     theta_deg: Vec<f32>,
     /// Own-trial check: window ticks whose theta equals the recorded bits.
     own_equal_ticks: u32,
     /// Link poses ([x, y, z, qx, qy, qz, qw] per link) every [`POSE_EVERY_TICKS`].
     poses: Vec<Vec<[f32; 7]>>,
 }
+
+impl JobResult {
+    /// The result of a run without the executor.
+    fn held(reached: bool) -> Self {
+        Self {
+            reports: Vec::new(),
+            reached,
+            theta_deg: Vec::new(),
+            own_equal_ticks: 0,
+            poses: Vec::new(),
+        }
+    }
+}
+
+/// Consecutive ticks in the target state that count as reaching it (the executor's default
+/// `target_dwell_ticks`).
+const TARGET_DWELL_TICKS: u32 = 5;
 
 /// Ticks between recorded poses of an animated realisation (0.1 s).
 pub const POSE_EVERY_TICKS: usize = 5;
@@ -403,7 +421,7 @@ pub fn run(args: &Args) -> Result<()> {
             jobs.push(Job {
                 start: posture_of(t),
                 chain: Vec::new(),
-                control: Some((b.from, b.to, control_ticks)),
+                control: Some((b.to, control_ticks)),
                 record_theta: false,
                 record_poses: false,
                 own: None,
@@ -465,11 +483,7 @@ pub fn run(args: &Args) -> Result<()> {
             }
             let r = &results[cursor];
             cursor += 1;
-            control.add(if r.control_reached {
-                StepOutcome::Reached
-            } else {
-                StepOutcome::TimedOut
-            });
+            control.add(if r.reached { StepOutcome::Reached } else { StepOutcome::TimedOut });
         }
         let own_replay = b.window_index.map(|_| {
             let r = &results[own_cursor];
@@ -477,7 +491,7 @@ pub fn run(args: &Args) -> Result<()> {
             OwnOut {
                 theta_equal_ticks: r.own_equal_ticks,
                 window_ticks: b.full.length,
-                reached: r.control_reached,
+                reached: r.reached,
             }
         });
         transitions.push(TransitionOut {
@@ -720,8 +734,7 @@ fn start_ticks(
     let mut dwell = 0usize;
     let mut last: Option<usize> = None;
     for (i, &th) in thetas.iter().enumerate() {
-        let inside = th.is_finite()
-            && states.classify(th).and_then(|k| states.get(k)).map(|s| s.label) == Some(label);
+        let inside = th.is_finite() && state_of(states, th) == Some(label);
         dwell = if inside { dwell + 1 } else { 0 };
         let tick = i as u64 + 1;
         let own = own_departure > 0 && tick.abs_diff(own_departure) <= OWN_TRIAL_MARGIN_TICKS;
@@ -845,11 +858,7 @@ fn own_replay(
     let mut out = [0.0f32; MUSCLES];
     let mut equal = 0;
     let mut c = 0;
-    let label_of = |plant: &InfantPlant| -> Option<u8> {
-        let theta = head_direction(plant.gravity_head()).ok()?;
-        states.classify(theta).and_then(|k| states.get(k)).map(|s| s.label)
-    };
-    let mut dwell = 0;
+    let mut arrival = Arrival { states, to, dwell: 0 };
     let mut reached = false;
     while player.next(&mut out) {
         plant.tick(&out).map_err(|e| anyhow!("own-trial check: {e}"))?;
@@ -860,25 +869,46 @@ fn own_replay(
             equal += 1;
         }
         c += 1;
-        dwell = if label_of(plant) == Some(to) { dwell + 1 } else { 0 };
-        reached |= dwell >= 5;
+        reached |= arrival.observe(plant);
     }
-    let rest = [primitive.rest_command; MUSCLES];
-    for _ in 0..rest_ticks {
-        if reached {
-            break;
+    if !reached {
+        reached = arrival.hold(plant, primitive.rest_command, rest_ticks)?;
+    }
+    Ok(JobResult { own_equal_ticks: equal, ..JobResult::held(reached) })
+}
+
+/// Consecutive ticks of the plant in a target state; it has arrived after
+/// [`TARGET_DWELL_TICKS`] of them.
+struct Arrival<'a> {
+    states: &'a StableStates,
+    to: u8,
+    dwell: u32,
+}
+
+impl Arrival<'_> {
+    /// Counts the plant's current state; true once it has arrived.
+    fn observe(&mut self, plant: &InfantPlant) -> bool {
+        let here = head_direction(plant.gravity_head()).ok().and_then(|t| state_of(self.states, t));
+        self.dwell = if here == Some(self.to) { self.dwell + 1 } else { 0 };
+        self.dwell >= TARGET_DWELL_TICKS
+    }
+
+    /// Every muscle at `command` for up to `ticks`, until the plant has arrived.
+    fn hold(&mut self, plant: &mut InfantPlant, command: f32, ticks: u32) -> Result<bool> {
+        let held = [command; MUSCLES];
+        for _ in 0..ticks {
+            plant.tick(&held).map_err(|e| anyhow!("realisation: {e}"))?;
+            if self.observe(plant) {
+                return Ok(true);
+            }
         }
-        plant.tick(&rest).map_err(|e| anyhow!("own-trial check: {e}"))?;
-        dwell = if label_of(plant) == Some(to) { dwell + 1 } else { 0 };
-        reached |= dwell >= 5;
+        Ok(false)
     }
-    Ok(JobResult {
-        reports: Vec::new(),
-        control_reached: reached,
-        theta_deg: Vec::new(),
-        own_equal_ticks: equal,
-        poses: Vec::new(),
-    })
+}
+
+/// The label of the stable state whose region holds theta (radians).
+fn state_of(states: &StableStates, theta: f32) -> Option<u8> {
+    states.classify(theta).and_then(|k| states.get(k)).map(|s| s.label)
 }
 
 /// Ticks from a trial's departure to the first tick theta is in its target region.
@@ -892,10 +922,7 @@ fn entry_ticks(
     thetas
         .get(first..)?
         .iter()
-        .position(|&th| {
-            th.is_finite()
-                && states.classify(th).and_then(|k| states.get(k)).map(|s| s.label) == Some(d.to)
-        })
+        .position(|&th| th.is_finite() && state_of(states, th) == Some(d.to))
         .map(|k| k as u32)
 }
 
@@ -921,37 +948,13 @@ fn realise(
     states: &StableStates,
     job: &Job,
 ) -> Result<JobResult> {
-    let label_of = |plant: &InfantPlant| -> Option<u8> {
-        let theta = head_direction(plant.gravity_head()).ok()?;
-        states.classify(theta).and_then(|k| states.get(k)).map(|s| s.label)
-    };
     let theta_deg = |plant: &InfantPlant| {
         head_direction(plant.gravity_head()).map_or(f32::NAN, |t| t.to_degrees())
     };
     let mut thetas = Vec::new();
-    if let Some((_, to, ticks)) = job.control {
-        let rest = [STATIONARY_MEAN_COMMAND; MUSCLES];
-        let mut dwell = 0;
-        for _ in 0..ticks {
-            plant.tick(&rest).map_err(|e| anyhow!("control run: {e}"))?;
-            dwell = if label_of(plant) == Some(to) { dwell + 1 } else { 0 };
-            if dwell >= 5 {
-                return Ok(JobResult {
-                    reports: Vec::new(),
-                    control_reached: true,
-                    theta_deg: thetas,
-                    own_equal_ticks: 0,
-                    poses: Vec::new(),
-                });
-            }
-        }
-        return Ok(JobResult {
-            reports: Vec::new(),
-            control_reached: false,
-            theta_deg: thetas,
-            own_equal_ticks: 0,
-            poses: Vec::new(),
-        });
+    if let Some((to, ticks)) = job.control {
+        let mut arrival = Arrival { states, to, dwell: 0 };
+        return Ok(JobResult::held(arrival.hold(plant, STATIONARY_MEAN_COMMAND, ticks)?));
     }
     executor.start(&job.chain).map_err(|e| anyhow!("{e}"))?;
     let mut out = [0.0f32; MUSCLES];
@@ -959,10 +962,7 @@ fn realise(
     let mut poses = Vec::new();
     // Bounded: every step waits and plays for at most its timeouts.
     while !executor.is_finished() {
-        let sensed = match head_direction(plant.gravity_head()) {
-            Ok(_) => Sensed::State(label_of(plant)),
-            Err(_) => Sensed::Fault,
-        };
+        let sensed = Sensed::from_theta(states, head_direction(plant.gravity_head()).ok());
         if let Some(r) = executor.tick(sensed, &mut out) {
             reports.push(r);
         }
@@ -974,7 +974,7 @@ fn realise(
         }
         plant.tick(&out).map_err(|e| anyhow!("realisation: {e}"))?;
     }
-    Ok(JobResult { reports, control_reached: false, theta_deg: thetas, own_equal_ticks: 0, poses })
+    Ok(JobResult { reports, theta_deg: thetas, poses, ..JobResult::held(false) })
 }
 
 /// Fig. 15-16: theta over time while chaining, the stable regions as yellow bands.
