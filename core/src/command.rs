@@ -7,7 +7,7 @@
 //! every command that follows it ("trials are seeds", DESIGN.md).
 
 use crate::config::TICK_S;
-use crate::rng::{CoreRng, SeedableRng, rng_from_seed, standard_normal};
+use crate::rng::{CoreRng, SeedableRng, rng_from_seed};
 
 /// Parameters of the random walk with a drift (paper, eq. 1-3 and Fig. 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,6 +26,10 @@ pub struct DriftParams {
 impl DriftParams {
     /// The paper's parameters: Delta t = 20 ms, B = 0.02, sigma = 0.1 (section 3.2).
     pub const PAPER: Self = Self { interval_s: 0.02, drift: 0.02, sigma: 0.1 };
+
+    /// Every field 0: not a valid configuration, only the placeholder of a parked
+    /// controller (all of whose bytes are 0, so that a `static` holding one is in `.bss`).
+    pub const ZEROED: Self = Self { interval_s: 0.0, drift: 0.0, sigma: 0.0 };
 
     /// Checks the parameters and returns how many controller ticks each command is held.
     pub fn validate(&self) -> Result<u32, ParamError> {
@@ -101,6 +105,20 @@ pub struct GeneratorSnapshot<const M: usize> {
     pub phase: u32,
 }
 
+/// Whether [`RandomWalkDrift::step`] runs eq. 2-3 as its own element-wise pass after the
+/// draws ([`RandomWalkDrift::walk_two_pass`]): on targets whose baseline has SIMD lanes for
+/// it (x86_64's SSE2, aarch64's NEON). Elsewhere one loop draws and updates. Both give the
+/// same bits (tested), so a seed gives the same commands on every target either way.
+const SIMD_UPDATE: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarch64"));
+
+/// eq. 2-3 for one muscle: Delta a = x sigma - B, m = clip(m + Delta a, 0, 1). clamp is exact
+/// (no rounding) and compiles branch-free; m + Delta a is never -0.0 (m >= +0), so no target
+/// can differ on a signed zero.
+#[inline(always)]
+fn walk(m: f32, x: f32, sigma: f32, drift: f32) -> f32 {
+    (m + (x * sigma - drift)).clamp(0.0, 1.0)
+}
+
 /// Random walk with a drift for `M` muscles (paper, eq. 1-3).
 ///
 /// Commands start at 0 (a relaxed infant) and reach their stationary distribution within a
@@ -124,6 +142,27 @@ impl<const M: usize> RandomWalkDrift<M> {
         Ok(Self { params, hold_ticks, rng: rng_from_seed(seed), commands: [0.0; M], phase: 0 })
     }
 
+    /// A placeholder for const construction of a `static` controller (not a valid generator
+    /// state): [`reseed`](Self::reseed) before the first step.
+    pub(crate) const PARKED: Self = Self {
+        params: DriftParams::ZEROED,
+        hold_ticks: 0,
+        rng: CoreRng::PLACEHOLDER,
+        commands: [0.0; M],
+        phase: 0,
+    };
+
+    /// Back, in place, to what [`new`](Self::new) gives for `params` and `seed`: the RNG
+    /// seeded from `seed`, all commands at 0. On an error nothing changes.
+    pub fn reseed(&mut self, params: DriftParams, seed: u64) -> Result<(), ParamError> {
+        self.hold_ticks = params.validate()?;
+        self.params = params;
+        self.rng = rng_from_seed(seed);
+        self.commands = [0.0; M];
+        self.phase = 0;
+        Ok(())
+    }
+
     /// The parameters it was built with.
     pub fn params(&self) -> &DriftParams {
         &self.params
@@ -133,31 +172,94 @@ impl<const M: usize> RandomWalkDrift<M> {
     ///
     /// Every `hold_ticks` ticks (1 with the paper's Delta t) each command takes one step of
     /// eq. 1-3; in between they are held. Cost: M normal draws on a step tick.
+    //
+    // Without SIMD_UPDATE never inlined: inlined into `Controller::tick` of a `static`
+    // controller (the Cortex-M4F's C ABI), the loop rebuilt the commands' absolute address on
+    // every iteration (9,040 against 8,298 instructions per explore tick); out of line it
+    // addresses them from `self` in a register.
+    #[cfg_attr(not(any(target_arch = "x86_64", target_arch = "aarch64")), inline(never))]
     pub fn step(&mut self) -> &[f32; M] {
         if self.phase == 0 {
-            let drift = self.params.drift;
-            let sigma = self.params.sigma;
-            // A local copy lets the generator state live in registers across the loop.
-            let mut rng = self.rng.clone();
-            for m in self.commands.iter_mut() {
-                let delta = standard_normal(&mut rng) * sigma - drift;
-                // eq. 2-3. clamp is exact (no rounding) and compiles branch-free; a = m + delta
-                // is never -0.0 (m >= +0), so no target can differ on a signed zero.
-                *m = (*m + delta).clamp(0.0, 1.0);
+            if SIMD_UPDATE {
+                self.walk_two_pass(None);
+            } else {
+                self.walk_one_pass();
             }
-            self.rng = rng;
         }
+        self.advance_phase();
+        &self.commands
+    }
+
+    /// [`step`](Self::step), the commands also written into `out`: on x86_64 and aarch64
+    /// by the element-wise (SIMD) pass that updates them, with no copy; elsewhere (the
+    /// Cortex-M4F) by one word-wise copy after the draw loop.
+    //
+    // On the Cortex-M4F the copy measured cheaper than a second store inside the draw loop,
+    // which then spills its registers (the slow path's call clobbers r0-r3, r7 is the frame
+    // pointer): 8,378 and, inlined, 8,962 instructions per explore tick against 8,298.
+    pub fn step_into(&mut self, out: &mut [f32; M]) {
+        if !SIMD_UPDATE {
+            out.copy_from_slice(self.step());
+            return;
+        }
+        if self.phase == 0 {
+            self.walk_two_pass(Some(out));
+        } else {
+            *out = self.commands;
+        }
+        self.advance_phase();
+    }
+
+    /// One step of eq. 1-3 on every muscle in one loop: draw, update, store.
+    #[inline(always)]
+    fn walk_one_pass(&mut self) {
+        let (sigma, drift) = (self.params.sigma, self.params.drift);
+        // A local copy, whose address never escapes (the ziggurat's slow path gets a
+        // temporary copy of it), keeps the four state words in registers across the loop.
+        let mut rng = self.rng;
+        for m in self.commands.iter_mut() {
+            *m = walk(*m, rng.standard_normal(), sigma, drift);
+        }
+        self.rng = rng;
+    }
+
+    /// One step of eq. 1-3 on every muscle in two passes, the commands also stored into
+    /// `out`: the M draws first (muscle 0 first, so the RNG's words are consumed exactly as
+    /// by [`walk_one_pass`](Self::walk_one_pass)), then eq. 2-3 element-wise. The same
+    /// operations on the same values, so the same bits; but the draw loop holds only the
+    /// RNG state and the stores, and the update, free of any loop-carried dependency, runs
+    /// four muscles per SSE instruction (x86_64: about 500 instructions and 8 % fewer
+    /// nanoseconds per step, and `step_into` needs no copy).
+    #[inline(always)]
+    fn walk_two_pass(&mut self, out: Option<&mut [f32; M]>) {
+        let (sigma, drift) = (self.params.sigma, self.params.drift);
+        let mut rng = self.rng;
+        // `from_fn` calls the closure in index order (documented), once per muscle.
+        let draws: [f32; M] = core::array::from_fn(|_| rng.standard_normal());
+        self.rng = rng;
+        match out {
+            Some(out) => {
+                for ((m, o), &x) in self.commands.iter_mut().zip(out.iter_mut()).zip(&draws) {
+                    let a = walk(*m, x, sigma, drift);
+                    *m = a;
+                    *o = a;
+                }
+            }
+            None => {
+                for (m, &x) in self.commands.iter_mut().zip(&draws) {
+                    *m = walk(*m, x, sigma, drift);
+                }
+            }
+        }
+    }
+
+    /// The hold counter: 0 again after `hold_ticks` ticks.
+    #[inline(always)]
+    fn advance_phase(&mut self) {
         self.phase += 1;
         if self.phase >= self.hold_ticks {
             self.phase = 0;
         }
-        &self.commands
-    }
-
-    /// [`step`](Self::step), the commands copied into `out` (one word-wise copy; a second
-    /// store per command inside the loop measured no cheaper on the Cortex-M4F).
-    pub fn step_into(&mut self, out: &mut [f32; M]) {
-        out.copy_from_slice(self.step());
     }
 
     /// The commands of the last [`step`](Self::step) (all 0 before the first).
@@ -251,6 +353,35 @@ mod tests {
             assert_eq!(a.step().map(f32::to_bits), out.map(f32::to_bits));
         }
         assert_eq!(a.snapshot(), b.snapshot());
+    }
+
+    /// The one-loop and the two-pass step (whichever this target's `step` uses) give the
+    /// same bits and consume the same words, through the ziggurat's slow paths (about 1.2 %
+    /// of draws) and both clips, at M = 146 and at an M that is no multiple of 4.
+    #[test]
+    fn one_and_two_pass_steps_are_the_same_bits() {
+        fn check<const M: usize>(params: DriftParams, seed: u64, steps: usize) {
+            let mut one = RandomWalkDrift::<M>::new(params, seed).unwrap();
+            let (mut two, mut into) = (one.clone(), one.clone());
+            let mut out = [f32::NAN; M];
+            let mut ones = 0usize;
+            for t in 0..steps {
+                one.walk_one_pass();
+                two.walk_two_pass(None);
+                into.walk_two_pass(Some(&mut out));
+                let bits = one.commands.map(f32::to_bits);
+                assert_eq!(two.commands.map(f32::to_bits), bits, "seed {seed} step {t}");
+                assert_eq!(into.commands.map(f32::to_bits), bits, "seed {seed} step {t}");
+                assert_eq!(out.map(f32::to_bits), bits, "seed {seed} step {t}");
+                assert_eq!((two.rng, into.rng), (one.rng, one.rng), "seed {seed} step {t}");
+                ones += one.commands.iter().filter(|&&m| m == 1.0).count();
+            }
+            assert!(ones > 0, "no command was clipped to 1");
+        }
+        for seed in 0..4 {
+            check::<MUSCLES>(DriftParams::PAPER, seed, 5_000);
+        }
+        check::<7>(DriftParams { drift: 0.0, sigma: 0.5, ..DriftParams::PAPER }, 11, 20_000);
     }
 
     #[test]

@@ -41,6 +41,7 @@ use crate::primitive::{
     STATIONARY_MEAN_COMMAND, WeightConvention,
 };
 use crate::states::StableStates;
+use crate::tagged::Tagged;
 
 /// What consolidation makes, and from which transitions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,16 +62,32 @@ pub struct ConsolidationConfig {
     pub rest_command: f32,
 }
 
+impl ConsolidationConfig {
+    /// Every field 0: not a valid configuration, only the placeholder of a parked
+    /// controller (all of whose bytes are 0, so that a `static` holding one is in `.bss`).
+    pub const ZEROED: Self = Self {
+        contribution: 0.0,
+        convention: WeightConvention::Magnitude,
+        fisher: FisherConfig { shrinkage: 0.0, discriminant_shrinkage: 0.0 },
+        min_successes: 0,
+        min_failures: 0,
+        rest_command: 0.0,
+    };
+
+    /// The documented defaults of every field, as a constant (what [`Default`] gives).
+    pub const DEFAULT: Self = Self {
+        contribution: 0.9,
+        convention: WeightConvention::Magnitude,
+        fisher: FisherConfig::DEFAULT,
+        min_successes: 2,
+        min_failures: 1,
+        rest_command: STATIONARY_MEAN_COMMAND,
+    };
+}
+
 impl Default for ConsolidationConfig {
     fn default() -> Self {
-        Self {
-            contribution: 0.9,
-            convention: WeightConvention::Magnitude,
-            fisher: FisherConfig::default(),
-            min_successes: 2,
-            min_failures: 1,
-            rest_command: STATIONARY_MEAN_COMMAND,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -99,7 +116,10 @@ impl core::fmt::Display for ConsolidationError {
 
 impl core::error::Error for ConsolidationError {}
 
-fn check(config: &ConsolidationConfig, params: &DriftParams) -> Result<(), ConsolidationError> {
+pub(crate) fn check(
+    config: &ConsolidationConfig,
+    params: &DriftParams,
+) -> Result<(), ConsolidationError> {
     config.fisher.validate().map_err(ConsolidationError::Fisher)?;
     let ok = config.contribution > 0.0
         && config.contribution <= 1.0
@@ -155,6 +175,23 @@ pub struct TransitionSummary {
     pub representative_step: u64,
 }
 
+/// A summary whose bytes are all 0 (placeholder of [`Consolidation::PARKED`]).
+const PARKED_SUMMARY: TransitionSummary = TransitionSummary {
+    from: 0,
+    to: 0,
+    direction: Direction::Next,
+    successes: 0,
+    failures: 0,
+    lifetime: (0, 0),
+    status: TransitionStatus::Built,
+    eigenvalue: 0.0,
+    active_muscles: 0,
+    kept_muscles: 0,
+    map: None,
+    primitive: None,
+    representative_step: 0,
+};
+
 /// Work counters of a consolidation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ConsolidationStats {
@@ -193,14 +230,16 @@ pub struct Consolidation<const M: usize> {
     epoch: u32,
     n_states: usize,
     slot: usize,
-    current: Option<Current<M>>,
+    /// `Tagged`, like `error`: an `Option` would keep `None` in a non-zero niche, and
+    /// [`Self::PARKED`] must be zero in every byte.
+    current: Tagged<Current<M>>,
     summaries: [Option<TransitionSummary>; TRANSITIONS],
     n_summaries: usize,
     maps: [FisherMap<M>; TRANSITIONS],
     n_maps: usize,
     library: PrimitiveLibrary<M>,
     stats: ConsolidationStats,
-    error: Option<ConsolidationError>,
+    error: Tagged<ConsolidationError>,
 }
 
 impl<const M: usize> Consolidation<M> {
@@ -210,25 +249,31 @@ impl<const M: usize> Consolidation<M> {
         config: ConsolidationConfig,
         params: DriftParams,
     ) -> Result<Self, ConsolidationError> {
-        check(&config, &params)?;
-        Ok(Self {
-            config,
-            params,
-            started: false,
-            done: false,
-            epoch: 0,
-            n_states: 0,
-            slot: 0,
-            current: None,
-            summaries: [None; TRANSITIONS],
-            n_summaries: 0,
-            maps: [FisherMap::EMPTY; TRANSITIONS],
-            n_maps: 0,
-            library: PrimitiveLibrary::new(),
-            stats: ConsolidationStats::default(),
-            error: None,
-        })
+        let mut c = Self::PARKED;
+        c.configure(config, params)?;
+        Ok(c)
     }
+
+    /// A consolidation as a constant (what a `static` controller starts from, no stack),
+    /// given its configuration by [`configure`](Self::configure) before use.
+    pub(crate) const PARKED: Self = Self {
+        config: ConsolidationConfig::ZEROED,
+        params: DriftParams::ZEROED,
+        started: false,
+        done: false,
+        epoch: 0,
+        n_states: 0,
+        slot: 0,
+        current: Tagged::None,
+        // `Some`: `None` is a non-zero niche value, and every byte of PARKED must be 0.
+        summaries: [Some(PARKED_SUMMARY); TRANSITIONS],
+        n_summaries: 0,
+        maps: [FisherMap::EMPTY; TRANSITIONS],
+        n_maps: 0,
+        library: PrimitiveLibrary::new(),
+        stats: ConsolidationStats { calls: 0, max_call_ops: 0, total_ops: 0 },
+        error: Tagged::None,
+    };
 
     /// Replaces the configuration in place (no large value on the stack) and
     /// [`restart`](Self::restart)s.
@@ -249,13 +294,13 @@ impl<const M: usize> Consolidation<M> {
         self.started = false;
         self.done = false;
         self.slot = 0;
-        self.current = None;
+        self.current = Tagged::None;
         self.summaries = [None; TRANSITIONS];
         self.n_summaries = 0;
         self.n_maps = 0;
         self.library.clear();
         self.stats = ConsolidationStats::default();
-        self.error = None;
+        self.error = Tagged::None;
     }
 
     /// Whether every transition has been visited.
@@ -298,7 +343,7 @@ impl<const M: usize> Consolidation<M> {
         states: &StableStates,
         budget_ops: u32,
     ) -> Result<Progress, ConsolidationError> {
-        if let Some(e) = self.error {
+        if let Tagged::Some(e) = self.error {
             return Err(e);
         }
         if self.done {
@@ -309,8 +354,8 @@ impl<const M: usize> Consolidation<M> {
             self.epoch = states.epoch();
             self.n_states = if states.len() >= 2 { states.len() } else { 0 };
         } else if states.epoch() != self.epoch {
-            self.error = Some(ConsolidationError::Relabelled);
-            self.current = None;
+            self.error = Tagged::Some(ConsolidationError::Relabelled);
+            self.current = Tagged::None;
             return Err(ConsolidationError::Relabelled);
         }
         let mut spent = 0u32;
@@ -342,7 +387,7 @@ impl<const M: usize> Consolidation<M> {
                                 let mut summary = cur.summary;
                                 summary.status = TransitionStatus::Fisher(e);
                                 self.record(summary);
-                                self.current = None;
+                                self.current = Tagged::None;
                                 spent = spent.saturating_add(1);
                             }
                         }
@@ -355,7 +400,7 @@ impl<const M: usize> Consolidation<M> {
                             let mut summary = cur.summary;
                             summary.status = TransitionStatus::Primitive(e);
                             self.record(summary);
-                            self.current = None;
+                            self.current = Tagged::None;
                             spent = spent.saturating_add(1);
                         } else if *left > 0 {
                             generator.step();
@@ -384,7 +429,7 @@ impl<const M: usize> Consolidation<M> {
                                 summary.status = TransitionStatus::Built;
                             }
                             self.record(summary);
-                            self.current = None;
+                            self.current = Tagged::None;
                             spent = spent.saturating_add(2 * M as u32);
                         }
                     }
@@ -433,12 +478,7 @@ impl<const M: usize> Consolidation<M> {
             failures: f.len() as u8,
             lifetime: memory.counts(from, direction),
             status: TransitionStatus::TooFewTrials,
-            eigenvalue: 0.0,
-            active_muscles: 0,
-            kept_muscles: 0,
-            map: None,
-            primitive: None,
-            representative_step: 0,
+            ..PARKED_SUMMARY
         };
         if s.len() < self.config.min_successes as usize
             || f.len() < self.config.min_failures as usize
@@ -447,7 +487,7 @@ impl<const M: usize> Consolidation<M> {
             return 16;
         }
         match FisherWeightMap::begin(self.params, self.config.fisher, s, f) {
-            Ok(map) => self.current = Some(Current { stage: Stage::Map(map), summary }),
+            Ok(map) => self.current = Tagged::Some(Current { stage: Stage::Map(map), summary }),
             Err(e) => {
                 summary.status = TransitionStatus::Fisher(e);
                 self.record(summary);
@@ -495,7 +535,7 @@ impl<const M: usize> Consolidation<M> {
         match RandomWalkDrift::new(self.params, 0) {
             Ok(mut generator) => {
                 generator.restore(&trial.snapshot);
-                self.current = Some(Current {
+                self.current = Tagged::Some(Current {
                     stage: Stage::Build { generator, left: trial.replay_offset, selection },
                     summary,
                 });

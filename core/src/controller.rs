@@ -61,18 +61,36 @@ pub struct ControllerConfig {
     pub executor: ExecutorConfig,
 }
 
+impl ControllerConfig {
+    /// Every field 0: not a valid configuration, only the placeholder of a parked
+    /// controller (all of whose bytes are 0, so that a `static` holding one is in `.bss`).
+    pub const ZEROED: Self = Self {
+        seed: 0,
+        drift: DriftParams::ZEROED,
+        learning: LearningConfig::ZEROED,
+        frozen_after_ticks: 0,
+        explore_ticks: 0,
+        consolidation: ConsolidationConfig::ZEROED,
+        consolidation_ops_per_tick: 0,
+        executor: ExecutorConfig::ZEROED,
+    };
+
+    /// The documented defaults of every field, as a constant (what [`Default`] gives).
+    pub const DEFAULT: Self = Self {
+        seed: 1,
+        drift: DriftParams::PAPER,
+        learning: LearningConfig::DEFAULT,
+        frozen_after_ticks: 25,
+        explore_ticks: 0,
+        consolidation: ConsolidationConfig::DEFAULT,
+        consolidation_ops_per_tick: 4_000,
+        executor: ExecutorConfig::DEFAULT,
+    };
+}
+
 impl Default for ControllerConfig {
     fn default() -> Self {
-        Self {
-            seed: 1,
-            drift: DriftParams::PAPER,
-            learning: LearningConfig::default(),
-            frozen_after_ticks: 25,
-            explore_ticks: 0,
-            consolidation: ConsolidationConfig::default(),
-            consolidation_ops_per_tick: 4_000,
-            executor: ExecutorConfig::default(),
-        }
+        Self::DEFAULT
     }
 }
 
@@ -277,15 +295,31 @@ pub struct Controller<const M: usize> {
 }
 
 impl<const M: usize> Controller<M> {
-    /// [`new`](Self::new), built directly in `slot` (a firmware's `static`), so that no
-    /// temporary copy of the whole controller (hundreds of KB at M = 146) is made on the
-    /// stack; returns the controller in the slot. On an error the slot is left as it was.
+    /// [`new`](Self::new), built directly in `slot` (a firmware's `static`): the slot is
+    /// overwritten with a constant and every member is then configured in place, so no
+    /// temporary copy of the controller (about 325 KB at M = 146) is made on the stack.
+    /// Returns the controller in the slot. On an error the slot is left as it was.
     pub fn new_in(
         slot: &mut core::mem::MaybeUninit<Self>,
         config: ControllerConfig,
     ) -> Result<&mut Self, ConfigError> {
-        // Every check first, so that the write below is infallible.
-        let generator = RandomWalkDrift::new(config.drift, config.seed)?;
+        Self::check(&config)?;
+        let c = slot.write(Self::PARKED);
+        c.configure_checked(config);
+        Ok(c)
+    }
+
+    /// A controller in [`Mode::Explore`], all commands at 0, no frame seen yet.
+    pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
+        Self::check(&config)?;
+        let mut c = Self::PARKED;
+        c.configure_checked(config);
+        Ok(c)
+    }
+
+    /// Every check of `config`, so that configuring is infallible.
+    fn check(config: &ControllerConfig) -> Result<(), ConfigError> {
+        config.drift.validate()?;
         config.learning.validate()?;
         if config.frozen_after_ticks == 1 {
             return Err(ConfigError::FrozenAfterTicks);
@@ -293,68 +327,64 @@ impl<const M: usize> Controller<M> {
         if config.consolidation_ops_per_tick == 0 {
             return Err(ConfigError::ConsolidationBudget);
         }
-        let consolidation = Consolidation::new(config.consolidation, config.drift)
-            .map_err(ConfigError::Consolidation)?;
-        log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
-        Ok(slot.write(Self {
-            config,
-            generator,
-            density: DensityLearner::with_checked_config(config.learning),
-            states: StableStates::new(&config.learning),
-            memory: TransitionMemory::new(&config.learning),
-            consolidation,
-            workspace: FisherWorkspace::new(),
-            executor: Executor::new(config.executor),
-            consolidated: false,
-            explored: 0,
-            output: CommandFrame::safe(0, None),
-            faults: FaultCounters::default(),
-            last_seq: None,
-            anchor: (0, 0),
-            off_schedule: None,
-            last_gravity_bits: [u32::MAX; 3],
-            unchanged: 0,
-            theta: None,
-            ticks: 0,
-            mode: Mode::Explore,
-        }))
+        crate::consolidate::check(&config.consolidation, &config.drift)
+            .map_err(ConfigError::Consolidation)
     }
 
-    /// A controller in [`Mode::Explore`], all commands at 0, no frame seen yet.
-    pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
-        let generator = RandomWalkDrift::new(config.drift, config.seed)?;
-        let density = DensityLearner::new(config.learning)?;
-        if config.frozen_after_ticks == 1 {
-            return Err(ConfigError::FrozenAfterTicks);
-        }
-        if config.consolidation_ops_per_tick == 0 {
-            return Err(ConfigError::ConsolidationBudget);
-        }
-        let consolidation = Consolidation::new(config.consolidation, config.drift)
-            .map_err(ConfigError::Consolidation)?;
+    /// The value [`new_in`](Self::new_in) writes before configuring. Every byte of it is 0
+    /// (placeholders are chosen so: zeroed configurations, `Some` where `None` would be a
+    /// non-zero niche), so writing it compiles to a memset, not a 325 KB constant in flash
+    /// or a value on the stack; `tests/tests/on_target.rs` pins that. Never ticked:
+    /// [`configure_checked`](Self::configure_checked) sets every field.
+    const PARKED: Self = Self {
+        config: ControllerConfig::ZEROED,
+        generator: RandomWalkDrift::PARKED,
+        density: DensityLearner::PARKED,
+        states: StableStates::new(&LearningConfig::ZEROED),
+        memory: TransitionMemory::PARKED,
+        consolidation: Consolidation::PARKED,
+        workspace: FisherWorkspace::new(),
+        executor: Executor::PARKED,
+        consolidated: false,
+        explored: 0,
+        // `Some`: `None` is a non-zero niche value.
+        output: CommandFrame::safe(0, Some(Fault::NonFinite)),
+        faults: FaultCounters::ZERO,
+        last_seq: None,
+        anchor: (0, 0),
+        off_schedule: None,
+        last_gravity_bits: [0; 3],
+        unchanged: 0,
+        theta: None,
+        ticks: 0,
+        mode: Mode::Explore,
+    };
+
+    /// Puts every member in its initial state for a checked `config`, in place: the large
+    /// members (memory, density, consolidation) are cleared field by field; the Fisher
+    /// workspace is scratch that every computation initialises before reading.
+    fn configure_checked(&mut self, config: ControllerConfig) {
+        self.config = config;
+        // Both checked by `check`, so neither can fail (an error would change nothing).
+        let _ = self.generator.reseed(config.drift, config.seed);
+        let _ = self.consolidation.configure(config.consolidation, config.drift);
+        self.density.reset(config.learning);
+        self.states = StableStates::new(&config.learning);
+        self.memory.reset(&config.learning);
+        self.executor.reset(config.executor);
+        self.consolidated = false;
+        self.explored = 0;
+        self.output = CommandFrame::safe(0, None);
+        self.faults = FaultCounters::ZERO;
+        self.last_seq = None;
+        self.anchor = (0, 0);
+        self.off_schedule = None;
+        self.last_gravity_bits = [u32::MAX; 3];
+        self.unchanged = 0;
+        self.theta = None;
+        self.ticks = 0;
+        self.mode = Mode::Explore;
         log::info!("controller: {} muscles, seed {}, mode explore", M, config.seed);
-        Ok(Self {
-            config,
-            generator,
-            density,
-            states: StableStates::new(&config.learning),
-            memory: TransitionMemory::new(&config.learning),
-            consolidation,
-            workspace: FisherWorkspace::new(),
-            executor: Executor::new(config.executor),
-            consolidated: false,
-            explored: 0,
-            output: CommandFrame::safe(0, None),
-            faults: FaultCounters::default(),
-            last_seq: None,
-            anchor: (0, 0),
-            off_schedule: None,
-            last_gravity_bits: [u32::MAX; 3],
-            unchanged: 0,
-            theta: None,
-            ticks: 0,
-            mode: Mode::Explore,
-        })
     }
 
     /// One 20 ms control step: takes the frame, returns the commands to hold until the next.
@@ -914,6 +944,60 @@ mod tests {
         for k in 0..40 {
             both(&mut a, &mut b, if k < 20 { start } else { target });
         }
+    }
+
+    /// `new_in` on a slot that held a used controller (states learnt, trials stored, half a
+    /// consolidation) gives exactly a fresh `new` controller: every member is reset in place.
+    /// A rejected configuration leaves the slot's controller as it was.
+    #[test]
+    fn reinitialising_in_place_is_a_fresh_controller() {
+        use crate::memory::{Direction, Outcome};
+        let mut slot = Box::new(core::mem::MaybeUninit::<Controller<16>>::uninit());
+        let used = ControllerConfig { seed: 7, ..ControllerConfig::default() };
+        let c = Controller::new_in(&mut slot, used).unwrap();
+        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let gravity = |t: f32| [libm::cosf(t), libm::sinf(t), 0.0];
+        for (i, &t) in thetas.iter().enumerate() {
+            c.tick(&frame(i as u32, gravity(t)));
+        }
+        assert_eq!(c.states().len(), 3);
+        c.request(Request::Consolidate).unwrap();
+        for i in 0..500 {
+            c.tick(&frame(40_000 + i, FACE_UP));
+        }
+        assert_eq!(c.mode(), Mode::Consolidate);
+        let bad = ControllerConfig { consolidation_ops_per_tick: 0, ..ControllerConfig::default() };
+        assert_eq!(
+            Controller::new_in(&mut slot, bad).err(),
+            Some(ConfigError::ConsolidationBudget)
+        );
+
+        let again = Controller::new_in(&mut slot, ControllerConfig::default()).unwrap();
+        let mut fresh = Box::new(controller());
+        let stream = crate::density::tests::correlated_stream(3, 30_000);
+        for (i, &t) in stream.iter().enumerate() {
+            let f = frame(i as u32, gravity(t));
+            let a = again.tick(&f).activation.map(f32::to_bits);
+            let b = fresh.tick(&f).activation.map(f32::to_bits);
+            assert_eq!(a, b, "tick {i}");
+        }
+        assert_eq!(again.density().histogram(), fresh.density().histogram());
+        assert_eq!(again.states().states(), fresh.states().states());
+        assert_eq!(again.memory().counters(), fresh.memory().counters());
+        // The second stream learnt something, so the comparison covers states and trials.
+        assert!(fresh.states().len() >= 2, "{:?}", fresh.states().states());
+        let stored: usize = (0..fresh.states().len() as u8)
+            .flat_map(|from| [(from, Direction::Next), (from, Direction::Prev)])
+            .map(|(from, d)| {
+                let (s, f) = (Outcome::Success, Outcome::Failure);
+                let same = again.memory().trials(from, d, s) == fresh.memory().trials(from, d, s)
+                    && again.memory().trials(from, d, f) == fresh.memory().trials(from, d, f);
+                assert!(same, "stored trials of {from} {d:?} differ");
+                fresh.memory().trials(from, d, s).len() + fresh.memory().trials(from, d, f).len()
+            })
+            .sum();
+        assert!(stored > 0);
+        assert_eq!(again.mode(), Mode::Explore);
     }
 
     #[test]

@@ -411,19 +411,38 @@ pub struct LearningConfig {
     pub region_move_tolerance_rad: f32,
 }
 
+impl LearningConfig {
+    /// Every field 0: not a valid configuration, only the placeholder of a parked
+    /// controller (all of whose bytes are 0, so that a `static` holding one is in `.bss`).
+    pub const ZEROED: Self = Self {
+        evals_per_tick: 0,
+        min_samples: 0,
+        em_max_passes: 0,
+        em_tolerance_nats: 0.0,
+        default_tau_ticks: 0.0,
+        max_tau_ticks: 0.0,
+        entry_dwell_ticks: 0,
+        label_tolerance_rad: 0.0,
+        region_move_tolerance_rad: 0.0,
+    };
+
+    /// The documented defaults of every field, as a constant (what [`Default`] gives).
+    pub const DEFAULT: Self = Self {
+        evals_per_tick: 12,
+        min_samples: 1000,
+        em_max_passes: 150,
+        em_tolerance_nats: 2.0e-6,
+        default_tau_ticks: 50.0,
+        max_tau_ticks: TRIAL_LEN as f32,
+        entry_dwell_ticks: 5,
+        label_tolerance_rad: 20.0 * PI / 180.0,
+        region_move_tolerance_rad: 2.0 * PI / 180.0,
+    };
+}
+
 impl Default for LearningConfig {
     fn default() -> Self {
-        Self {
-            evals_per_tick: 12,
-            min_samples: 1000,
-            em_max_passes: 150,
-            em_tolerance_nats: 2.0e-6,
-            default_tau_ticks: 50.0,
-            max_tau_ticks: TRIAL_LEN as f32,
-            entry_dwell_ticks: 5,
-            label_tolerance_rad: 20.0 * PI / 180.0,
-            region_move_tolerance_rad: 2.0 * PI / 180.0,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -527,6 +546,10 @@ impl FitSummary {
         mdl: f32::INFINITY,
         passes: 0,
     };
+
+    /// All bytes 0 ([`DensityLearner::PARKED`]); [`NONE`](Self::NONE) after a reset.
+    const PARKED: Self =
+        Self { k: 0, mixture: None, mean_log_likelihood: 0.0, mdl: 0.0, passes: 0 };
 }
 
 /// Running sums of the circular moments and of the batch means of (cos theta, sin theta).
@@ -546,6 +569,19 @@ struct Moments {
 }
 
 impl Moments {
+    const ZERO: Self = Self {
+        cos: 0.0,
+        sin: 0.0,
+        batch_cos: 0.0,
+        batch_sin: 0.0,
+        batch_len: 0,
+        batches: 0,
+        bm_cos: 0.0,
+        bm_sin: 0.0,
+        bm_cos2: 0.0,
+        bm_sin2: 0.0,
+    };
+
     fn add(&mut self, theta: f32) {
         let (sin, cos) = sincos_f32(theta);
         self.batch_cos += cos;
@@ -638,28 +674,38 @@ struct Pass {
 }
 
 impl Pass {
+    /// A placeholder for [`DensityLearner::PARKED`]; replaced by [`Pass::new`] on reset.
+    const PARKED: Self = Self {
+        k: 0,
+        passes: 0,
+        cursor: 0,
+        comps: [Component { weight: 0.0, mean_rad: 0.0, sigma_rad: 0.0 }; MAX_COMPONENTS],
+        inv_two_var: [0.0; MAX_COMPONENTS],
+        norm: [0.0; MAX_COMPONENTS],
+        wide: [false; MAX_COMPONENTS],
+        acc_n: [0.0; MAX_COMPONENTS],
+        acc_d: [0.0; MAX_COMPONENTS],
+        acc_d2: [0.0; MAX_COMPONENTS],
+        ll: 0.0,
+        ll_carry: 0.0,
+        count: 0.0,
+        prev_mean_ll: 0.0,
+        expected_scale: 0.0,
+        block_resid: 0.0,
+        block: 0,
+        best_block_resid: 0.0,
+        best_block: 0,
+        split_block: 0,
+    };
+
     fn new(k: usize, comps: [Component; MAX_COMPONENTS], n: u32) -> Self {
         let mut p = Self {
             k,
-            passes: 0,
-            cursor: 0,
             comps,
-            inv_two_var: [0.0; MAX_COMPONENTS],
-            norm: [0.0; MAX_COMPONENTS],
-            wide: [false; MAX_COMPONENTS],
-            acc_n: [0.0; MAX_COMPONENTS],
-            acc_d: [0.0; MAX_COMPONENTS],
-            acc_d2: [0.0; MAX_COMPONENTS],
-            ll: 0.0,
-            ll_carry: 0.0,
-            count: 0.0,
             prev_mean_ll: f32::NEG_INFINITY,
-            expected_scale: 0.0,
-            block_resid: 0.0,
             block: usize::MAX,
             best_block_resid: f32::NEG_INFINITY,
-            best_block: 0,
-            split_block: 0,
+            ..Self::PARKED
         };
         p.begin(n);
         p
@@ -829,24 +875,51 @@ impl DensityLearner {
 
     /// [`new`](Self::new) for a configuration the caller has validated.
     pub(crate) fn with_checked_config(config: LearningConfig) -> Self {
-        Self {
-            config,
-            hist: [0; HIST_BINS],
-            coarse: [0; EM_BINS],
-            occupied: [0; EM_WORDS],
-            n: 0,
-            moments: Moments::default(),
-            phase: Phase::Waiting,
-            pass: Pass::new(1, [Component::ZERO; MAX_COMPONENTS], 0),
-            n_eff: 0.0,
-            rises: 0,
-            fits: [FitSummary::NONE; MAX_COMPONENTS],
-            best: None,
-            published: None,
-            published_fits: [FitSummary::NONE; MAX_COMPONENTS],
-            published_n_eff: 0.0,
-            cycles: 0,
-        }
+        let mut d = Self::PARKED;
+        d.reset(config);
+        d
+    }
+
+    /// A placeholder for const construction of a `static` controller (no stack): every field
+    /// is overwritten by [`reset`](Self::reset) before use.
+    pub(crate) const PARKED: Self = Self {
+        config: LearningConfig::ZEROED,
+        hist: [0; HIST_BINS],
+        coarse: [0; EM_BINS],
+        occupied: [0; EM_WORDS],
+        n: 0,
+        moments: Moments::ZERO,
+        phase: Phase::Waiting,
+        pass: Pass::PARKED,
+        n_eff: 0.0,
+        rises: 0,
+        fits: [FitSummary::PARKED; MAX_COMPONENTS],
+        best: None,
+        published: None,
+        published_fits: [FitSummary::PARKED; MAX_COMPONENTS],
+        published_n_eff: 0.0,
+        cycles: 0,
+    };
+
+    /// Empties the learner in place (the histograms are cleared element by element, so no
+    /// 15 KB temporary is built on the stack) and takes the validated `config`.
+    pub(crate) fn reset(&mut self, config: LearningConfig) {
+        self.config = config;
+        self.hist.fill(0);
+        self.coarse.fill(0);
+        self.occupied.fill(0);
+        self.n = 0;
+        self.moments = Moments::ZERO;
+        self.phase = Phase::Waiting;
+        self.pass = Pass::new(1, [Component::ZERO; MAX_COMPONENTS], 0);
+        self.n_eff = 0.0;
+        self.rises = 0;
+        self.fits = [FitSummary::NONE; MAX_COMPONENTS];
+        self.best = None;
+        self.published = None;
+        self.published_fits = [FitSummary::NONE; MAX_COMPONENTS];
+        self.published_n_eff = 0.0;
+        self.cycles = 0;
     }
 
     /// The parameters it was built with.
@@ -861,7 +934,9 @@ impl DensityLearner {
             return;
         }
         let theta = crate::sense::wrap_angle(theta);
-        let bin = ((theta / BIN_WIDTH_RAD) as usize).min(HIST_BINS - 1);
+        // theta / width is in [0, 3600]: through u32 the same bin as through usize, in one
+        // conversion on x86_64 (f32 to usize there is two, and a select).
+        let bin = ((theta / BIN_WIDTH_RAD) as u32 as usize).min(HIST_BINS - 1);
         if let Some(h) = self.hist.get_mut(bin) {
             *h = h.saturating_add(1);
         }

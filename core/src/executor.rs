@@ -41,14 +41,28 @@ pub struct ExecutorConfig {
     pub step_timeout_ticks: u32,
 }
 
+impl ExecutorConfig {
+    /// Every field 0: not a valid configuration, only the placeholder of a parked
+    /// controller (all of whose bytes are 0, so that a `static` holding one is in `.bss`).
+    pub const ZEROED: Self = Self {
+        start_dwell_ticks: 0,
+        target_dwell_ticks: 0,
+        start_timeout_ticks: 0,
+        step_timeout_ticks: 0,
+    };
+
+    /// The documented defaults of every field, as a constant (what [`Default`] gives).
+    pub const DEFAULT: Self = Self {
+        start_dwell_ticks: 5,
+        target_dwell_ticks: 5,
+        start_timeout_ticks: 500,
+        step_timeout_ticks: 250,
+    };
+}
+
 impl Default for ExecutorConfig {
     fn default() -> Self {
-        Self {
-            start_dwell_ticks: 5,
-            target_dwell_ticks: 5,
-            start_timeout_ticks: 500,
-            step_timeout_ticks: 250,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -172,6 +186,17 @@ const NOT_RUN: StepReport = StepReport {
 };
 
 impl<const M: usize> Executor<M> {
+    /// All bytes 0 (placeholder of a parked controller); [`reset`](Self::reset) before use.
+    pub(crate) const PARKED: Self = Self {
+        config: ExecutorConfig::ZEROED,
+        steps: [Primitive::EMPTY; MAX_CHAIN_STEPS],
+        reports: [StepReport { outcome: StepOutcome::Reached, ..NOT_RUN }; MAX_CHAIN_STEPS],
+        len: 0,
+        phase: ExecPhase::Idle,
+        player: None,
+        dwell: 0,
+    };
+
     /// An idle executor.
     pub const fn new(config: ExecutorConfig) -> Self {
         Self {
@@ -183,6 +208,17 @@ impl<const M: usize> Executor<M> {
             player: None,
             dwell: 0,
         }
+    }
+
+    /// Back to idle with `config`, in place (the stored chain is not cleared: it is never
+    /// read before a [`start`](Self::start) writes it).
+    pub fn reset(&mut self, config: ExecutorConfig) {
+        self.config = config;
+        self.reports = [NOT_RUN; MAX_CHAIN_STEPS];
+        self.len = 0;
+        self.phase = ExecPhase::Idle;
+        self.player = None;
+        self.dwell = 0;
     }
 
     /// Starts a chain of these primitives (copied), abandoning any chain in progress.

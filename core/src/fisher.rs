@@ -50,26 +50,32 @@
 //!    |z_i - zbar_f| (ties: the first stored).
 //!
 //! ## Work and memory
-//! [`FisherWeightMap::work`] does whole units until its budget of *ops* is spent; one op is
-//! about one f32 multiply-add with its loads, and a normal draw of the generator counts
-//! [`DRAW_OPS`]; loops of bounds-checked element accesses are charged more (calibrated under
-//! QEMU: 59,000 Cortex-M4F instructions per 20,000-op call on average, 170,000 at most).
-//! Every unit is O(M) or O(T): a generator step (with the dot product of x = H' w in the
-//! second pass), a row of a Cholesky factor, an outer-product row, or a chunk of
-//! [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the EISPACK loops are split so that
-//! no unit is O(T^2)). [`max_unit_ops`] bounds a unit (1,906 ops at M = 146: a generator
-//! step), so a call costs at most `budget + max_unit_ops::<M>()` ops plus N for the input check. The total
-//! at M = 146 and 16 + 16 trials is 110 M ops (369 M M4F instructions), mostly the S_W
-//! accumulation (N T M (M + 1) / 2 multiply-adds) and the two regenerations (2 N T M
-//! draws); see BENCHMARKS.md.
+//! [`FisherWeightMap::work`] does whole units until its budget of *ops* is spent. An op stands
+//! for at most 5 Cortex-M4F instructions: each unit is charged an upper bound of the
+//! instructions it executes, measured per phase and size under QEMU (the charge functions in
+//! this file; in these loops one f32 multiply-add with its loads takes 4.3 to 5.3
+//! instructions, and a normal draw at most [`DRAW_OPS`] ops), so that the ops of a call bound
+//! its instructions. Every unit is O(M) or O(T): a generator step (with the dot product of
+//! x = H' w in the second pass), an element of a Cholesky factor, a substitution or
+//! outer-product row, a chunk of [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the
+//! EISPACK loops are split so that no unit is O(T^2)), or the switch of the shared scratch
+//! between the generators and G. After its first unit a call runs a unit only if its charge
+//! fits in what is left of the budget, so a call costs at most its budget, or N for the input
+//! check plus one unit ([`max_unit_ops`], 1,930 ops at M = 146: a generator step with the dot
+//! of x = H' w) if that is more (the first call also pays for the set-up done by
+//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is 80 M ops (346 M
+//! Cortex-M4F instructions, 4.3 per op), mostly the S_W accumulation (N T M (M + 1) / 2
+//! multiply-adds) and the two regenerations (2 N T M draws); see BENCHMARKS.md.
 //!
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
 //! time. Buffers that are never live at once share storage: a packed buffer of
 //! [`PACKED_FLOATS`] holds the lower triangle of S_W and then L (M (M + 1) / 2 floats, 43 KB
 //! at M = 146), and in the discriminant stage, when L is dead, the lower triangle of S_x and
-//! x = H' w; D and B (T x M, 59 KB); one scratch holds the lock-step generators (620 B per
-//! trial, first and second pass) or G and its eigenvectors (T x T, 41 KB, between the passes).
+//! x = H' w; D and B (T x M, 59 KB); one scratch holds the lock-step generators (first and
+//! second pass) or G and its eigenvectors (T x T, 41 KB, between the passes): only the first
+//! rows of G share their storage with the generators, so that the switch clears 20 KB and
+//! not the whole of G (every element of G is written before it is read).
 //! `size_of::<FisherWorkspace<146>>()` = 147,176 bytes (pinned by a test; it was 222,408 with
 //! every buffer apart). M is at most [`FISHER_MAX_MUSCLES`].
 //!
@@ -83,9 +89,10 @@ use crate::primitive::MuscleMask;
 
 const T: usize = TRIAL_LEN;
 
-/// Ops charged for one normal draw of the generator (one muscle of one generator step),
-/// relative to one f32 multiply-add: the f32 ziggurat takes about 47 Cortex-M4F instructions
-/// per draw (6,950 per 146-muscle step, DESIGN.md), a multiply-add with its loads about 4.
+/// Ops charged for one normal draw of the generator (one muscle of one generator step): at
+/// most 60 Cortex-M4F instructions (an op is at most 5, module docs). The f32 ziggurat takes
+/// about 46 per draw; a 146-muscle step measured 6,700 to 8,330 instructions (10,000 steps
+/// under QEMU, the tails' `slow_path` and `expf` included).
 pub const DRAW_OPS: u32 = 12;
 
 /// A muscle (or a discriminant component) whose within-class variance is at most this
@@ -103,11 +110,9 @@ pub const MAX_SHRINKAGE: f32 = 1e3;
 /// are needed). Exceeding it is [`FisherError::NoConvergence`].
 pub const QL_MAX_ITERATIONS: u32 = 30;
 
-/// Columns per unit in the split tred2 loops (each column up to 8 T ops), and twice the
-/// Givens rotations per unit of a QL iteration (each 16 T ops): about 1,630 ops per unit (2:
-/// one rotation or two columns per unit, so that no unit exceeds a generator step; it was 4).
-/// (The element accesses of these loops are bounds-checked `get`s, so they are charged about
-/// four times their multiply-adds; calibrated against Cortex-M4F instruction counts.)
+/// Columns per unit in the split tred2 loops, and twice the Givens rotations per unit of a QL
+/// iteration (2: one rotation or two columns per unit, so that no unit exceeds a generator
+/// step; a unit of the accumulation, the largest, is at most 4,300 Cortex-M4F instructions).
 pub const EIG_CHUNK: usize = 2;
 
 /// Regularisation of the Fisher weight map and of the discriminant (module docs).
@@ -124,11 +129,14 @@ pub struct FisherConfig {
 
 impl Default for FisherConfig {
     fn default() -> Self {
-        Self { shrinkage: 0.1, discriminant_shrinkage: 0.5 }
+        Self::DEFAULT
     }
 }
 
 impl FisherConfig {
+    /// The documented defaults (gamma 0.1, beta 0.5), as a constant (what [`Default`] gives).
+    pub const DEFAULT: Self = Self { shrinkage: 0.1, discriminant_shrinkage: 0.5 };
+
     /// Checks both shrinkages are finite and in range.
     pub fn validate(&self) -> Result<(), FisherError> {
         let ok = |v: f32| v.is_finite() && (MIN_SHRINKAGE..=MAX_SHRINKAGE).contains(&v);
@@ -195,7 +203,9 @@ impl core::error::Error for FisherError {}
 /// What a bounded call did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Progress {
-    /// Ops spent in this call (at most the budget plus one unit).
+    /// Ops charged to this call: N for the input check plus its units' charges, or its whole
+    /// budget if it stopped before a unit that did not fit (at most the larger of the budget
+    /// and N plus one unit, [`max_unit_ops`]).
     pub spent_ops: u32,
     /// Whether the computation is complete.
     pub done: bool,
@@ -271,13 +281,82 @@ const fn tri(i: usize) -> usize {
     i * (i + 1) / 2
 }
 
-/// The lock-step generators (first and second pass) and G = B'B with its eigenvectors (between
-/// the passes) are never live at once: they share this storage.
+/// Rows of G that share their storage with the lock-step generators (the first rows, as many
+/// as the generators of [`FISHER_MAX_MUSCLES`] muscles fill: 50 of 101). Only these are
+/// cleared when G takes the storage over (clearing all of G, 41 KB, was one unit of 15,600
+/// Cortex-M4F instructions; 20 KB take 7,600); every element of G is written before it is
+/// read.
+const GRAM_SHARED_ROWS: usize = {
+    let gens =
+        core::mem::size_of::<[Option<RandomWalkDrift<FISHER_MAX_MUSCLES>>; FISHER_MAX_TRIALS]>();
+    let rows = gens.div_ceil(core::mem::size_of::<[f32; T]>());
+    assert!(rows <= T);
+    rows
+};
+
+/// The lock-step generators (first and second pass) and the first rows of G = B'B with its
+/// eigenvectors (between the passes) are never live at once: they share this storage.
 #[derive(Clone, Debug)]
 #[allow(clippy::large_enum_variant)]
-enum Scratch<const M: usize> {
+enum Shared<const M: usize> {
     Gens([Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS]),
-    Gram([[f32; T]; T]),
+    Rows([[f32; T]; GRAM_SHARED_ROWS]),
+}
+
+/// The generators, or G: its first [`GRAM_SHARED_ROWS`] rows in `shared`, the others in
+/// `rest`.
+#[derive(Clone, Debug)]
+struct Scratch<const M: usize> {
+    shared: Shared<M>,
+    rest: [[f32; T]; T - GRAM_SHARED_ROWS],
+}
+
+/// G (T x T, then its eigenvectors), row by row over its two parts.
+struct Gram<'a> {
+    head: &'a mut [[f32; T]; GRAM_SHARED_ROWS],
+    rest: &'a mut [[f32; T]; T - GRAM_SHARED_ROWS],
+}
+
+impl Gram<'_> {
+    fn row(&self, k: usize) -> Option<&[f32; T]> {
+        match k.checked_sub(GRAM_SHARED_ROWS) {
+            None => self.head.get(k),
+            Some(r) => self.rest.get(r),
+        }
+    }
+
+    fn row_mut(&mut self, k: usize) -> Option<&mut [f32; T]> {
+        match k.checked_sub(GRAM_SHARED_ROWS) {
+            None => self.head.get_mut(k),
+            Some(r) => self.rest.get_mut(r),
+        }
+    }
+
+    /// Element (i, j), 0 outside.
+    fn at(&self, i: usize, j: usize) -> f32 {
+        self.row(i).map_or(0.0, |r| vget(r, j))
+    }
+
+    fn set(&mut self, i: usize, j: usize, v: f32) {
+        if let Some(r) = self.row_mut(i) {
+            vset(r, j, v);
+        }
+    }
+
+    /// `f(k, row k)` for k in `a..b`, in increasing k (one loop per part).
+    fn for_rows(&mut self, a: usize, b: usize, mut f: impl FnMut(usize, &mut [f32; T])) {
+        let h = GRAM_SHARED_ROWS;
+        if let Some(rows) = self.head.get_mut(a.min(h)..b.min(h)) {
+            for (k, row) in (a.min(h)..).zip(rows.iter_mut()) {
+                f(k, row);
+            }
+        }
+        if let Some(rows) = self.rest.get_mut(a.max(h) - h..b.max(h) - h) {
+            for (k, row) in (a.max(h)..).zip(rows.iter_mut()) {
+                f(k, row);
+            }
+        }
+    }
 }
 
 /// The large buffers of a Fisher computation (module docs: about 147 KB at M = 146). Keep it
@@ -288,7 +367,7 @@ pub struct FisherWorkspace<const M: usize> {
     packed: [f32; PACKED_FLOATS],
     /// Column t of D, then of B.
     d: [[f32; M]; T],
-    /// The generators, or G (full), then its eigenvectors (columns).
+    /// The generators, or G, then its eigenvectors (columns).
     scratch: Scratch<M>,
     mean_s: [f32; M],
     mean_f: [f32; M],
@@ -310,7 +389,10 @@ impl<const M: usize> FisherWorkspace<M> {
         Self {
             packed: [0.0; PACKED_FLOATS],
             d: [[0.0; M]; T],
-            scratch: Scratch::Gens([const { None }; FISHER_MAX_TRIALS]),
+            scratch: Scratch {
+                shared: Shared::Gens([const { None }; FISHER_MAX_TRIALS]),
+                rest: [[0.0; T]; T - GRAM_SHARED_ROWS],
+            },
             mean_s: [0.0; M],
             mean_f: [0.0; M],
             cen: [0.0; M],
@@ -335,47 +417,263 @@ impl<const M: usize> Default for FisherWorkspace<M> {
         Self::new()
     }
 }
-/// The generators (switching the scratch to them, all `None`, if it held G).
+/// The generators (switching the shared storage to them, all `None`, if it held G's rows).
 fn gens_of<const M: usize>(
     scratch: &mut Scratch<M>,
 ) -> &mut [Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS] {
     loop {
-        match scratch {
-            Scratch::Gens(g) => return g,
-            Scratch::Gram(_) => *scratch = Scratch::Gens([const { None }; FISHER_MAX_TRIALS]),
+        match scratch.shared {
+            Shared::Gens(ref mut g) => return g,
+            Shared::Rows(_) => scratch.shared = Shared::Gens([const { None }; FISHER_MAX_TRIALS]),
         }
     }
 }
 
-/// G (switching the scratch to it, zeroed, if it held the generators).
-fn gram_of<const M: usize>(scratch: &mut Scratch<M>) -> &mut [[f32; T]; T] {
+/// G (switching the shared storage to its rows, zeroed, if it held the generators).
+fn gram_of<const M: usize>(scratch: &mut Scratch<M>) -> Gram<'_> {
     loop {
-        match scratch {
-            Scratch::Gram(g) => return g,
-            Scratch::Gens(_) => *scratch = Scratch::Gram([[0.0; T]; T]),
+        match scratch.shared {
+            Shared::Rows(ref mut head) => return Gram { head, rest: &mut scratch.rest },
+            Shared::Gens(_) => scratch.shared = Shared::Rows([[0.0; T]; GRAM_SHARED_ROWS]),
         }
     }
 }
 
-/// The largest ops one unit of work can cost (so a call costs at most budget + this).
+/// Cortex-M4F instructions that one op stands for, at most: each unit is charged an upper
+/// bound of the instructions it executes (measured under QEMU, per phase and size: the
+/// functions below, used by `FisherWeightMap::unit_ops`) divided by this, rounded up. One f32
+/// multiply-add with its loads and loop overhead takes 4.3 to 5.3 of them in these loops.
+const INSNS_PER_OP: u32 = 5;
+
+/// Ops of `insns` Cortex-M4F instructions, rounded up.
+const fn ops(insns: usize) -> u32 {
+    (insns as u32).div_ceil(INSNS_PER_OP)
+}
+
+/// Rotations per unit of a QL iteration.
+const QL_ROTATIONS: usize = if EIG_CHUNK / 2 > 0 { EIG_CHUNK / 2 } else { 1 };
+
+// The charges of the units, in Cortex-M4F instructions of one iteration of the loop of
+// `work` (the charge itself, the dispatch, the unit), as `ops(..)`. Each is an upper envelope
+// (plus 3 to 10 %) of the instruction counts measured per unit under QEMU, in the firmware
+// image running the on-target scenario (three maps of 10 trials at M = 146) and in one
+// running synthetic maps of 3, 12, 16 and 32 trials, with the unit's size (its row, column
+// chunk, block or trial count) as the variable.
+
+/// [`FisherWeightMap::begin`]: the checks and the map's construction (1,990 instructions at
+/// M = 146 and 10 trials), charged to the first call of [`FisherWeightMap::work`].
+const fn begin_ops(m: usize, n: usize) -> u32 {
+    ops(1000 + 7 * m + 10 * n)
+}
+
+/// One generator step of the lock-step regeneration: M normal draws of at most 5 DRAW_OPS
+/// instructions each (the ziggurat's tails included; 8,331 measured at most, 6,700 typical).
+const fn step_ops(m: usize) -> u32 {
+    ops(160) + m as u32 * DRAW_OPS
+}
+
+/// A generator restored from its trial's snapshot (1,985 instructions in the firmware image;
+/// 6,560 in the measuring image of the synthetic maps, which inlined it differently).
+const fn restore_ops(m: usize) -> u32 {
+    ops(200 + 45 * m)
+}
+
+/// The shared storage switched from G's rows to the generators, all `None` (7,500).
+const fn gens_switch_ops(m: usize) -> u32 {
+    ops(150 + 55 * m)
+}
+
+/// The shared storage switched from the generators to G's rows, cleared (7,600).
+const fn rows_switch_ops() -> u32 {
+    ops(300 + 8 * GRAM_SHARED_ROWS * T / 5)
+}
+
+/// Row i (i + 1 floats) of a packed triangle cleared, or (`i` = M..) a column of D.
+const fn clear_ops(m: usize, i: usize) -> u32 {
+    ops(130 + 2 * if i < m { i + 1 } else { m })
+}
+
+/// The class means of one muscle over n trials (strided reads of the generators), or
+/// (`x`) of one column of x = H' w.
+const fn means_ops(n: usize, x: bool) -> u32 {
+    ops(150 + if x { 33 } else { 24 } * n)
+}
+
+/// Row i of a centred outer product (i + 1 multiply-adds); row 0 centres the column first.
+const fn outer_ops(m: usize, i: usize) -> u32 {
+    ops(if i == 0 { 330 + 6 * m } else { 160 + 5 * i + i / 2 })
+}
+
+/// Element (i, j <= i) of a packed Cholesky (j multiply-adds, or i for the diagonal, with a
+/// square root); `copy`: the last one of the discriminant's, which also copies T floats.
+const fn chol_ops(i: usize, j: usize, copy: bool) -> u32 {
+    let e = if i == j { 215 + 3 * i } else { 195 + 4 * j + j / 2 };
+    ops(e + if copy { 5 * T } else { 0 })
+}
+
+/// Row i of a forward substitution (i multiply-adds).
+const fn forward_ops(i: usize) -> u32 {
+    ops(160 + 4 * i + i / 2)
+}
+
+/// The row with k later rows of a back substitution (k packed-triangle accesses, 28
+/// instructions each); `last`: the map's weights are taken from the solution too.
+const fn back_ops(m: usize, k: usize, last: bool) -> u32 {
+    ops(170 + 29 * k + if last { 18 * m } else { 0 })
+}
+
+/// Row i of S_W's scaling and loading (i + 1 elements, two mask tests each), or (`x`) of
+/// S_x's.
+const fn scale_ops(i: usize, x: bool) -> u32 {
+    ops(145 + if x { 18 } else { 25 } * i)
+}
+
+/// One element of G (a dot of M); `last`: the trace and the copy of the last row follow.
+const fn gram_ops(m: usize, last: bool) -> u32 {
+    ops(180 + 5 * m + if last { 8 * T } else { 0 })
+}
+
+/// tred2's head at step i (the scale, or the zero step with its 3 i accesses of G).
+const fn tred_head_ops(i: usize) -> u32 {
+    ops(250 + 25 * i)
+}
+
+/// tred2's normalisation at step i (O(i)).
+const fn tred_norm_ops(i: usize) -> u32 {
+    ops(170 + 12 * i)
+}
+
+/// A chunk of tred2's similarity transformation at step i from column j (up to i - j rows
+/// per column), or of its rank-2 update (`update`).
+const fn tred_chunk_ops(i: usize, j: usize, update: bool) -> u32 {
+    let k = i.saturating_sub(j);
+    let cols = if k < EIG_CHUNK { k } else { EIG_CHUNK };
+    ops(200 + cols * (50 + if update { 15 } else { 14 } * k))
+}
+
+/// The head (i + 1 divisions) or the tail (i + 1 stores) of tred2's accumulation at step i.
+const fn accum_head_ops(i: usize) -> u32 {
+    ops(150 + 8 * (i + 1))
+}
+
+/// A chunk of tred2's accumulation at step i from column j (two passes over i + 1 rows per
+/// column).
+const fn accum_chunk_ops(i: usize, j: usize) -> u32 {
+    let k = (i + 1).saturating_sub(j);
+    let cols = if k < EIG_CHUNK { k } else { EIG_CHUNK };
+    ops(200 + cols * (40 + 20 * (i + 1)))
+}
+
+/// The search for the end m of the next QL block from l (up to T - l tests), with the
+/// eigenvalue's recording (and the search for the largest at the last one).
+const fn ql_find_ops(l: usize) -> u32 {
+    ops(150 + 9 * (T - l) + if l + 1 >= T { 10 * T } else { 0 })
+}
+
+/// The implicit shift of a QL iteration (a `hypotf`, T - l - 2 subtractions).
+const fn ql_shift_ops(l: usize) -> u32 {
+    ops(650 + 8 * (T - l))
+}
+
+/// A unit of QL rotations (each rotates two columns of the T x T eigenvectors, with a
+/// `hypotf`), the iteration's end and, at the last eigenvalue, the search for the largest.
+const fn ql_rot_ops(l: usize) -> u32 {
+    ops(300 + QL_ROTATIONS * (520 + 10 * T) + if l + 1 >= T { 10 * T } else { 0 })
+}
+
+/// The charge of the units whose size depends only on M and the trial count n.
+const fn fixed_ops(phase: Phase, m: usize, n: usize) -> u32 {
+    match phase {
+        Phase::Fetch => step_ops(m),
+        // With the dot of x = H' w.
+        Phase::XFetch => step_ops(m) + ops(5 * m),
+        Phase::Means => means_ops(n, false),
+        Phase::XMeans => means_ops(n, true),
+        Phase::Trace => ops(150 + 11 * m),
+        Phase::Active => ops(150 + 23 * m),
+        Phase::ZeroD => ops(150 + 10 * m),
+        Phase::TredFinish | Phase::QlStart => ops(150 + 5 * T),
+        Phase::Project => ops(150 + 14 * T),
+        Phase::Normalize => ops(300 + 6 * T + 6 * m),
+        Phase::XScatter => ops(150 + 44 * n),
+        Phase::XActive => ops(200 + 36 * T),
+        Phase::XNormalize => ops(200 + 10 * T),
+        Phase::Scores => ops(150 + 5 * T),
+        // The means and the choice, then the generators freed.
+        Phase::Select => ops(240 + 9 * n),
+        _ => 1,
+    }
+}
+
+/// The phases charged by [`fixed_ops`].
+const FIXED_PHASES: [Phase; 15] = [
+    Phase::Fetch,
+    Phase::XFetch,
+    Phase::Means,
+    Phase::XMeans,
+    Phase::Trace,
+    Phase::Active,
+    Phase::ZeroD,
+    Phase::TredFinish,
+    Phase::Project,
+    Phase::Normalize,
+    Phase::XScatter,
+    Phase::XActive,
+    Phase::XNormalize,
+    Phase::Scores,
+    Phase::Select,
+];
+
+/// The largest ops one unit of work can cost: the largest charge of any unit of a map of up
+/// to [`FISHER_MAX_TRIALS`] trials (so a call of [`FisherWeightMap::work`] costs at most the
+/// larger of its budget and N plus this, and the set-up on the first call).
 pub const fn max_unit_ops<const M: usize>() -> u32 {
-    // A chunk of the tred2 loops or of QL rotations; a generator step with the dot of x = H'w;
-    // a Cholesky element or a substitution row (<= 2 M); the per-vector O(T) steps.
-    let tred = (EIG_CHUNK * (8 * T + 8)) as u32 + 1;
-    let ql = (EIG_CHUNK / 2 * (16 * T + 16)) as u32 + 1;
-    let step = (M as u32) * (DRAW_OPS + 1) + 8;
-    let row = 2 * (M as u32) + 2 * T as u32 + 16;
-    let mut m = tred;
-    if ql > m {
-        m = ql;
+    let sized = [
+        restore_ops(M),
+        gens_switch_ops(M),
+        rows_switch_ops(),
+        clear_ops(M, M),
+        outer_ops(M, 0),
+        outer_ops(M, M - 1),
+        chol_ops(M - 1, M - 1, false),
+        chol_ops(M - 1, M.saturating_sub(2), false),
+        chol_ops(T - 1, T - 1, true),
+        chol_ops(T - 1, T - 2, false),
+        forward_ops(M - 1),
+        forward_ops(T - 1),
+        back_ops(M, M - 1, true),
+        back_ops(M, T - 1, false),
+        scale_ops(M - 1, false),
+        scale_ops(T - 1, true),
+        gram_ops(M, true),
+        tred_head_ops(T - 1),
+        tred_norm_ops(T - 1),
+        tred_chunk_ops(T - 1, 0, false),
+        tred_chunk_ops(T - 1, 0, true),
+        accum_head_ops(T - 2),
+        accum_chunk_ops(T - 2, 0),
+        ql_find_ops(0),
+        ql_find_ops(T - 1),
+        ql_shift_ops(0),
+        ql_rot_ops(T - 1),
+    ];
+    let mut max = 0;
+    let mut k = 0;
+    while k < sized.len() {
+        if sized[k] > max {
+            max = sized[k];
+        }
+        k += 1;
     }
-    if step > m {
-        m = step;
+    let mut k = 0;
+    while k < FIXED_PHASES.len() {
+        let c = fixed_ops(FIXED_PHASES[k], M, FISHER_MAX_TRIALS);
+        if c > max {
+            max = c;
+        }
+        k += 1;
     }
-    if row > m {
-        m = row;
-    }
-    m
+    max
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -482,16 +780,6 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     s
 }
 
-fn at<const N: usize>(m: &[[f32; N]], i: usize, j: usize) -> f32 {
-    m.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0)
-}
-
-fn set<const N: usize>(m: &mut [[f32; N]], i: usize, j: usize, v: f32) {
-    if let Some(x) = m.get_mut(i).and_then(|r| r.get_mut(j)) {
-        *x = v;
-    }
-}
-
 fn vget(v: &[f32], i: usize) -> f32 {
     v.get(i).copied().unwrap_or(0.0)
 }
@@ -518,13 +806,13 @@ fn pget(p: &[f32], base: usize, i: usize, j: usize) -> f32 {
 }
 
 /// One element (i, j <= i) of an in-place Cholesky-Banachiewicz factorisation of the packed
-/// lower triangle at `base` of `a`. Returns the ops spent.
-fn chol_unit(a: &mut [f32], base: usize, i: usize, j: usize) -> Result<u32, FisherError> {
+/// lower triangle at `base` of `a`.
+fn chol_unit(a: &mut [f32], base: usize, i: usize, j: usize) -> Result<(), FisherError> {
     if i == j {
         return chol_diag(a, base, i);
     }
     // Rows j < i lie before row i: split there.
-    let Some((lo, hi)) = a.split_at_mut_checked(base + tri(i)) else { return Ok(1) };
+    let Some((lo, hi)) = a.split_at_mut_checked(base + tri(i)) else { return Ok(()) };
     let ri = hi.get_mut(..i + 1).unwrap_or(&mut []);
     let rj = lo.get(base + tri(j)..base + tri(j) + j + 1).unwrap_or(&[]);
     let pivot = vget(rj, j);
@@ -537,13 +825,13 @@ fn chol_unit(a: &mut [f32], base: usize, i: usize, j: usize) -> Result<u32, Fish
         return Err(FisherError::NonFinite);
     }
     vset(ri, j, v);
-    Ok(j as u32 + 1)
+    Ok(())
 }
 
 /// The diagonal element of row i of the packed Cholesky.
-fn chol_diag(a: &mut [f32], base: usize, i: usize) -> Result<u32, FisherError> {
+fn chol_diag(a: &mut [f32], base: usize, i: usize) -> Result<(), FisherError> {
     let row = prow_mut(a, base, i);
-    let Some((diag, head)) = row.split_last_mut() else { return Ok(1) };
+    let Some((diag, head)) = row.split_last_mut() else { return Ok(()) };
     let s = *diag - dot(head, head);
     if !s.is_finite() {
         return Err(FisherError::NonFinite);
@@ -552,29 +840,27 @@ fn chol_diag(a: &mut [f32], base: usize, i: usize) -> Result<u32, FisherError> {
         return Err(FisherError::NotPositiveDefinite);
     }
     *diag = libm::sqrtf(s);
-    Ok(i as u32 + 1)
+    Ok(())
 }
 
 /// Row i of the forward substitution L b = b (in place, rows < i done), L packed at `base`.
-fn forward_unit(l: &[f32], base: usize, b: &mut [f32], i: usize) -> u32 {
+fn forward_unit(l: &[f32], base: usize, b: &mut [f32], i: usize) {
     let row = prow(l, base, i);
-    let Some((head, tail)) = b.split_at_mut_checked(i) else { return 1 };
+    let Some((head, tail)) = b.split_at_mut_checked(i) else { return };
     if let Some(bi) = tail.first_mut() {
         let s = *bi - dot(row.get(..i).unwrap_or(&[]), head);
         *bi = s / vget(row, i);
     }
-    i as u32 + 1
 }
 
 /// Row i of the back substitution L' w = w (in place, rows > i done) for an n x n L packed
 /// at `base`.
-fn back_unit(l: &[f32], base: usize, n: usize, w: &mut [f32], i: usize) -> u32 {
+fn back_unit(l: &[f32], base: usize, n: usize, w: &mut [f32], i: usize) {
     let mut s = vget(w, i);
     for (k, wk) in w.iter().enumerate().take(n).skip(i + 1) {
         s -= pget(l, base, k, i) * wk;
     }
     vset(w, i, s / pget(l, base, i, i));
-    3 * (n - i) as u32
 }
 
 impl<const M: usize> FisherWeightMap<M> {
@@ -640,8 +926,14 @@ impl<const M: usize> FisherWeightMap<M> {
         (self.phase == Phase::Done).then_some(&self.result)
     }
 
-    /// Does whole units of work until `budget_ops` are spent (at least one unit, at most
-    /// `budget_ops + max_unit_ops::<M>()` plus N for the input check) or the map is complete.
+    /// Does whole units of work until `budget_ops` are spent or the map is complete: N ops for
+    /// the input check (and the set-up of [`begin`](Self::begin) on the first call), then at
+    /// least one unit, and after the first only units whose charge (an upper bound of their
+    /// Cortex-M4F instructions, module docs) fits in what is left. A call that stops before a
+    /// unit that does not fit reports its whole budget as spent (the rest of its slice stays
+    /// idle; the unit starts the next call). So `spent_ops` is at most the larger of
+    /// `budget_ops` and N plus one unit ([`max_unit_ops::<M>()`](max_unit_ops); plus the
+    /// set-up on the first call).
     /// `successes` and `failures` must be the slices given to [`begin`](Self::begin)
     /// (checked: [`FisherError::InputsChanged`]). After an error, every call returns it again.
     pub fn work(
@@ -670,14 +962,24 @@ impl<const M: usize> FisherWeightMap<M> {
         }
         // At least one unit per call, so that any budget makes progress.
         let mut spent = (self.ns + self.nf) as u32;
+        if self.phase == Phase::Clear && self.i == 0 {
+            // The first call also pays for `begin` (which a caller runs in the same slice).
+            spent = spent.saturating_add(begin_ops(M, self.n()));
+        }
+        let mut first = true;
         loop {
-            match self.unit(ws, successes, failures) {
-                Ok(ops) => spent = spent.saturating_add(ops.max(1)),
-                Err(e) => {
-                    self.error = Some(e);
-                    return Err(e);
-                }
+            let ops = self.unit_ops(ws);
+            if !first && spent.saturating_add(ops) > budget_ops {
+                // This unit starts the next call; the rest of the slice stays idle.
+                spent = spent.max(budget_ops);
+                break;
             }
+            if let Err(e) = self.unit(ws, successes, failures) {
+                self.error = Some(e);
+                return Err(e);
+            }
+            spent = spent.saturating_add(ops);
+            first = false;
             if spent >= budget_ops || self.phase == Phase::Done {
                 break;
             }
@@ -689,16 +991,52 @@ impl<const M: usize> FisherWeightMap<M> {
         self.ns + self.nf
     }
 
-    /// One unit of work; returns its ops.
+    /// The charge of the next unit in ops: an upper bound of the Cortex-M4F instructions it
+    /// takes (with its share of the loop of [`work`](Self::work)), known before it runs.
+    fn unit_ops(&self, ws: &FisherWorkspace<M>) -> u32 {
+        let (i, j) = (self.i, self.j);
+        let holds_rows = matches!(ws.scratch.shared, Shared::Rows(_));
+        match self.phase {
+            Phase::Clear => clear_ops(M, i),
+            Phase::InitGens | Phase::XInit if holds_rows => gens_switch_ops(M),
+            Phase::InitGens | Phase::XInit if i == 0 => restore_ops(M),
+            Phase::InitGens | Phase::XInit => step_ops(M),
+            Phase::Outer => outer_ops(M, i),
+            Phase::Scale => scale_ops(i, false),
+            Phase::XScale => scale_ops(i, true),
+            Phase::Chol => chol_ops(i, j, false),
+            Phase::XChol => chol_ops(i, j, i == j && i + 1 >= T),
+            Phase::Forward | Phase::XForward => forward_ops(i),
+            // Row i - 1 (i is decremented first); the last one also sets the weights.
+            Phase::Back => back_ops(M, M.saturating_sub(i), i <= 1),
+            Phase::XBack => back_ops(M, T.saturating_sub(i), false),
+            Phase::Gram if !holds_rows => rows_switch_ops(),
+            Phase::Gram => gram_ops(M, i + 1 >= T && j + 1 >= T),
+            Phase::Tred => match self.sub {
+                0 => tred_head_ops(i),
+                1 => tred_chunk_ops(i, j, false),
+                2 => tred_norm_ops(i),
+                _ => tred_chunk_ops(i, j, true),
+            },
+            Phase::TredAccum if self.sub == 1 => accum_chunk_ops(i, j),
+            Phase::TredAccum => accum_head_ops(i),
+            Phase::QlFind => ql_find_ops(self.ql_l),
+            Phase::QlIter if self.sub == 0 => ql_shift_ops(self.ql_l),
+            Phase::QlIter => ql_rot_ops(self.ql_l),
+            Phase::Done => 1,
+            phase => fixed_ops(phase, M, self.n()),
+        }
+    }
+
+    /// One unit of work (its charge is [`unit_ops`](Self::unit_ops), taken before).
     fn unit(
         &mut self,
         ws: &mut FisherWorkspace<M>,
         successes: &[Trial<M>],
         failures: &[Trial<M>],
-    ) -> Result<u32, FisherError> {
+    ) -> Result<(), FisherError> {
         let n = self.n();
         let ns = self.ns;
-        let m_ops = M as u32;
         match self.phase {
             Phase::Clear => {
                 // Row i of S_W (packed), then column i - M of D.
@@ -713,23 +1051,25 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::InitGens;
                 }
-                Ok(m_ops)
+                Ok(())
+            }
+            Phase::InitGens | Phase::XInit if matches!(ws.scratch.shared, Shared::Rows(_)) => {
+                // A unit of its own: the shared storage goes from G's rows to the generators.
+                gens_of(&mut ws.scratch);
+                Ok(())
             }
             Phase::InitGens | Phase::XInit => {
                 // Trial j: restore (i = 0), then its replay offset steps (i = 1..).
                 let trial = successes.iter().chain(failures).nth(self.j);
-                let Some(trial) = trial else { return Ok(1) };
+                let Some(trial) = trial else { return Ok(()) };
                 let slot = gens_of(&mut ws.scratch).get_mut(self.j);
-                let mut ops = 8;
                 if self.i == 0 {
                     let g = start_generator(trial, self.params).map_err(FisherError::Params)?;
                     if let Some(s) = slot {
                         *s = Some(g);
                     }
-                    ops += 4 * m_ops;
                 } else if let Some(Some(g)) = slot {
                     g.step();
-                    ops += m_ops * DRAW_OPS;
                 }
                 self.i += 1;
                 if self.i > trial.replay_offset as usize {
@@ -745,7 +1085,7 @@ impl<const M: usize> FisherWeightMap<M> {
                         };
                     }
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::Fetch => {
                 if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(self.j) {
@@ -757,7 +1097,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.i = 0;
                     self.phase = Phase::Means;
                 }
-                Ok(m_ops * DRAW_OPS)
+                Ok(())
             }
             Phase::Means => {
                 // Muscle i's class means at column t, and D[t][i].
@@ -786,13 +1126,11 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::Outer;
                 }
-                Ok(2 * n as u32 + 4)
+                Ok(())
             }
             Phase::Outer => {
                 // Row i of trial j's centred outer product at column t.
                 let (i, j) = (self.i, self.j);
-                // Charged twice its multiply-adds plus the unit overhead (M4F-calibrated).
-                let mut ops = 2 * i as u32 + 10;
                 if i == 0 {
                     let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
                     if let Some(Some(g)) = gens_of(&mut ws.scratch).get(j) {
@@ -800,7 +1138,6 @@ impl<const M: usize> FisherWeightMap<M> {
                             *c = h - mu;
                         }
                     }
-                    ops += m_ops;
                 }
                 let ci = vget(&ws.cen, i);
                 for (s, &c) in prow_mut(&mut ws.packed, 0, i).iter_mut().zip(ws.cen.iter()) {
@@ -816,7 +1153,7 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = if self.t >= T { Phase::Trace } else { Phase::Fetch };
                     }
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::Trace => {
                 let mut tr = 0.0f32;
@@ -832,7 +1169,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.trace = tr;
                 self.floor = ACTIVE_VARIANCE_FLOOR * tr / M as f32;
                 self.phase = Phase::Active;
-                Ok(2 * m_ops)
+                Ok(())
             }
             Phase::Active => {
                 let mut active = MuscleMask::EMPTY;
@@ -847,7 +1184,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.result.active = active;
                 self.i = 0;
                 self.phase = Phase::Scale;
-                Ok(4 * m_ops)
+                Ok(())
             }
             Phase::Scale => {
                 // Row i: 1/N, drop inactive, diagonal loading.
@@ -872,7 +1209,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.t = 0;
                     self.phase = Phase::ZeroD;
                 }
-                Ok(5 * i as u32 + 5)
+                Ok(())
             }
             Phase::ZeroD => {
                 let active = self.result.active;
@@ -889,10 +1226,10 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::Chol;
                 }
-                Ok(3 * m_ops)
+                Ok(())
             }
             Phase::Chol => {
-                let ops = chol_unit(&mut ws.packed, 0, self.i, self.j)?;
+                chol_unit(&mut ws.packed, 0, self.i, self.j)?;
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
@@ -903,13 +1240,12 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = Phase::Forward;
                     }
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::Forward => {
-                let ops = match ws.d.get_mut(self.t) {
-                    Some(col) => forward_unit(&ws.packed, 0, col, self.i),
-                    None => 1,
-                };
+                if let Some(col) = ws.d.get_mut(self.t) {
+                    forward_unit(&ws.packed, 0, col, self.i);
+                }
                 self.i += 1;
                 if self.i >= M {
                     self.i = 0;
@@ -920,7 +1256,12 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = Phase::Gram;
                     }
                 }
-                Ok(ops)
+                Ok(())
+            }
+            Phase::Gram if matches!(ws.scratch.shared, Shared::Gens(_)) => {
+                // A unit of its own: the shared storage goes from the generators to G's rows.
+                gram_of(&mut ws.scratch);
+                Ok(())
             }
             Phase::Gram => {
                 // G[i][j] = G[j][i] = b_i . b_j, j <= i.
@@ -932,43 +1273,46 @@ impl<const M: usize> FisherWeightMap<M> {
                 if !v.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
-                let g = gram_of(&mut ws.scratch);
-                set(g, i, j, v);
-                set(g, j, i, v);
+                let mut g = gram_of(&mut ws.scratch);
+                g.set(i, j, v);
+                g.set(j, i, v);
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
                     self.i += 1;
                     if self.i >= T {
                         let mut tr = 0.0f32;
-                        let g = gram_of(&mut ws.scratch);
-                        for (k, row) in g.iter().enumerate() {
-                            tr += vget(row, k);
-                        }
+                        g.for_rows(0, T, |k, row| tr += vget(row, k));
                         if tr.is_nan() || tr <= 0.0 {
                             return Err(FisherError::NoSeparation);
                         }
                         // tred2 starts with d = the last row.
-                        if let Some(last) = g.last() {
+                        if let Some(last) = g.row(T - 1) {
                             ws.ed = *last;
                         }
                         self.i = T - 1;
                         self.phase = Phase::Tred;
                     }
                 }
-                Ok(m_ops)
+                Ok(())
             }
-            Phase::Tred => self.tred_unit(ws),
-            Phase::TredAccum => self.accum_unit(ws),
+            Phase::Tred => {
+                self.tred_unit(ws);
+                Ok(())
+            }
+            Phase::TredAccum => {
+                self.accum_unit(ws);
+                Ok(())
+            }
             Phase::TredFinish => {
-                if let Some(last) = gram_of(&mut ws.scratch).last_mut() {
+                if let Some(last) = gram_of(&mut ws.scratch).row_mut(T - 1) {
                     ws.ed = *last;
                     *last = [0.0; T];
                     vset(last, T - 1, 1.0);
                 }
                 vset(&mut ws.ee, 0, 0.0);
                 self.phase = Phase::QlStart;
-                Ok(T as u32)
+                Ok(())
             }
             Phase::QlStart => {
                 for k in 1..T {
@@ -980,7 +1324,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.ql_tst1 = 0.0;
                 self.ql_l = 0;
                 self.phase = Phase::QlFind;
-                Ok(T as u32)
+                Ok(())
             }
             Phase::QlFind => {
                 let l = self.ql_l;
@@ -995,7 +1339,6 @@ impl<const M: usize> FisherWeightMap<M> {
                     }
                     m += 1;
                 }
-                let ops = (m - l + 1) as u32;
                 if m > l && m < T {
                     self.ql_m = m;
                     self.ql_iter = 0;
@@ -1004,7 +1347,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 } else {
                     self.ql_finish_eigenvalue(ws);
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::QlIter => self.ql_unit(ws),
             Phase::Project => {
@@ -1012,16 +1355,19 @@ impl<const M: usize> FisherWeightMap<M> {
                 let i = self.i;
                 let mut s = 0.0f32;
                 let top = self.top;
-                for (col, row) in ws.d.iter().zip(gram_of(&mut ws.scratch).iter()) {
-                    s += vget(col, i) * vget(row, top);
-                }
+                let d = &ws.d;
+                gram_of(&mut ws.scratch).for_rows(0, T, |t, row| {
+                    if let Some(col) = d.get(t) {
+                        s += vget(col, i) * vget(row, top);
+                    }
+                });
                 vset(&mut ws.y, i, s);
                 self.norm2 += s * s;
                 self.i += 1;
                 if self.i >= M {
                     self.phase = Phase::Normalize;
                 }
-                Ok(4 * T as u32)
+                Ok(())
             }
             Phase::Normalize => {
                 let norm2 = self.norm2;
@@ -1033,9 +1379,8 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 // Sign: sum_t u_t > 0 (the successful mean projects above the failed one).
                 let mut su = 0.0f32;
-                for row in gram_of(&mut ws.scratch).iter() {
-                    su += vget(row, self.top);
-                }
+                let top = self.top;
+                gram_of(&mut ws.scratch).for_rows(0, T, |_, row| su += vget(row, top));
                 let scale = if su < 0.0 { -1.0 } else { 1.0 } / libm::sqrtf(norm2);
                 for v in ws.y.iter_mut() {
                     *v *= scale;
@@ -1044,11 +1389,11 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.result.eigenvalue = (ns * ns + nf * nf) / (2.0 * nn * nn) * norm2;
                 self.i = M;
                 self.phase = Phase::Back;
-                Ok(2 * m_ops + T as u32)
+                Ok(())
             }
             Phase::Back => {
                 self.i -= 1;
-                let ops = back_unit(&ws.packed, 0, M, &mut ws.y, self.i);
+                back_unit(&ws.packed, 0, M, &mut ws.y, self.i);
                 if self.i == 0 {
                     if ws.y.iter().any(|v| !v.is_finite()) {
                         return Err(FisherError::NonFinite);
@@ -1065,7 +1410,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.second = true;
                     self.phase = Phase::XInit;
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::XFetch => {
                 let j = self.j;
@@ -1083,7 +1428,7 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = Phase::XMeans;
                     }
                 }
-                Ok(m_ops * (DRAW_OPS + 1))
+                Ok(())
             }
             Phase::XMeans => {
                 let t = self.t;
@@ -1106,7 +1451,7 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::XScatter;
                 }
-                Ok(2 * n as u32 + 4)
+                Ok(())
             }
             Phase::XScatter => {
                 let (i, j) = (self.i, self.j);
@@ -1126,7 +1471,7 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = Phase::XActive;
                     }
                 }
-                Ok(8 * n as u32)
+                Ok(())
             }
             Phase::XActive => {
                 let mut tr = 0.0f32;
@@ -1148,7 +1493,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 self.i = 0;
                 self.phase = Phase::XScale;
-                Ok(2 * T as u32)
+                Ok(())
             }
             Phase::XScale => {
                 let i = self.i;
@@ -1173,10 +1518,10 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.phase = Phase::XChol;
                 }
-                Ok(5 * i as u32 + 5)
+                Ok(())
             }
             Phase::XChol => {
-                let ops = chol_unit(&mut ws.packed, 0, self.i, self.j)?;
+                chol_unit(&mut ws.packed, 0, self.i, self.j)?;
                 self.j += 1;
                 if self.j > self.i {
                     self.j = 0;
@@ -1188,24 +1533,24 @@ impl<const M: usize> FisherWeightMap<M> {
                         self.phase = Phase::XForward;
                     }
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::XForward => {
-                let ops = forward_unit(&ws.packed, 0, &mut ws.ee, self.i);
+                forward_unit(&ws.packed, 0, &mut ws.ee, self.i);
                 self.i += 1;
                 if self.i >= T {
                     self.i = T;
                     self.phase = Phase::XBack;
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::XBack => {
                 self.i -= 1;
-                let ops = back_unit(&ws.packed, 0, T, &mut ws.ee, self.i);
+                back_unit(&ws.packed, 0, T, &mut ws.ee, self.i);
                 if self.i == 0 {
                     self.phase = Phase::XNormalize;
                 }
-                Ok(ops)
+                Ok(())
             }
             Phase::XNormalize => {
                 let q = dot(&ws.ee, &ws.dx);
@@ -1221,7 +1566,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 self.j = 0;
                 self.phase = Phase::Scores;
-                Ok(2 * T as u32)
+                Ok(())
             }
             Phase::Scores => {
                 let z = dot(ws.x_row(self.j), &ws.ee);
@@ -1233,7 +1578,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 if self.j >= n {
                     self.phase = Phase::Select;
                 }
-                Ok(T as u32)
+                Ok(())
             }
             Phase::Select => {
                 let scores = &self.result.scores;
@@ -1257,9 +1602,9 @@ impl<const M: usize> FisherWeightMap<M> {
                     *g = None;
                 }
                 self.phase = Phase::Done;
-                Ok(2 * n as u32)
+                Ok(())
             }
-            Phase::Done => Ok(1),
+            Phase::Done => Ok(()),
         }
     }
 
@@ -1292,10 +1637,9 @@ impl<const M: usize> FisherWeightMap<M> {
     /// One unit of tred2's Householder reduction, step i (T - 1 down to 1), split into a
     /// head (O(i)), the similarity transformation in chunks of [`EIG_CHUNK`] columns, a
     /// normalisation (O(i)) and the rank-2 update in chunks (JAMA's tred2, loop by loop).
-    fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
+    fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) {
         let i = self.i;
-        let (v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
-        let mut ops = 3 * i as u32 + 4;
+        let (mut v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
         let mut step_done = false;
         match self.sub {
             0 => {
@@ -1306,9 +1650,9 @@ impl<const M: usize> FisherWeightMap<M> {
                 if scale == 0.0 {
                     vset(e, i, vget(d, i - 1));
                     for j in 0..i {
-                        vset(d, j, at(v, i - 1, j));
-                        set(v, i, j, 0.0);
-                        set(v, j, i, 0.0);
+                        vset(d, j, v.at(i - 1, j));
+                        v.set(i, j, 0.0);
+                        v.set(j, i, 0.0);
                     }
                     vset(d, i, 0.0);
                     step_done = true;
@@ -1338,17 +1682,16 @@ impl<const M: usize> FisherWeightMap<M> {
                 let end = (self.j + EIG_CHUNK).min(i);
                 for j in self.j..end {
                     let f = vget(d, j);
-                    set(v, j, i, f);
-                    let mut g = vget(e, j) + at(v, j, j) * f;
-                    for k in j + 1..i {
-                        let vkj = at(v, k, j);
+                    v.set(j, i, f);
+                    let mut g = vget(e, j) + v.at(j, j) * f;
+                    v.for_rows(j + 1, i, |k, row| {
+                        let vkj = vget(row, j);
                         g += vkj * vget(d, k);
                         let ek = vget(e, k);
                         vset(e, k, ek + vkj * f);
-                    }
+                    });
                     vset(e, j, g);
                 }
-                ops = ((end - self.j) * (8 * i + 8)) as u32 + 1;
                 self.j = end;
                 if self.j >= i {
                     self.sub = 2;
@@ -1367,21 +1710,19 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 self.j = 0;
                 self.sub = 3;
-                ops = 3 * i as u32 + 4;
             }
             _ => {
                 let end = (self.j + EIG_CHUNK).min(i);
                 for j in self.j..end {
                     let f = vget(d, j);
                     let g = vget(e, j);
-                    for k in j..i {
-                        let x = at(v, k, j) - (f * vget(e, k) + g * vget(d, k));
-                        set(v, k, j, x);
-                    }
-                    vset(d, j, at(v, i - 1, j));
-                    set(v, i, j, 0.0);
+                    v.for_rows(j, i, |k, row| {
+                        let x = vget(row, j) - (f * vget(e, k) + g * vget(d, k));
+                        vset(row, j, x);
+                    });
+                    vset(d, j, v.at(i - 1, j));
+                    v.set(i, j, 0.0);
                 }
-                ops = ((end - self.j) * (6 * i + 8)) as u32 + 1;
                 self.j = end;
                 if self.j >= i {
                     vset(d, i, self.eig.h);
@@ -1398,55 +1739,44 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.i -= 1;
             }
         }
-        Ok(ops)
     }
 
     /// One unit of tred2's accumulation of the transformations, step i (0 to T - 2): head,
     /// columns in chunks of [`EIG_CHUNK`], tail.
-    fn accum_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
+    fn accum_unit(&mut self, ws: &mut FisherWorkspace<M>) {
         let i = self.i;
-        let (v, d) = (gram_of(&mut ws.scratch), &mut ws.ed);
-        let ops;
+        let (mut v, d) = (gram_of(&mut ws.scratch), &mut ws.ed);
         match self.sub {
             0 => {
-                let vii = at(v, i, i);
-                set(v, T - 1, i, vii);
-                set(v, i, i, 1.0);
+                let vii = v.at(i, i);
+                v.set(T - 1, i, vii);
+                v.set(i, i, 1.0);
                 let h = vget(d, i + 1);
                 if h != 0.0 {
-                    for k in 0..=i {
-                        vset(d, k, at(v, k, i + 1) / h);
-                    }
+                    v.for_rows(0, i + 1, |k, row| vset(d, k, vget(row, i + 1) / h));
                     self.j = 0;
                     self.sub = 1;
                 } else {
                     self.sub = 2;
                 }
-                ops = i as u32 + 4;
             }
             1 => {
                 let end = (self.j + EIG_CHUNK).min(i + 1);
                 for j in self.j..end {
                     let mut g = 0.0f32;
-                    for k in 0..=i {
-                        g += at(v, k, i + 1) * at(v, k, j);
-                    }
-                    for k in 0..=i {
-                        let x = at(v, k, j) - g * vget(d, k);
-                        set(v, k, j, x);
-                    }
+                    v.for_rows(0, i + 1, |_, row| g += vget(row, i + 1) * vget(row, j));
+                    v.for_rows(0, i + 1, |k, row| {
+                        let x = vget(row, j) - g * vget(d, k);
+                        vset(row, j, x);
+                    });
                 }
-                ops = ((end - self.j) * (8 * i + 8)) as u32 + 1;
                 self.j = end;
                 if self.j > i {
                     self.sub = 2;
                 }
             }
             _ => {
-                for k in 0..=i {
-                    set(v, k, i + 1, 0.0);
-                }
-                ops = i as u32 + 1;
+                v.for_rows(0, i + 1, |_, row| vset(row, i + 1, 0.0));
                 self.sub = 0;
                 self.i += 1;
                 if self.i >= T - 1 {
@@ -1454,15 +1784,14 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
             }
         }
-        Ok(ops)
     }
 
     /// One unit of an implicit QL iteration of tql2 on rows l..=m: the shift (O(T)), or up to
-    /// [`EIG_CHUNK`] / 2 Givens rotations (each rotating two eigenvector columns, 4 T ops),
-    /// the last of which closes the iteration and tests convergence.
-    fn ql_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<u32, FisherError> {
+    /// [`EIG_CHUNK`] / 2 Givens rotations (each rotating two eigenvector columns), the last
+    /// of which closes the iteration and tests convergence.
+    fn ql_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<(), FisherError> {
         let (l, m) = (self.ql_l, self.ql_m);
-        let (v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
+        let (mut v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
         if self.sub == 0 {
             self.ql_iter += 1;
             if self.ql_iter > QL_MAX_ITERATIONS {
@@ -1496,11 +1825,11 @@ impl<const M: usize> FisherWeightMap<M> {
                 rot: m,
             };
             self.sub = 1;
-            return Ok(T as u32 + 16);
+            return Ok(());
         }
         let q = &mut self.eig;
-        let mut n_rot = 0u32;
-        while q.rot > l && n_rot < (EIG_CHUNK / 2) as u32 {
+        let mut n_rot = 0usize;
+        while q.rot > l && n_rot < QL_ROTATIONS {
             q.rot -= 1;
             n_rot += 1;
             let i = q.rot;
@@ -1518,14 +1847,13 @@ impl<const M: usize> FisherWeightMap<M> {
             q.p = q.c * di - q.s * g;
             vset(d, i + 1, h + q.s * (q.c * g + q.s * di));
             let (s, c) = (q.s, q.c);
-            for row in v.iter_mut() {
+            v.for_rows(0, T, |_, row| {
                 if let (Some(&a), Some(&b)) = (row.get(i), row.get(i + 1)) {
                     vset(row, i + 1, s * a + c * b);
                     vset(row, i, c * a - s * b);
                 }
-            }
+            });
         }
-        let ops = n_rot * (16 * T as u32 + 16) + 1;
         if q.rot == l {
             let p = -q.s * q.s2 * q.c3 * q.el1 * vget(e, l) / q.dl1;
             vset(e, l, q.s * p);
@@ -1538,7 +1866,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.ql_finish_eigenvalue(ws);
             }
         }
-        Ok(ops)
+        Ok(())
     }
 }
 
@@ -1668,8 +1996,14 @@ pub(crate) mod tests {
         let budget = 5_000;
         let (r, max, calls) = run(p, FisherConfig::default(), &s, &f, budget);
         let r = r.unwrap();
-        assert!(max <= budget + max_unit_ops::<24>(), "{max}");
+        // The first call pays for `begin` too; a unit runs after the first only if it fits.
+        let setup = 10 + begin_ops(24, 10);
+        assert!(max <= budget.max(setup + max_unit_ops::<24>()), "{max}");
         assert!(calls > 10);
+        // One unit per call: no charge exceeds max_unit_ops.
+        let (r_one, max_one, _) = run(p, FisherConfig::default(), &s, &f, 1);
+        assert!(max_one <= setup + max_unit_ops::<24>(), "{max_one}");
+        assert_eq!(r_one.unwrap().weights.map(f32::to_bits), r.weights.map(f32::to_bits));
         // The same map in one call.
         let (r1, _, _) = run(p, FisherConfig::default(), &s, &f, u32::MAX);
         assert_eq!(r1.unwrap().weights.map(f32::to_bits), r.weights.map(f32::to_bits));
@@ -1853,5 +2187,9 @@ pub(crate) mod tests {
             core::mem::size_of::<FisherWeightMap<146>>()
         );
         assert_eq!(size, 147_176);
+        std::println!(
+            "G rows shared with the generators: {GRAM_SHARED_ROWS}; max_unit_ops::<146>() = {}",
+            max_unit_ops::<146>()
+        );
     }
 }

@@ -47,6 +47,7 @@ pub mod replay;
 pub mod rng;
 pub mod sense;
 pub mod states;
+mod tagged;
 pub mod trace;
 
 pub use command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};

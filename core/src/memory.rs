@@ -125,11 +125,29 @@ pub struct Segmenter {
     generation: u32,
 }
 
+/// A departure whose bytes are all 0 (placeholder).
+const PARKED_DEPARTURE: Departure =
+    Departure { tick: 0, from: 0, to: 0, direction: Direction::Next };
+
 impl Segmenter {
+    /// All bytes 0, for [`TransitionMemory::PARKED`] (`pending` is `Some` because `None` is
+    /// a non-zero niche value); replaced by [`new`](Self::new) on reset.
+    const PARKED: Self = Self {
+        dwell: 0,
+        move_tolerance_rad: 0.0,
+        confirmed: None,
+        candidate: None,
+        candidate_ticks: 0,
+        prev_in: None,
+        pending: Some((PARKED_DEPARTURE, 0.0, 0.0)),
+        epoch: 0,
+        generation: 0,
+    };
+
     /// A segmenter with the dwell and move tolerance of `config`.
-    pub fn new(config: &LearningConfig) -> Self {
+    pub const fn new(config: &LearningConfig) -> Self {
         Self {
-            dwell: config.entry_dwell_ticks.max(1),
+            dwell: if config.entry_dwell_ticks > 1 { config.entry_dwell_ticks } else { 1 },
             move_tolerance_rad: config.region_move_tolerance_rad,
             confirmed: None,
             candidate: None,
@@ -282,12 +300,13 @@ pub struct Trial<const M: usize> {
 }
 
 impl<const M: usize> Trial<M> {
+    /// The placeholder of an empty slot (all bytes 0).
     const EMPTY: Self = Self {
         snapshot: GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 },
         replay_offset: 0,
         window_start_step: 0,
-        departure: Departure { tick: 0, from: 0, to: 0, direction: Direction::Next },
-        outcome: Outcome::Failure,
+        departure: PARKED_DEPARTURE,
+        outcome: Outcome::Success,
     };
 
     /// Starts regenerating the window with the exploration parameters `params` (those of the
@@ -339,6 +358,20 @@ pub struct MemoryCounters {
     pub overwritten: u32,
     /// Stored trials cleared by a relabelling.
     pub cleared_on_relabel: u32,
+}
+
+impl MemoryCounters {
+    /// All counters at 0.
+    pub const ZERO: Self = Self {
+        dropped_fault: 0,
+        dropped_region_moved: 0,
+        dropped_relabel: 0,
+        dropped_skipped: 0,
+        dropped_too_early: 0,
+        dropped_in_flight_full: 0,
+        overwritten: 0,
+        cleared_on_relabel: 0,
+    };
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -399,19 +432,49 @@ fn slot(from: u8, direction: Direction) -> usize {
 impl<const M: usize> TransitionMemory<M> {
     /// An empty memory segmenting with `config`'s dwell and tolerances.
     pub fn new(config: &LearningConfig) -> Self {
-        let empty_snapshot = GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 };
-        Self {
-            segmenter: Segmenter::new(config),
-            ring: [RingSlot { step: 0, valid: false, snapshot: empty_snapshot }; SNAPSHOT_RING],
-            in_flight: [InFlight { trial: Trial::EMPTY, resolved: false, active: false };
-                TRIALS_IN_FLIGHT],
-            store: [[Bank::EMPTY; 2]; TRANSITIONS],
-            counts: [[0; 2]; TRANSITIONS],
-            counters: MemoryCounters::default(),
-            steps: 0,
-            last_fault_step: None,
-            epoch: 0,
+        let mut m = Self::PARKED;
+        m.reset(config);
+        m
+    }
+
+    /// An empty memory as a constant (what a `static` controller starts from, no stack);
+    /// [`reset`](Self::reset) sets its segmentation parameters.
+    pub(crate) const PARKED: Self = Self {
+        segmenter: Segmenter::PARKED,
+        ring: [RingSlot { step: 0, valid: false, snapshot: Trial::EMPTY.snapshot }; SNAPSHOT_RING],
+        in_flight: [InFlight { trial: Trial::EMPTY, resolved: false, active: false };
+            TRIALS_IN_FLIGHT],
+        store: [[Bank::EMPTY; 2]; TRANSITIONS],
+        counts: [[0; 2]; TRANSITIONS],
+        counters: MemoryCounters::ZERO,
+        steps: 0,
+        last_fault_step: None,
+        epoch: 0,
+    };
+
+    /// Forgets every trial and counter in place and segments with `config` from now on.
+    /// Only the bookkeeping is cleared (lengths, flags, counters; about 100 words): the
+    /// 130 KB of stored snapshots are never read before they are written again, and
+    /// clearing them would cost ~100,000 instructions.
+    pub fn reset(&mut self, config: &LearningConfig) {
+        self.segmenter = Segmenter::new(config);
+        for r in self.ring.iter_mut() {
+            r.step = 0;
+            r.valid = false;
         }
+        for f in self.in_flight.iter_mut() {
+            f.resolved = false;
+            f.active = false;
+        }
+        for b in self.store.iter_mut().flatten() {
+            b.len = 0;
+            b.next = 0;
+        }
+        self.counts = [[0; 2]; TRANSITIONS];
+        self.counters = MemoryCounters::ZERO;
+        self.steps = 0;
+        self.last_fault_step = None;
+        self.epoch = 0;
     }
 
     /// A good tick, called **before** the generator steps for it: theta of the tick, the

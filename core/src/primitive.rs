@@ -385,7 +385,9 @@ impl<const M: usize> Primitive<M> {
         to: 0,
         direction: Direction::Next,
         snapshot: GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 },
-        params: DriftParams::PAPER,
+        // Zero (invalid) parameters: an empty primitive cannot be played, and its bytes are
+        // all 0, so that the libraries of a `static` controller are in `.bss`.
+        params: DriftParams::ZEROED,
         length: 0,
         mask: MuscleMask::EMPTY,
         contribution: 0.0,

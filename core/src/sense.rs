@@ -129,6 +129,9 @@ pub struct FaultCounters {
 }
 
 impl FaultCounters {
+    /// No faults counted.
+    pub const ZERO: Self = Self { counts: [0; Fault::COUNT] };
+
     /// Counts one fault of this kind.
     pub fn record(&mut self, fault: Fault) {
         if let Some(c) = self.counts.get_mut(fault as usize) {
@@ -169,7 +172,19 @@ pub fn head_direction(gravity_head: [f32; 3]) -> Result<f32, Fault> {
     if transverse < MIN_TRANSVERSE_RATIO * axial {
         return Err(Fault::AxisAligned);
     }
-    Ok(wrap_angle(libm::atan2f(gy, gx)))
+    let angle = libm::atan2f(gy, gx);
+    if (0.0..TAU).contains(&angle) {
+        return Ok(angle);
+    }
+    // `wrap_angle` without its division and floor on atan2f's negative half, [-pi, 0): on
+    // [-2 pi, 0) it computes angle - 2 pi floor(angle / 2 pi) = angle + 2 pi (the floor is -1;
+    // for |angle| <= 3 x 2^-149 the quotient rounds to -0, and it then adds 2 pi after the
+    // floor), then 0 if that rounded up to 2 pi. The same bits (tested on every such f32).
+    if (-TAU..0.0).contains(&angle) {
+        let a = angle + TAU;
+        return Ok(if a < TAU { a } else { 0.0 });
+    }
+    Ok(wrap_angle(angle))
 }
 
 /// Wraps an angle in radians into [0, 2 pi).
@@ -246,6 +261,35 @@ mod tests {
         assert_eq!(head_direction([-0.0, 0.0, -0.0]), Err(Fault::ZeroGravity));
         // Subnormal but non-zero is a direction like any other.
         assert_eq!(head_direction([1e-40, 0.0, 0.0]), Ok(0.0));
+    }
+
+    /// `head_direction`'s short cut for a negative atan2f is `wrap_angle`, bit for bit: on
+    /// every f32 in [-2 pi, 0) at a stride (an exhaustive run over all 1.09e9 of them was
+    /// done once), on the edges, and through whole vectors in every quadrant.
+    #[test]
+    fn negative_angles_wrap_like_wrap_angle() {
+        let short = |angle: f32| {
+            let a = angle + TAU;
+            if a < TAU { a } else { 0.0 }
+        };
+        let (lo, hi) = ((-TAU).to_bits(), (-f32::from_bits(1)).to_bits());
+        let edges = [lo, lo - 1, hi, hi + 1, hi + 2, hi + 3, (-PI).to_bits(), (-1e-8f32).to_bits()];
+        for bits in (hi..=lo).step_by(997).chain(edges) {
+            let angle = f32::from_bits(bits);
+            assert!((-TAU..0.0).contains(&angle), "{angle:e}");
+            assert_eq!(short(angle).to_bits(), wrap_angle(angle).to_bits(), "{angle:e}");
+        }
+        let mut a = 0.0f32;
+        for i in 0..200_000 {
+            a += 3.1e-5 * (1 + i % 7) as f32;
+            let g = [libm::cosf(a) * G, libm::sinf(a) * G, (i % 5) as f32];
+            let want = wrap_angle(libm::atan2f(g[1], g[0]));
+            assert_eq!(head_direction(g).map(f32::to_bits), Ok(want.to_bits()), "{g:?}");
+        }
+        for g in [[G, -0.0, 0.0], [-G, -0.0, 0.0], [G, -1e-45, 0.0], [1e-40, -1e-45, 0.0]] {
+            let want = wrap_angle(libm::atan2f(g[1], g[0]));
+            assert_eq!(head_direction(g).map(f32::to_bits), Ok(want.to_bits()), "{g:?}");
+        }
     }
 
     proptest::proptest! {

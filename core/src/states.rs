@@ -21,6 +21,7 @@
 
 use crate::config::{HIST_BINS, MAX_STATES};
 use crate::density::{BIN_WIDTH_RAD, LearningConfig, Mixture, wrapped_residual};
+use crate::tagged::Tagged;
 use core::f32::consts::TAU;
 
 /// A peak counts as a stable state only if it rises at least this fraction of its height above
@@ -143,7 +144,8 @@ pub struct StableStates {
     n: usize,
     generation: u32,
     epoch: u32,
-    scan: Option<Scan>,
+    /// `Tagged`: an `Option<Scan>` would keep `None` in the niche of `Scan::overflow`.
+    scan: Tagged<Scan>,
     label_tolerance_rad: f32,
     scans: u32,
     scans_discarded: u32,
@@ -155,13 +157,13 @@ const STATE_ZERO: StableState =
 
 impl StableStates {
     /// No states yet; labels persist within `config.label_tolerance_rad`.
-    pub fn new(config: &LearningConfig) -> Self {
+    pub const fn new(config: &LearningConfig) -> Self {
         Self {
             states: [STATE_ZERO; MAX_STATES],
             n: 0,
             generation: 0,
             epoch: 0,
-            scan: None,
+            scan: Tagged::None,
             label_tolerance_rad: config.label_tolerance_rad,
             scans: 0,
             scans_discarded: 0,
@@ -235,7 +237,7 @@ impl StableStates {
 
     /// Starts a scan of `mixture` (abandoning any scan in progress).
     pub fn begin(&mut self, mixture: &Mixture) {
-        self.scan = Some(Scan {
+        self.scan = Tagged::Some(Scan {
             mixture: *mixture,
             cursor: 0,
             cum: 0.0,
@@ -269,7 +271,7 @@ impl StableStates {
             return false;
         }
         let done = *scan;
-        self.scan = None;
+        self.scan = Tagged::None;
         self.finish(&done);
         true
     }

@@ -71,6 +71,45 @@ fn report_lines(text: &str) -> Vec<&str> {
     text.lines().filter(|l| !l.starts_with("log ") && !l.starts_with("trace ")).collect()
 }
 
+/// Sizes of the named sections of a 32-bit little-endian ELF file (the image), in bytes.
+fn elf32_section_sizes(elf: &[u8]) -> Vec<(String, u32)> {
+    let u16_at = |o: usize| u16::from_le_bytes([elf[o], elf[o + 1]]) as usize;
+    let u32_at = |o: usize| u32::from_le_bytes([elf[o], elf[o + 1], elf[o + 2], elf[o + 3]]);
+    assert_eq!(&elf[..6], b"\x7fELF\x01\x01", "not a 32-bit little-endian ELF");
+    let (shoff, shentsize, shnum, shstrndx) =
+        (u32_at(0x20) as usize, u16_at(0x2e), u16_at(0x30), u16_at(0x32));
+    let header = |i: usize| shoff + i * shentsize;
+    let names = u32_at(header(shstrndx) + 0x10) as usize;
+    (0..shnum)
+        .map(|i| {
+            let start = names + u32_at(header(i)) as usize;
+            let end = start + elf[start..].iter().position(|&b| b == 0).unwrap_or(0);
+            let name = String::from_utf8_lossy(&elf[start..end]).into_owned();
+            (name, u32_at(header(i) + 0x14))
+        })
+        .collect()
+}
+
+/// The controller is never built on the stack and never copied from flash: it is a `.bss`
+/// static written in place (`Controller::new_in` writes an all-zero parked value, a memset,
+/// then configures each member in place). Pins the stack peaks the image measures by
+/// painting and the sections that would grow by the controller's ~325 KB otherwise.
+fn check_memory(image: &Path, stdout: &str) {
+    let elf = std::fs::read(image).expect("reading the image");
+    let sections = elf32_section_sizes(&elf);
+    let size = |n: &str| sections.iter().find(|(s, _)| s == n).map_or(0, |&(_, v)| v);
+    assert!(size(".bss") > 300_000, "the controller is not in .bss: {sections:?}");
+    assert!(size(".data") < 1024, "initialised data holds the controller: {sections:?}");
+    assert!(size(".rodata") < 64 * 1024, "a controller-sized constant is in flash: {sections:?}");
+    let line = stdout.lines().find(|l| l.contains("stack peak")).expect("no stack peak line");
+    let numbers: Vec<usize> =
+        line.split(|c: char| !c.is_ascii_digit()).filter_map(|w| w.parse().ok()).collect();
+    let [ticks, init] = numbers[numbers.len() - 2..] else { panic!("stack line: {line}") };
+    // main's own frame is about 8.4 KB (a 4 KB semihosting buffer).
+    assert!(init < 24 * 1024, "rollover_init used {init} bytes of stack: {line}");
+    assert!(ticks < 24 * 1024, "the ticks used {ticks} bytes of stack: {line}");
+}
+
 /// Replays a trace with a fresh host controller; panics on any difference.
 fn replay_on_host(bytes: &[u8]) -> u64 {
     let (header, reader) = TraceReader::new(bytes).expect("trace header");
@@ -106,6 +145,7 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     std::fs::create_dir_all(&cwd).expect("temp dir");
     let (code, stdout) = run_qemu(&image, &cwd);
     assert_eq!(code, 0, "the image exited with {code}:\n{stdout}");
+    check_memory(&image, &stdout);
     let host_text = host.to_string();
     let target = report_lines(&stdout);
     let expected = report_lines(&host_text);

@@ -1,7 +1,8 @@
 //! The deterministic generator and normal sampling.
 //!
-//! [`Xoshiro128PlusPlus`] (from `rand_xoshiro`, behind `rand_core`'s [`Rng`] trait) gives 32-bit
-//! words; [`standard_normal`] turns them into N(0, 1) draws with a 128-layer f32 ziggurat
+//! [`Xoshiro128PlusPlus`] (xoshiro128++, written here, bit for bit the generator of
+//! `rand_xoshiro` 0.8, behind `rand_core`'s [`Rng`] trait) gives 32-bit words;
+//! [`standard_normal`] turns them into N(0, 1) draws with a 128-layer f32 ziggurat
 //! (Marsaglia & Tsang 2000). Not cryptographic.
 //!
 //! Why a ziggurat of our own: `rand_distr`'s `StandardNormal` is an f64 ziggurat, and libm's
@@ -15,14 +16,185 @@
 mod ziggurat_tables;
 
 pub use rand_core::{Rng, SeedableRng};
-pub use rand_xoshiro::Xoshiro128PlusPlus;
 
+use core::convert::Infallible;
+use rand_core::{TryRng, utils};
 use ziggurat_tables::{FN_BITS, INV_R_BITS, KN, R_BITS, WN_BITS};
 
 /// The generator the core uses everywhere: xoshiro128++ (Blackman & Vigna), 128 bits of state,
 /// period 2^128 - 1. Its state is 16 bytes ([`Xoshiro128PlusPlus::state`]) and round-trips
 /// through [`SeedableRng::from_seed`], which is how generator snapshots are stored.
 pub type CoreRng = Xoshiro128PlusPlus;
+
+/// The xoshiro128++ generator (Blackman & Vigna, `xoshiro128plusplus.c`): four 32-bit words of
+/// state, one 32-bit output word per step. Not cryptographic.
+///
+/// Every output word, seed expansion and [`state`](Self::state) is bit-identical to
+/// `rand_xoshiro::Xoshiro128PlusPlus` 0.8 (tested below against it, a dev-dependency). It is
+/// written here rather than taken from `rand_xoshiro` for two reasons:
+///
+/// - the draw loop of [`RandomWalkDrift`](crate::RandomWalkDrift) keeps the four words in
+///   registers: the type is `Copy`, so [`Self::standard_normal`] hands the ziggurat's cold
+///   slow path a temporary copy instead of its own address, and the state of a local
+///   generator never escapes to memory (with `rand_xoshiro`'s type behind the generic
+///   [`standard_normal`], the Cortex-M4F loaded and stored the four words on every draw);
+/// - [`from_words`](Self::from_words) and [`PLACEHOLDER`](Self::PLACEHOLDER) are `const`, so a
+///   generator (and a struct holding one) can initialise a `static`, which `rand_xoshiro`'s
+///   type (private state, no `const` constructor) does not allow.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Xoshiro128PlusPlus {
+    s: [u32; 4],
+}
+
+/// SplitMix64's increment (the golden ratio in 64-bit fixed point).
+const SPLITMIX_GAMMA: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// One SplitMix64 output (Steele, Lea & Flood 2014) after advancing `x` by the increment.
+const fn splitmix64(x: &mut u64) -> u64 {
+    *x = x.wrapping_add(SPLITMIX_GAMMA);
+    let mut z = *x;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+impl Xoshiro128PlusPlus {
+    /// All four words 0: **not a valid generator state; reseed before use** (with
+    /// [`SeedableRng::seed_from_u64`], [`SeedableRng::from_seed`], [`seeded`](Self::seeded) or
+    /// `restore` of a snapshot). xoshiro's all-zero state is a fixed point: it returns the word
+    /// 0 forever (every [`standard_normal`] draw is then 0.0). It exists only so that a struct
+    /// holding a generator can be built in a `const` context and seeded later.
+    pub const PLACEHOLDER: Self = Self::from_words([0; 4]);
+
+    /// The generator with exactly these four state words (`s[0]` to `s[3]` of the
+    /// reference code), in a `const` context. No remapping: all-zero words give the degenerate
+    /// [`PLACEHOLDER`](Self::PLACEHOLDER), unlike an all-zero [`SeedableRng::from_seed`].
+    pub const fn from_words(words: [u32; 4]) -> Self {
+        Self { s: words }
+    }
+
+    /// The four state words, as [`from_words`](Self::from_words) takes them.
+    pub const fn words(&self) -> [u32; 4] {
+        self.s
+    }
+
+    /// [`SeedableRng::from_seed`] in a `const` context: the little-endian words of `seed`; an
+    /// all-zero seed (an invalid state) is replaced by [`seeded(0)`](Self::seeded), as
+    /// `rand_xoshiro` 0.8 does.
+    pub const fn from_seed_bytes(seed: [u8; 16]) -> Self {
+        let mut words = [0u32; 4];
+        let mut i = 0;
+        while i < 4 {
+            let b = 4 * i;
+            words[i] = u32::from_le_bytes([seed[b], seed[b + 1], seed[b + 2], seed[b + 3]]);
+            i += 1;
+        }
+        if words[0] == 0 && words[1] == 0 && words[2] == 0 && words[3] == 0 {
+            // SplitMix64's expansion of 0 is rand_xoshiro's fallback seed (its prefix of
+            // `seed_from_u64(0)`), and is not all-zero, so this recursion ends at once.
+            return Self::seeded(0);
+        }
+        Self { s: words }
+    }
+
+    /// [`SeedableRng::seed_from_u64`] in a `const` context: two SplitMix64 outputs from
+    /// `seed`, each split into its low and high 32-bit words, as `rand_xoshiro` 0.8 does.
+    pub const fn seeded(seed: u64) -> Self {
+        let mut x = seed;
+        let a = splitmix64(&mut x);
+        let b = splitmix64(&mut x);
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        Self::from_seed_bytes([
+            a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], b[0], b[1], b[2], b[3], b[4], b[5],
+            b[6], b[7],
+        ])
+    }
+
+    /// The state as 16 little-endian bytes, which [`SeedableRng::from_seed`] turns back into
+    /// an identical generator (the bytes of `rand_xoshiro`'s `state()`). The round trip is
+    /// exact for every state but the all-zero [`PLACEHOLDER`](Self::PLACEHOLDER), which no seed
+    /// reaches.
+    pub const fn state(&self) -> [u8; 16] {
+        let [a, b, c, d] = self.s;
+        let (a, b, c, d) = (a.to_le_bytes(), b.to_le_bytes(), c.to_le_bytes(), d.to_le_bytes());
+        [
+            a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], c[0], c[1], c[2], c[3], d[0], d[1],
+            d[2], d[3],
+        ]
+    }
+
+    /// One step: the next 32-bit output word.
+    #[inline(always)]
+    fn next_word(&mut self) -> u32 {
+        let [s0, s1, s2, s3] = self.s;
+        let result = s0.wrapping_add(s3).rotate_left(7).wrapping_add(s0);
+        let t = s1 << 9;
+        let s2 = s2 ^ s0;
+        let s3 = s3 ^ s1;
+        let s1 = s1 ^ s2;
+        let s0 = s0 ^ s3;
+        self.s = [s0, s1, s2 ^ t, s3.rotate_left(11)];
+        result
+    }
+
+    /// [`standard_normal`] on this generator: the same draw, bit for bit, and the same words
+    /// consumed. Use it in loops: the state stays in registers when `self` is a local, because
+    /// only the cold slow path (about 1.2 % of draws) works on a temporary copy of it, where
+    /// the generic function hands the slow path `self`'s address.
+    #[inline(always)]
+    pub fn standard_normal(&mut self) -> f32 {
+        loop {
+            let word = self.next_word();
+            match fast_path(word) {
+                Some(x) => return x,
+                None => {
+                    let mut tmp = *self;
+                    let x = slow_path(&mut tmp, word);
+                    *self = tmp;
+                    if let Some(x) = x {
+                        return x;
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl TryRng for Xoshiro128PlusPlus {
+    type Error = Infallible;
+
+    #[inline]
+    fn try_next_u32(&mut self) -> Result<u32, Infallible> {
+        Ok(self.next_word())
+    }
+
+    /// Two words, the first one in the low half.
+    #[inline]
+    fn try_next_u64(&mut self) -> Result<u64, Infallible> {
+        utils::next_u64_via_u32(self)
+    }
+
+    /// Whole little-endian words in order; the last word's unused bytes are dropped.
+    #[inline]
+    fn try_fill_bytes(&mut self, dest: &mut [u8]) -> Result<(), Infallible> {
+        utils::fill_bytes_via_next_word(dest, || self.try_next_u32())
+    }
+}
+
+impl SeedableRng for Xoshiro128PlusPlus {
+    type Seed = [u8; 16];
+
+    /// The little-endian words of `seed`; an all-zero seed becomes `seed_from_u64(0)`.
+    #[inline]
+    fn from_seed(seed: [u8; 16]) -> Self {
+        Self::from_seed_bytes(seed)
+    }
+
+    /// SplitMix64 expansion of `state` ([`Xoshiro128PlusPlus::seeded`]).
+    fn seed_from_u64(state: u64) -> Self {
+        Self::seeded(state)
+    }
+}
 
 /// Number of ziggurat layers (low 7 bits of a word pick the layer).
 const LAYERS: u32 = 128;
@@ -51,57 +223,278 @@ pub fn open_unit_f32<R: Rng + ?Sized>(rng: &mut R) -> f32 {
 /// Bit-identical across targets for the same generator state. Consumes one 32-bit word on the
 /// fast path (98.8 % of draws) and a bounded expected number otherwise; the loop ends with
 /// probability 1 and in practice within a few iterations (each retry succeeds with p > 0.98).
+/// On a [`CoreRng`] in a loop, prefer [`Xoshiro128PlusPlus::standard_normal`] (same bits).
 #[inline]
 pub fn standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f32 {
     loop {
         let word = rng.next_u32();
-        let layer = (word % LAYERS) as usize;
-        let u = word >> UNIFORM_SHIFT;
-        // Bit 7 of the word moved to the f32 sign bit: a branch here would mispredict half
-        // the time.
-        let sign = (word & SIGN_BIT) << 24;
-        let x = match (KN.get(layer), WN_BITS.get(layer)) {
-            (Some(&k), Some(&w)) => {
-                let x = u as f32 * f32::from_bits(w);
-                if u < k {
-                    x
-                } else if let Some(x) = slow_path(rng, layer, x) {
-                    x
-                } else {
-                    continue;
+        match fast_path(word) {
+            Some(x) => return x,
+            None => {
+                if let Some(x) = slow_path(rng, word) {
+                    return x;
                 }
             }
-            // Unreachable: layer < 128 = table length. Retrying keeps the function total.
-            _ => continue,
-        };
-        return f32::from_bits(x.to_bits() ^ sign);
+        }
     }
 }
 
-/// The base layer's tail (x > R, by Marsaglia's exponential method) or a wedge test.
-/// Returns `None` when the candidate is rejected and a fresh word must be drawn.
+/// The fast path's table, indexed by the low 8 bits of a word (layer and sign together):
+/// entry i is `[KN[i % 128], WN[i % 128] with the sign bit i & 128 set]`, both as bits.
+///
+/// Why signed widths: u * (-W) is -(u * W) bit for bit (IEEE 754 rounds a product's magnitude
+/// whatever its sign), so the fast path needs no sign step, and why one interleaved table: one
+/// base register and one index for both loads in the draw loop. 2 KiB of flash.
+static FAST: [[u32; 2]; 2 * LAYERS as usize] = {
+    let mut t = [[0u32; 2]; 2 * LAYERS as usize];
+    let mut i = 0;
+    while i < t.len() {
+        let layer = i % LAYERS as usize;
+        t[i] = [KN[layer], WN_BITS[layer] | ((i as u32 & SIGN_BIT) << 24)];
+        i += 1;
+    }
+    t
+};
+
+/// The ziggurat's fast path on one word: the draw if it lies inside its layer's rectangle,
+/// else `None` (the slow path decides from the same word).
+#[inline(always)]
+fn fast_path(word: u32) -> Option<f32> {
+    let u = word >> UNIFORM_SHIFT;
+    let &[k, w] = FAST.get((word & 0xff) as usize)?;
+    // Only used when accepted: the compiler sinks the conversion and product past the branch.
+    let x = u as f32 * f32::from_bits(w);
+    if u < k { Some(x) } else { None }
+}
+
+/// The base layer's tail (x > R, by Marsaglia's exponential method) or a wedge test for the
+/// word `word` the fast path did not accept, the sign (bit 7 of the word) applied. Returns
+/// `None` when the candidate is rejected and a fresh word must be drawn.
 #[cold]
-fn slow_path<R: Rng + ?Sized>(rng: &mut R, layer: usize, x: f32) -> Option<f32> {
-    if layer == 0 {
+#[inline(never)]
+fn slow_path<R: Rng + ?Sized>(rng: &mut R, word: u32) -> Option<f32> {
+    let layer = (word % LAYERS) as usize;
+    // Bit 7 of the word moved to the f32 sign bit.
+    let sign = (word & SIGN_BIT) << 24;
+    let x = if layer == 0 {
         let r = f32::from_bits(R_BITS);
         let inv_r = f32::from_bits(INV_R_BITS);
         loop {
             let tx = -libm::logf(open_unit_f32(rng)) * inv_r;
             let ty = -libm::logf(open_unit_f32(rng));
             if ty + ty >= tx * tx {
-                return Some(r + tx);
+                break r + tx;
             }
         }
-    }
-    let f_here = f32::from_bits(*FN_BITS.get(layer)?);
-    let f_below = f32::from_bits(*FN_BITS.get(layer - 1)?);
-    let y = f_here + open_unit_f32(rng) * (f_below - f_here);
-    if y < libm::expf(-0.5 * x * x) { Some(x) } else { None }
+    } else {
+        let x = (word >> UNIFORM_SHIFT) as f32 * f32::from_bits(*WN_BITS.get(layer)?);
+        let f_here = f32::from_bits(*FN_BITS.get(layer)?);
+        let f_below = f32::from_bits(*FN_BITS.get(layer - 1)?);
+        let y = f_here + open_unit_f32(rng) * (f_below - f_here);
+        if y < libm::expf(-0.5 * x * x) {
+            x
+        } else {
+            return None;
+        }
+    };
+    Some(f32::from_bits(x.to_bits() ^ sign))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand_xoshiro::Xoshiro128PlusPlus as Reference;
+
+    /// Words, u64s, bytes and states of `ours` and `theirs` agree over a stretch of steps.
+    fn assert_same_stream(mut ours: CoreRng, mut theirs: Reference) {
+        assert_eq!(ours.state(), theirs.state());
+        for i in 0..64 {
+            assert_eq!(ours.next_u32(), theirs.next_u32(), "word {i}");
+        }
+        assert_eq!(ours.next_u64(), theirs.next_u64());
+        let (mut a, mut b) = ([0u8; 23], [0u8; 23]);
+        ours.fill_bytes(&mut a);
+        theirs.fill_bytes(&mut b);
+        assert_eq!(a, b);
+        assert_eq!(ours.state(), theirs.state());
+        assert_eq!(CoreRng::from_seed(ours.state()), ours);
+    }
+
+    /// The ziggurat as it was written before the fast path's signed table (128-entry tables,
+    /// the sign applied to the result): the reference for bit-identity.
+    fn former_standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f32 {
+        loop {
+            let word = rng.next_u32();
+            let layer = (word % LAYERS) as usize;
+            let u = word >> UNIFORM_SHIFT;
+            let sign = (word & SIGN_BIT) << 24;
+            let x = u as f32 * f32::from_bits(WN_BITS[layer]);
+            let x = if u < KN[layer] {
+                x
+            } else if layer == 0 {
+                let (r, inv_r) = (f32::from_bits(R_BITS), f32::from_bits(INV_R_BITS));
+                loop {
+                    let tx = -libm::logf(open_unit_f32(rng)) * inv_r;
+                    let ty = -libm::logf(open_unit_f32(rng));
+                    if ty + ty >= tx * tx {
+                        break r + tx;
+                    }
+                }
+            } else {
+                let (f_here, f_below) =
+                    (f32::from_bits(FN_BITS[layer]), f32::from_bits(FN_BITS[layer - 1]));
+                let y = f_here + open_unit_f32(rng) * (f_below - f_here);
+                if y < libm::expf(-0.5 * x * x) {
+                    x
+                } else {
+                    continue;
+                }
+            };
+            return f32::from_bits(x.to_bits() ^ sign);
+        }
+    }
+
+    /// The reference code's first outputs for the state words 1, 2, 3, 4 (the vector of
+    /// `rand_xoshiro`'s own test, from `xoshiro128plusplus.c`).
+    #[test]
+    fn reference_vector() {
+        let mut rng = CoreRng::from_seed([1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0, 4, 0, 0, 0]);
+        assert_eq!(rng, CoreRng::from_words([1, 2, 3, 4]));
+        let expected = [
+            641, 1573767, 3222811527, 3517856514, 836907274, 4247214768, 3867114732, 1355841295,
+            495546011, 621204420,
+        ];
+        for e in expected {
+            assert_eq!(rng.next_u32(), e);
+        }
+    }
+
+    /// The all-zero seed is remapped exactly as `rand_xoshiro` remaps it (to seed_from_u64(0)).
+    #[test]
+    fn zero_seed_is_remapped_like_rand_xoshiro() {
+        let ours = CoreRng::from_seed([0; 16]);
+        assert_eq!(ours, CoreRng::seed_from_u64(0));
+        assert_ne!(ours.words(), [0; 4]);
+        assert_same_stream(ours, Reference::from_seed([0; 16]));
+    }
+
+    /// `from_rng` (rand_core's default: the seed filled from another generator) agrees too.
+    #[test]
+    fn from_rng_matches_rand_xoshiro() {
+        let ours = CoreRng::from_rng(&mut rng_from_seed(5));
+        let theirs = Reference::from_rng(&mut Reference::seed_from_u64(5));
+        assert_same_stream(ours, theirs);
+    }
+
+    /// The `const` constructors work in a `static` and agree with the trait ones.
+    #[test]
+    fn const_constructors() {
+        static SEEDED: CoreRng = CoreRng::seeded(42);
+        static WORDS: CoreRng = CoreRng::from_words([1, 2, 3, 4]);
+        static BYTES: CoreRng = CoreRng::from_seed_bytes([0; 16]);
+        static PARKED: CoreRng = CoreRng::PLACEHOLDER;
+        assert_eq!(SEEDED, rng_from_seed(42));
+        assert_eq!(WORDS.words(), [1, 2, 3, 4]);
+        assert_eq!(CoreRng::from_words(SEEDED.words()), SEEDED);
+        assert_eq!(BYTES, CoreRng::seed_from_u64(0));
+        // The placeholder is the degenerate fixed point: zeros forever, until reseeded.
+        let mut p = PARKED;
+        assert_eq!(p.words(), [0; 4]);
+        assert_eq!((p.next_u32(), p.next_u32(), p.standard_normal()), (0, 0, 0.0));
+        assert_eq!(p, CoreRng::PLACEHOLDER);
+    }
+
+    /// Entry i of the fast table is layer i % 128 with the sign bit i & 128.
+    #[test]
+    fn fast_table_is_the_signed_layers() {
+        for (i, &[k, w]) in FAST.iter().enumerate() {
+            assert_eq!(k, KN[i % 128], "K[{i}]");
+            let signed = f32::from_bits(WN_BITS[i % 128]);
+            assert_eq!(w, if i < 128 { signed } else { -signed }.to_bits(), "W[{i}]");
+        }
+    }
+
+    /// The fast path accepts exactly the former fast path's words, with the same bits, at
+    /// every layer and sign, on the edges of the acceptance test and on spread-out uniforms.
+    #[test]
+    fn fast_path_is_the_former_one() {
+        let mut spread = rng_from_seed(99);
+        for low in 0..256u32 {
+            let layer = (low % 128) as usize;
+            let k = KN[layer];
+            let mut us =
+                [0, 1, k.saturating_sub(1), k, k.saturating_add(1), (1 << 24) - 1].to_vec();
+            us.extend((0..200).map(|_| spread.next_u32() >> 8));
+            for u in us.into_iter().filter(|&u| u < 1 << 24) {
+                let word = (u << 8) | low;
+                let x = u as f32 * f32::from_bits(WN_BITS[layer]);
+                let former = (u < k).then(|| f32::from_bits(x.to_bits() ^ ((low & 128) << 24)));
+                assert_eq!(
+                    fast_path(word).map(f32::to_bits),
+                    former.map(f32::to_bits),
+                    "{word:#x}"
+                );
+            }
+        }
+    }
+
+    /// 10^6 draws, seed after seed: the inherent draw, the generic one on this generator and
+    /// the former ziggurat on `rand_xoshiro`'s generator give the same bits and leave the same
+    /// state, through the tail and wedge paths too.
+    #[test]
+    fn draws_are_the_former_ones() {
+        let mut slow = 0u32;
+        for seed in 0..20u64 {
+            let mut inherent = rng_from_seed(seed);
+            let mut generic = rng_from_seed(seed);
+            let mut former = Reference::seed_from_u64(seed);
+            for i in 0..50_000 {
+                let before = inherent;
+                let a = inherent.standard_normal();
+                let b = standard_normal(&mut generic);
+                let c = former_standard_normal(&mut former);
+                assert_eq!((a.to_bits(), b.to_bits()), (c.to_bits(), c.to_bits()), "{seed} {i}");
+                assert_eq!(inherent.state(), former.state());
+                assert_eq!(inherent, generic);
+                let mut one = before;
+                one.next_u32();
+                slow += u32::from(one != inherent);
+            }
+        }
+        // About 1.2 % of draws leave the fast path.
+        assert!(slow > 5_000, "slow path taken only {slow} times");
+    }
+
+    proptest::proptest! {
+        /// seed_from_u64: the same SplitMix64 expansion, words, bytes and states.
+        #[test]
+        fn seed_from_u64_matches_rand_xoshiro(seed in proptest::num::u64::ANY) {
+            assert_same_stream(CoreRng::seed_from_u64(seed), Reference::seed_from_u64(seed));
+            proptest::prop_assert_eq!(CoreRng::seeded(seed), rng_from_seed(seed));
+        }
+
+        /// from_seed on any 16 bytes (a restored snapshot): the same generator.
+        #[test]
+        fn from_seed_matches_rand_xoshiro(seed in proptest::array::uniform16(proptest::num::u8::ANY)) {
+            let ours = CoreRng::from_seed(seed);
+            if seed != [0; 16] {
+                proptest::prop_assert_eq!(ours.state(), seed);
+            }
+            assert_same_stream(ours, Reference::from_seed(seed));
+        }
+
+        /// 2,000 normal draws from any seed: the bits of the former ziggurat on `rand_xoshiro`.
+        #[test]
+        fn normal_draws_match_rand_xoshiro(seed in proptest::num::u64::ANY) {
+            let mut ours = rng_from_seed(seed);
+            let mut former = Reference::seed_from_u64(seed);
+            for _ in 0..2_000 {
+                let (a, b) = (ours.standard_normal(), former_standard_normal(&mut former));
+                proptest::prop_assert_eq!(a.to_bits(), b.to_bits());
+            }
+            proptest::prop_assert_eq!(ours.state(), former.state());
+        }
+    }
 
     /// The tables agree with a fresh double-precision computation (to f32 rounding).
     #[test]
