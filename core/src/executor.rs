@@ -199,15 +199,7 @@ impl<const M: usize> Executor<M> {
 
     /// An idle executor.
     pub const fn new(config: ExecutorConfig) -> Self {
-        Self {
-            config,
-            steps: [Primitive::EMPTY; MAX_CHAIN_STEPS],
-            reports: [NOT_RUN; MAX_CHAIN_STEPS],
-            len: 0,
-            phase: ExecPhase::Idle,
-            player: None,
-            dwell: 0,
-        }
+        Self { config, reports: [NOT_RUN; MAX_CHAIN_STEPS], ..Self::PARKED }
     }
 
     /// Back to idle with `config`, in place (the stored chain is not cleared: it is never

@@ -149,13 +149,8 @@ impl Segmenter {
         Self {
             dwell: if config.entry_dwell_ticks > 1 { config.entry_dwell_ticks } else { 1 },
             move_tolerance_rad: config.region_move_tolerance_rad,
-            confirmed: None,
-            candidate: None,
-            candidate_ticks: 0,
-            prev_in: None,
             pending: None,
-            epoch: 0,
-            generation: 0,
+            ..Self::PARKED
         }
     }
 
