@@ -409,7 +409,19 @@ pub struct LearningConfig {
     /// An in-flight trial is dropped when a refit moves a bound of its start region by more
     /// than this, in radians. Default 2 degrees. Must be finite and >= 0.
     pub region_move_tolerance_rad: f32,
+    /// A departure counts once theta is this far outside its state's region, in radians
+    /// (hysteresis: t_d is the first tick outside the region widened by this on both sides;
+    /// the outcome still needs an entry into a region proper). 0 is the paper's literal rule,
+    /// under which every wobble across a band's edge is a trial. Default
+    /// [`DEPARTURE_MARGIN_RAD`]. Must be finite and in [0, pi/2).
+    pub departure_margin_rad: f32,
 }
+
+/// Default [`LearningConfig::departure_margin_rad`]: 10 degrees. Why this value: the supine
+/// band of a body run is about 6 degrees wide and theta wobbles a few degrees across its
+/// edges with the random walk's tremor; a real roll leaves by tens of degrees. BENCHMARKS.md
+/// ("Departures") has the measured effect on the trial counts.
+pub const DEPARTURE_MARGIN_RAD: f32 = 10.0 * PI / 180.0;
 
 impl LearningConfig {
     /// Every field 0: not a valid configuration, only the placeholder of a parked
@@ -424,6 +436,7 @@ impl LearningConfig {
         entry_dwell_ticks: 0,
         label_tolerance_rad: 0.0,
         region_move_tolerance_rad: 0.0,
+        departure_margin_rad: 0.0,
     };
 
     /// The documented defaults of every field, as a constant (what [`Default`] gives).
@@ -437,6 +450,7 @@ impl LearningConfig {
         entry_dwell_ticks: 5,
         label_tolerance_rad: 20.0 * PI / 180.0,
         region_move_tolerance_rad: 2.0 * PI / 180.0,
+        departure_margin_rad: DEPARTURE_MARGIN_RAD,
     };
 }
 
@@ -467,6 +481,8 @@ pub enum LearningError {
     LabelTolerance,
     /// `region_move_tolerance_rad` not finite or < 0.
     RegionMoveTolerance,
+    /// `departure_margin_rad` not finite or outside [0, pi/2).
+    DepartureMargin,
 }
 
 impl core::fmt::Display for LearningError {
@@ -481,6 +497,7 @@ impl core::fmt::Display for LearningError {
             Self::EntryDwell => "entry_dwell_ticks must be in 1..=1000",
             Self::LabelTolerance => "label_tolerance_rad must be in (0, pi)",
             Self::RegionMoveTolerance => "region_move_tolerance_rad must be finite and >= 0",
+            Self::DepartureMargin => "departure_margin_rad must be in [0, pi/2)",
         })
     }
 }
@@ -518,6 +535,10 @@ impl LearningConfig {
         let r = self.region_move_tolerance_rad;
         if !(r.is_finite() && r >= 0.0) {
             return Err(LearningError::RegionMoveTolerance);
+        }
+        let d = self.departure_margin_rad;
+        if !(d.is_finite() && (0.0..0.5 * PI).contains(&d)) {
+            return Err(LearningError::DepartureMargin);
         }
         Ok(())
     }
@@ -1296,6 +1317,12 @@ pub(crate) mod tests {
             (
                 LearningConfig { region_move_tolerance_rad: -1.0, ..c },
                 LearningError::RegionMoveTolerance,
+            ),
+            (LearningConfig { departure_margin_rad: -0.1, ..c }, LearningError::DepartureMargin),
+            (LearningConfig { departure_margin_rad: 1.6, ..c }, LearningError::DepartureMargin),
+            (
+                LearningConfig { departure_margin_rad: f32::NAN, ..c },
+                LearningError::DepartureMargin,
             ),
         ];
         for (cfg, e) in bad {

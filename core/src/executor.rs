@@ -8,8 +8,8 @@
 //!    rest command meanwhile; after [`ExecutorConfig::start_timeout_ticks`] of waiting the
 //!    step ends [`StepOutcome::StartTimedOut`];
 //! 2. **plays** the primitive from the tick the start is confirmed: the kept muscles get the
-//!    regenerated commands, the others the rest command; after its last column every muscle is
-//!    at the rest command;
+//!    regenerated commands, the others the rest command; after its last column the kept
+//!    muscles follow [`ExecutorConfig::after_window`] and the others stay at rest;
 //! 3. **ends** [`StepOutcome::Reached`] once the target state has been reported for
 //!    [`ExecutorConfig::target_dwell_ticks`] consecutive ticks (the commands stop at once), or
 //!    [`StepOutcome::TimedOut`] after [`ExecutorConfig::step_timeout_ticks`] ticks of playing.
@@ -24,7 +24,9 @@
 
 use crate::command::ParamError;
 use crate::config::MAX_CHAIN_STEPS;
-use crate::primitive::{Primitive, PrimitiveLibrary, PrimitivePlayer, STATIONARY_MEAN_COMMAND};
+use crate::primitive::{
+    AfterWindow, Primitive, PrimitiveLibrary, PrimitivePlayer, STATIONARY_MEAN_COMMAND,
+};
 
 /// Timing of an executor (ticks of 20 ms).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,6 +41,10 @@ pub struct ExecutorConfig {
     /// Ticks a step may play (its primitive, then rest) before it times out. Default 250
     /// (5 s: the 2 s window, then 3 s to settle).
     pub step_timeout_ticks: u32,
+    /// What the kept muscles get after the primitive's window until the step ends. Default
+    /// [`AfterWindow::HoldLast`] (BENCHMARKS.md, "After the window", has the measurement
+    /// that chose it).
+    pub after_window: AfterWindow,
 }
 
 impl ExecutorConfig {
@@ -49,6 +55,7 @@ impl ExecutorConfig {
         target_dwell_ticks: 0,
         start_timeout_ticks: 0,
         step_timeout_ticks: 0,
+        after_window: AfterWindow::Rest,
     };
 
     /// The documented defaults of every field, as a constant (what [`Default`] gives).
@@ -57,6 +64,7 @@ impl ExecutorConfig {
         target_dwell_ticks: 5,
         start_timeout_ticks: 500,
         step_timeout_ticks: 250,
+        after_window: AfterWindow::HoldLast,
     };
 }
 
@@ -322,7 +330,8 @@ impl<const M: usize> Executor<M> {
             if self.dwell >= self.config.start_dwell_ticks.max(1) {
                 self.dwell = 0;
                 // Parameters were validated by `start`.
-                self.player = self.steps.get(k).and_then(|p| p.player().ok());
+                self.player =
+                    self.steps.get(k).and_then(|p| p.player_with(self.config.after_window).ok());
                 self.phase = ExecPhase::Playing(k as u8);
                 return self.play(k, out);
             }
@@ -489,7 +498,17 @@ mod tests {
             assert!(player.next(&mut want));
             assert_eq!(out.map(f32::to_bits), want.map(f32::to_bits));
         }
+        // After the window the default policy holds the kept muscles' last column.
+        let last = want;
         ex.tick(Sensed::State(None), &mut out);
+        assert_eq!(out.map(f32::to_bits), last.map(f32::to_bits));
+        // With the Rest policy every muscle is at the rest command.
+        let cfg = ExecutorConfig { after_window: AfterWindow::Rest, ..ExecutorConfig::default() };
+        let mut ex = Executor::new(cfg);
+        ex.start(&[p]).unwrap();
+        for t in 0..110 {
+            ex.tick(Sensed::State(if t < 5 { Some(A) } else { None }), &mut out);
+        }
         assert_eq!(out, [0.2; 8]);
     }
 

@@ -2,7 +2,9 @@
 //! failure, paper Fig. 10), and their motor commands stored as generator snapshots.
 //!
 //! ## Segmentation ([`Segmenter`])
-//! t_d is the tick theta leaves the region of the state it was in. The trial is of the
+//! t_d is the tick theta leaves the region of the state it was in, widened by
+//! [`LearningConfig::departure_margin_rad`] on both sides (hysteresis: theta must go that far
+//! out for a departure; 0 is the paper's literal rule). The trial is of the
 //! transition to the neighbour on the side it left by (past the upper bound: the next state
 //! in theta order; past the lower bound: the previous one; neighbours wrap, the last state's
 //! next is the first). **Success**: theta enters the neighbour's region before it re-enters
@@ -116,10 +118,11 @@ pub enum SegmentEvent {
 pub struct Segmenter {
     dwell: u32,
     move_tolerance_rad: f32,
+    margin_rad: f32,
     confirmed: Option<u8>,
     candidate: Option<u8>,
     candidate_ticks: u32,
-    prev_in: Option<u8>,
+    prev_near: bool,
     pending: Option<(Departure, f32, f32)>,
     epoch: u32,
     generation: u32,
@@ -135,10 +138,11 @@ impl Segmenter {
     const PARKED: Self = Self {
         dwell: 0,
         move_tolerance_rad: 0.0,
+        margin_rad: 0.0,
         confirmed: None,
         candidate: None,
         candidate_ticks: 0,
-        prev_in: None,
+        prev_near: false,
         pending: Some((PARKED_DEPARTURE, 0.0, 0.0)),
         epoch: 0,
         generation: 0,
@@ -149,6 +153,7 @@ impl Segmenter {
         Self {
             dwell: if config.entry_dwell_ticks > 1 { config.entry_dwell_ticks } else { 1 },
             move_tolerance_rad: config.region_move_tolerance_rad,
+            margin_rad: config.departure_margin_rad,
             pending: None,
             ..Self::PARKED
         }
@@ -187,7 +192,7 @@ impl Segmenter {
             self.confirmed = None;
             self.candidate = None;
             self.candidate_ticks = 0;
-            self.prev_in = None;
+            self.prev_near = false;
             if let Some((d, _, _)) = self.pending.take() {
                 emit(SegmentEvent::Dropped(d, DropReason::Relabel), &mut out);
             }
@@ -211,7 +216,7 @@ impl Segmenter {
         let Some(theta) = theta else {
             self.candidate = None;
             self.candidate_ticks = 0;
-            self.prev_in = None;
+            self.prev_near = false;
             if let Some((d, _, _)) = self.pending.take() {
                 emit(SegmentEvent::Dropped(d, DropReason::Fault), &mut out);
             }
@@ -219,25 +224,29 @@ impl Segmenter {
         };
         let index = states.classify(theta);
         let cur = index.and_then(|i| states.get(i)).map(|s| s.label);
-        // Departure: we were in the confirmed state last tick and are not now.
-        if let (None, Some(from)) = (self.pending, self.confirmed)
-            && self.prev_in == Some(from)
-            && cur != Some(from)
-            && states.len() >= 2
+        // Departure: last tick theta was near the confirmed state (inside its region, or
+        // outside it by at most the margin without being in another state) and now it is
+        // not. The margin is hysteresis: a wobble across the band's edge is not a trial.
+        let mut near = false;
+        if let Some(from) = self.confirmed
             && let Some(i) = states.index_of(from)
             && let Some(s) = states.get(i)
         {
             let past_upper = arc(s.upper_rad, theta);
             let before_lower = arc(theta, s.lower_rad);
-            let (direction, j) = if past_upper <= before_lower {
-                (Direction::Next, states.next(i))
-            } else {
-                (Direction::Prev, states.prev(i))
-            };
-            let to = states.get(j).map_or(from, |t| t.label);
-            let d = Departure { tick, from, to, direction };
-            self.pending = Some((d, s.lower_rad, s.upper_rad));
-            emit(SegmentEvent::Departed(d), &mut out);
+            near = cur == Some(from)
+                || (cur.is_none() && past_upper.min(before_lower) <= self.margin_rad);
+            if self.pending.is_none() && self.prev_near && !near && states.len() >= 2 {
+                let (direction, j) = if past_upper <= before_lower {
+                    (Direction::Next, states.next(i))
+                } else {
+                    (Direction::Prev, states.prev(i))
+                };
+                let to = states.get(j).map_or(from, |t| t.label);
+                let d = Departure { tick, from, to, direction };
+                self.pending = Some((d, s.lower_rad, s.upper_rad));
+                emit(SegmentEvent::Departed(d), &mut out);
+            }
         }
         // Entries count after the dwell.
         match cur {
@@ -268,7 +277,7 @@ impl Segmenter {
             }
             self.confirmed = Some(l);
         }
-        self.prev_in = cur;
+        self.prev_near = near;
         out
     }
 }
@@ -706,15 +715,33 @@ mod tests {
         format!("{}to{}", label_char(d.from), label_char(d.to))
     }
 
-    /// Runs a path (degrees; NaN = fault) through a segmenter, returning the outcomes.
+    /// Runs a path (degrees; NaN = fault) through a segmenter with the paper's literal
+    /// departure rule (no margin), returning the outcomes.
     fn run(path: &[f32], dwell: u32, st: &StableStates) -> Vec<std::string::String> {
-        let cfg = LearningConfig { entry_dwell_ticks: dwell, ..LearningConfig::default() };
+        run_with_margin(path, dwell, 0.0, st)
+    }
+
+    /// [`run`] with a departure margin (degrees); departures are listed as "AtoB @tick".
+    fn run_with_margin(
+        path: &[f32],
+        dwell: u32,
+        margin_deg: f32,
+        st: &StableStates,
+    ) -> Vec<std::string::String> {
+        let cfg = LearningConfig {
+            entry_dwell_ticks: dwell,
+            departure_margin_rad: deg(margin_deg),
+            ..LearningConfig::default()
+        };
         let mut seg = Segmenter::new(&cfg);
         let mut out = Vec::new();
         for (t, &p) in path.iter().enumerate() {
             let theta = if p.is_nan() { None } else { Some(crate::sense::wrap_angle(deg(p))) };
             for e in seg.step(t as u64, theta, st).into_iter().flatten() {
                 match e {
+                    SegmentEvent::Departed(d) if margin_deg > 0.0 => {
+                        out.push(format!("{} @{}", name(&d), d.tick))
+                    }
                     SegmentEvent::Departed(_) => {}
                     SegmentEvent::Resolved(d, Outcome::Success) => out.push(name(&d) + " ok"),
                     SegmentEvent::Resolved(d, Outcome::Failure) => out.push(name(&d) + " fail"),
@@ -775,6 +802,37 @@ mod tests {
         }
         q.extend(path(&[40.0, 80.0], 10));
         assert_eq!(run(&q, 5, &st), ["AtoB ok"]);
+    }
+
+    #[test]
+    fn wobbles_inside_the_departure_margin_are_not_trials() {
+        let st = four();
+        // A's upper bound is 10 degrees; with a 10-degree margin, excursions to 19 degrees
+        // and back are wobbles, at any dwell.
+        let mut p = path(&[0.0], 10);
+        for _ in 0..20 {
+            p.extend([12.0, 19.0, 15.0, 9.0]);
+        }
+        p.extend(path(&[5.0], 10));
+        for dwell in [1, 5] {
+            assert!(run_with_margin(&p, dwell, 10.0, &st).is_empty());
+        }
+        // Without the margin every excursion is a failed trial (dwell 1).
+        assert_eq!(run(&p, 1, &st).len(), 20);
+        // Going past the margin is a departure, at the first tick beyond it (tick 12: theta
+        // 21 degrees), then a failure when theta comes back...
+        let mut q = path(&[0.0], 10);
+        q.extend([15.0, 19.0, 21.0, 25.0]);
+        q.extend(path(&[5.0], 10));
+        assert_eq!(run_with_margin(&q, 5, 10.0, &st), ["AtoB @12", "AtoB fail"]);
+        // ... or a success when it goes on to B; downwards from A (lower bound 350) the
+        // departure is to D.
+        let mut r = path(&[0.0], 10);
+        r.extend(path(&[30.0, 80.0, 80.0, 345.0, 5.0, 338.0, 280.0], 10));
+        assert_eq!(
+            run_with_margin(&r, 5, 10.0, &st),
+            ["AtoB @10", "AtoB ok", "BtoA @40", "BtoA ok", "AtoD @60", "AtoD ok"]
+        );
     }
 
     #[test]

@@ -435,6 +435,11 @@ impl<const M: usize> Primitive<M> {
 
     /// Starts playing it.
     pub fn player(&self) -> Result<PrimitivePlayer<M>, ParamError> {
+        self.player_with(AfterWindow::Rest)
+    }
+
+    /// A player whose commands after the window follow `after`.
+    pub fn player_with(&self, after: AfterWindow) -> Result<PrimitivePlayer<M>, ParamError> {
         let mut generator = RandomWalkDrift::new(self.params, 0)?;
         generator.restore(&self.snapshot);
         Ok(PrimitivePlayer {
@@ -442,7 +447,37 @@ impl<const M: usize> Primitive<M> {
             remaining: self.length,
             mask: self.mask,
             rest: self.rest_command,
+            after,
         })
+    }
+}
+
+/// What a primitive's kept muscles get once its window of columns is played; the others stay
+/// at the rest command either way. A control played as a primitive with no muscle kept gets
+/// every muscle at the rest command under every policy, so comparisons stay fair.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum AfterWindow {
+    /// The rest command (the stationary mean): the body relaxes into whatever its passive
+    /// dynamics make of the last posture.
+    #[default]
+    Rest = 0,
+    /// The last column, held: the posture the window drove towards is kept.
+    HoldLast = 1,
+    /// The random walk goes on from the window's end (the exploration the window was cut
+    /// from, continued for the kept muscles).
+    Continue = 2,
+}
+
+impl AfterWindow {
+    /// The policy of a byte (trace and C ABI encoding), `None` when unknown.
+    pub const fn from_u8(b: u8) -> Option<Self> {
+        match b {
+            0 => Some(Self::Rest),
+            1 => Some(Self::HoldLast),
+            2 => Some(Self::Continue),
+            _ => None,
+        }
     }
 }
 
@@ -454,23 +489,31 @@ pub struct PrimitivePlayer<const M: usize> {
     remaining: u16,
     mask: MuscleMask,
     rest: f32,
+    after: AfterWindow,
 }
 
 impl<const M: usize> PrimitivePlayer<M> {
     /// Writes the next tick's commands (kept muscles regenerated, the others at the rest
-    /// command) and returns true; after the last column, writes the rest command everywhere
-    /// and returns false.
+    /// command) and returns true; after the last column, writes what the [`AfterWindow`]
+    /// policy gives and returns false.
     pub fn next(&mut self, out: &mut [f32; M]) -> bool {
-        if self.remaining == 0 {
-            *out = [self.rest; M];
-            return false;
-        }
-        self.remaining -= 1;
-        let commands = self.generator.step();
+        let playing = self.remaining > 0;
+        let commands = match (playing, self.after) {
+            (false, AfterWindow::Rest) => {
+                *out = [self.rest; M];
+                return false;
+            }
+            // The generator holds the last column it produced.
+            (false, AfterWindow::HoldLast) => self.generator.commands(),
+            (true, _) | (false, AfterWindow::Continue) => {
+                self.remaining = self.remaining.saturating_sub(1);
+                self.generator.step()
+            }
+        };
         for (i, (o, &c)) in out.iter_mut().zip(commands.iter()).enumerate() {
             *o = if self.mask.contains(i) { c } else { self.rest };
         }
-        true
+        playing
     }
 
     /// Ticks of commands left.
@@ -1146,6 +1189,60 @@ mod tests {
             Err(FormatError::BadRecord { index: 0, field: RecordField::Direction })
         );
         assert!(out.is_empty());
+    }
+
+    #[test]
+    fn after_the_window_the_policy_decides() {
+        let t = random_trial::<16>(5, Outcome::Success);
+        let mut w = [0.0f32; 16];
+        w[1] = 1.0;
+        w[9] = 3.0;
+        let p =
+            Primitive::build(&t, &w, 1.0, WeightConvention::Magnitude, DriftParams::PAPER, 0.25)
+                .unwrap();
+        // The window's last column, and the two columns the random walk would give next.
+        let mut g = RandomWalkDrift::<16>::new(DriftParams::PAPER, 0).unwrap();
+        g.restore(&p.snapshot);
+        for _ in 0..TRIAL_LEN {
+            g.step();
+        }
+        let last = *g.commands();
+        let next = [*g.step(), *g.step()];
+        let kept = |i: usize| i == 1 || i == 9;
+        for after in [AfterWindow::Rest, AfterWindow::HoldLast, AfterWindow::Continue] {
+            let mut pl = p.player_with(after).unwrap();
+            let mut out = [0.0f32; 16];
+            while pl.next(&mut out) {}
+            for k in 0..2 {
+                // The call that returned false already wrote the first column after.
+                if k == 1 {
+                    assert!(!pl.next(&mut out));
+                }
+                for i in 0..16 {
+                    let want = match after {
+                        _ if !kept(i) => 0.25,
+                        AfterWindow::Rest => 0.25,
+                        AfterWindow::HoldLast => last[i],
+                        AfterWindow::Continue => next[k][i],
+                    };
+                    assert_eq!(out[i].to_bits(), want.to_bits(), "{after:?} column {k} muscle {i}");
+                }
+            }
+        }
+        // A control (no muscle kept) rests under every policy.
+        let none = Primitive { mask: MuscleMask::EMPTY, ..p };
+        for after in [AfterWindow::Rest, AfterWindow::HoldLast, AfterWindow::Continue] {
+            let mut pl = none.player_with(after).unwrap();
+            let mut out = [0.0f32; 16];
+            for _ in 0..TRIAL_LEN + 5 {
+                pl.next(&mut out);
+                assert_eq!(out, [0.25; 16]);
+            }
+        }
+        assert_eq!(AfterWindow::from_u8(3), None);
+        for a in [AfterWindow::Rest, AfterWindow::HoldLast, AfterWindow::Continue] {
+            assert_eq!(AfterWindow::from_u8(a as u8), Some(a));
+        }
     }
 
     #[test]

@@ -31,6 +31,7 @@ use crate::controller::{Chain, CommandFrame, ControllerConfig, Mode, Request};
 use crate::density::LearningConfig;
 use crate::executor::ExecutorConfig;
 use crate::fisher::FisherConfig;
+use crate::primitive::AfterWindow;
 use crate::primitive::WeightConvention;
 use crate::sense::{Fault, SensorFrame};
 use crc::{CRC_32_ISO_HDLC, CRC_64_XZ, Crc, Digest};
@@ -40,12 +41,17 @@ static CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// First bytes of every trace.
 pub const MAGIC: [u8; 8] = *b"RLVRTRC1";
-/// Format version this code writes and reads.
-pub const VERSION: u16 = 2;
+/// Format version this code writes. It also reads [`VERSION_2`] traces.
+pub const VERSION: u16 = 3;
+/// The previous format: no departure margin (read as 0, the rule it was recorded with) and no
+/// after-window policy (read as [`AfterWindow::Rest`]), so its runs replay as recorded.
+pub const VERSION_2: u16 = 2;
+/// Bytes a version-2 header lacks: the departure margin (f32) and the after-window byte.
+const VERSION_2_MISSING: usize = 4 + 1;
 /// Bytes of the encoded [`ControllerConfig`] in the header.
-pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 9 * 4 + 4 + CONSOLIDATION_BYTES;
+pub const CONFIG_BYTES: usize = 8 + 3 * 4 + 10 * 4 + 4 + CONSOLIDATION_BYTES;
 /// Bytes of the exploration-time, consolidation and executor part of the configuration.
-const CONSOLIDATION_BYTES: usize = 8 + 4 + 1 + 2 * 4 + 2 + 4 + 4 + 4 * 4;
+const CONSOLIDATION_BYTES: usize = 8 + 4 + 1 + 2 * 4 + 2 + 4 + 4 + 4 * 4 + 1;
 /// Bytes of the header.
 pub const HEADER_BYTES: usize = 8 + 2 + 2 + 1 + CONFIG_BYTES + 4;
 /// A sync marker is written before every this many records (so corruption loses at most
@@ -308,6 +314,7 @@ fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
         l.max_tau_ticks,
         l.label_tolerance_rad,
         l.region_move_tolerance_rad,
+        l.departure_margin_rad,
     ] {
         w.put(&v.to_bits().to_le_bytes());
     }
@@ -330,9 +337,10 @@ fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
     {
         w.put(&v.to_le_bytes());
     }
+    w.put(&[e.after_window as u8]);
 }
 
-fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
+fn decode_config(r: &mut Reader<'_>, version: u16) -> Option<ControllerConfig> {
     let seed = r.u64()?;
     let drift = DriftParams { interval_s: r.f32()?, drift: r.f32()?, sigma: r.f32()? };
     let learning = LearningConfig {
@@ -345,6 +353,7 @@ fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
         max_tau_ticks: r.f32()?,
         label_tolerance_rad: r.f32()?,
         region_move_tolerance_rad: r.f32()?,
+        departure_margin_rad: if version == VERSION_2 { 0.0 } else { r.f32()? },
     };
     let frozen_after_ticks = r.u32()?;
     let explore_ticks = r.u64()?;
@@ -369,6 +378,11 @@ fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
         target_dwell_ticks: r.u32()?,
         start_timeout_ticks: r.u32()?,
         step_timeout_ticks: r.u32()?,
+        after_window: if version == VERSION_2 {
+            AfterWindow::Rest
+        } else {
+            AfterWindow::from_u8(r.u8()?)?
+        },
     };
     Some(ControllerConfig {
         seed,
@@ -476,13 +490,15 @@ impl<'a> TraceReader<'a> {
             None => return Err(TraceError::NotATrace),
         }
         let version = r.u16().ok_or(TraceError::Truncated { offset: bytes.len() })?;
-        if version != VERSION {
-            return Err(TraceError::UnknownVersion { version });
-        }
+        let header_bytes = match version {
+            VERSION => HEADER_BYTES,
+            VERSION_2 => HEADER_BYTES - VERSION_2_MISSING,
+            _ => return Err(TraceError::UnknownVersion { version }),
+        };
         let body =
-            bytes.get(..HEADER_BYTES - 4).ok_or(TraceError::Truncated { offset: bytes.len() })?;
+            bytes.get(..header_bytes - 4).ok_or(TraceError::Truncated { offset: bytes.len() })?;
         let stored = bytes
-            .get(HEADER_BYTES - 4..HEADER_BYTES)
+            .get(header_bytes - 4..header_bytes)
             .and_then(|b| b.try_into().ok())
             .map(u32::from_le_bytes)
             .ok_or(TraceError::Truncated { offset: bytes.len() })?;
@@ -496,10 +512,10 @@ impl<'a> TraceReader<'a> {
             Some(3) => Source::Other,
             _ => return Err(TraceError::CorruptHeader),
         };
-        let config = decode_config(&mut r).ok_or(TraceError::CorruptHeader)?;
+        let config = decode_config(&mut r, version).ok_or(TraceError::CorruptHeader)?;
         Ok((
             TraceHeader { muscles, source, config },
-            Self { bytes, pos: HEADER_BYTES, done: false },
+            Self { bytes, pos: header_bytes, done: false },
         ))
     }
 
@@ -760,6 +776,32 @@ mod tests {
             records[1000],
             Ok(Record::End { ticks: 1000, records: 1000, output_digest: 42 })
         );
+    }
+
+    /// A version-2 trace (before the departure margin and the after-window policy) still
+    /// reads, with the rules it was recorded under.
+    #[test]
+    fn reads_version_2_traces() {
+        let v3 = encode(10, true);
+        // Drop the margin (after seed, drift, 4 u32 and 5 f32 learning fields) and the
+        // after-window byte (the last config byte), then reseal as version 2.
+        let margin_at = 13 + 8 + 12 + 16 + 20;
+        let after_at = HEADER_BYTES - 4 - 1;
+        let mut v2: Vec<u8> = Vec::new();
+        v2.extend_from_slice(&v3[..margin_at]);
+        v2.extend_from_slice(&v3[margin_at + 4..after_at]);
+        v2[8..10].copy_from_slice(&VERSION_2.to_le_bytes());
+        let crc = CRC32.checksum(&v2);
+        v2.extend_from_slice(&crc.to_le_bytes());
+        v2.extend_from_slice(&v3[HEADER_BYTES..]);
+        let (h, reader) = TraceReader::new(&v2).unwrap();
+        let mut want = header();
+        want.config.learning.departure_margin_rad = 0.0;
+        want.config.executor.after_window = AfterWindow::Rest;
+        assert_eq!(h, want);
+        let records: Vec<_> = reader.collect();
+        assert_eq!(records.len(), 11);
+        assert_eq!(records[3], Ok(tick(3)));
     }
 
     #[test]

@@ -38,7 +38,7 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
     let args = explore::Args {
         age_months: 5.0,
         seconds: 60.0,
-        seed: 3,
+        seed: 1,
         commands: CommandKind::RandomWalk,
         out: dir.clone(),
         strength: 1.0,
@@ -48,7 +48,7 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
     let bytes = std::fs::read(dir.join("run.trace")).unwrap();
     let (header, _) = TraceReader::new(&bytes).unwrap();
     assert_eq!(header.source, Source::HostSim);
-    assert_eq!(header.config.seed, 3);
+    assert_eq!(header.config.seed, 1);
 
     let report = replay_bytes(&bytes).unwrap();
     assert_eq!(report.ticks, 3000);
@@ -135,6 +135,8 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         chain_contribution: 0.9,
         memory: MemorySource::BatchStates,
         jobs: 1,
+        random_masks: 1,
+        after_window: None,
     })
     .unwrap_err();
     assert!(err.to_string().contains("no primitive"), "{err}");

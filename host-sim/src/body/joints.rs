@@ -27,9 +27,8 @@
 //! - the infant spine is very mobile; the trunk's total twist (thoracic + lumbar) is +-40
 //!   degrees, lateral bend +-31 degrees.
 //!
-//! Passive stiffness is deliberately low (DESIGN.md: the ratio of muscle torque to passive
-//! stiffness decides whether the body explores; with stiff springs the random walk only
-//! trembles around the neutral pose). It scales with body mass x stature, like the torques.
+//! Passive stiffness and damping come from an infant model's joint springs ([`stiffness_5mo`]);
+//! they scale with body mass x stature, like the torques.
 
 use super::segments::{Landmarks, link, mirror, neutral};
 use rapier3d::prelude::Vector;
@@ -90,27 +89,37 @@ pub struct Joint {
     pub damping: f32,
 }
 
-/// Passive stiffness at 5 months, N m/rad, per joint family. Low on purpose (see the module
-/// doc): with these Hill muscles, stiffness three times higher (hip 0.15 N m/rad, the probe's
-/// value) kept the body within 60 degrees of supine; at these values it rolls to both sides and
-/// to prone. They are a few per cent of the joints' peak torques per radian, in line with the
-/// small passive resistance of relaxed infant limbs.
+/// Passive stiffness at 5 months, N m/rad, per joint family (each DOF of the joint).
+///
+/// Taken from MIMo, the multi-modal infant model of Mattern, Schumacher, Triesch et al.
+/// ("MIMo: A Multi-Modal Infant Model for Studying Cognitive Development", IEEE TCDS 2024;
+/// `mimoEnv/assets/mimo/MIMo_model.xml`, an 18-month-old of 78 cm and 10.9 kg), whose joint
+/// springs stand for the whole passive and tonic resistance of the joint: per joint the mean
+/// over its DOF (trunk 2.34: lean 3.38, twist 1.45, bend 2.20; hip 2.46: 1.72, 3.51, 2.16; knee
+/// 1.63; shoulder 0.107: 0.09, 0.11, 0.12; elbow 0.13) times about 0.57, which is 5 months'
+/// mass x stature over MIMo's (4.34 / 8.48 = 0.51) rounded up to the values the ensemble
+/// screening used (BENCHMARKS.md, "Issue 13"). Ten to forty times the earlier table
+/// (0.018-0.09 N m/rad): with those, limbs flopped between their limits, a fallen leg's
+/// gravity torque (about 0.7 N m) beat the hip spring, the body relaxed over 3-8 s and rested
+/// half-way through its rolls. Stiff joints couple the limbs to the trunk, so the limbs' random
+/// torques roll the body, and a limb no longer props it in a posture that is not a state.
 pub mod stiffness_5mo {
     /// Thoracic and lumbar, each DOF.
-    pub const TRUNK: f32 = 0.09;
+    pub const TRUNK: f32 = 1.3;
     /// Shoulder.
-    pub const SHOULDER: f32 = 0.03;
+    pub const SHOULDER: f32 = 0.06;
     /// Elbow.
-    pub const ELBOW: f32 = 0.018;
+    pub const ELBOW: f32 = 0.08;
     /// Hip.
-    pub const HIP: f32 = 0.045;
+    pub const HIP: f32 = 1.4;
     /// Knee.
-    pub const KNEE: f32 = 0.03;
+    pub const KNEE: f32 = 1.0;
 }
 
-/// Damping as a fraction of stiffness, s: 0.1 s, which critically damps a 0.2 kg forearm
-/// about its elbow and leaves the larger segments underdamped like a relaxed infant limb.
-pub const DAMPING_TIME_S: f32 = 0.1;
+/// Damping as a fraction of stiffness, s: 0.3 s, MIMo's trunk and knee ratio (damping over
+/// stiffness 0.20-0.38 s; its hips 0.35-0.74 s, shoulders and elbows 0.55-0.9 s). In the
+/// screening 0.1 s rolled a quarter as often and 0.6 s half as often (BENCHMARKS.md).
+pub const DAMPING_TIME_S: f32 = 0.3;
 
 /// Builds the joint table. `torque_scale` is body mass x stature relative to 5 months (the
 /// passive stiffness scales like torques).

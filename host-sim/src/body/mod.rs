@@ -31,21 +31,22 @@
 //!   (theta within 110-250 degrees); at the table's values ([`muscles::peak_torque_5mo`]:
 //!   hips and trunk 7.5-10, shoulders 6, knees 5, elbows 3 N m per action) it rolls. Knee and
 //!   elbow stay single-digit.
-//! - **Low passive stiffness** ([`joints::stiffness_5mo`], 0.02-0.09 N m/rad): at the probe's
-//!   0.15 N m/rad hip stiffness (and proportionally elsewhere) the body reached the sides but
-//!   not prone.
+//! - **Passive joints from an infant model, stiff enough to couple limbs to the trunk**
+//!   ([`joints::stiffness_5mo`]: MIMo's joint springs scaled to 5 months, 0.06-1.4 N m/rad,
+//!   damping 0.3 s of stiffness). The earlier table (0.02-0.09 N m/rad) let limbs flop between
+//!   their limits and a fallen leg prop the body half-way through a roll (issue 13: 26
+//!   successes in 3000 s, median transit 119 ticks); with these, and the rounder trunk corners
+//!   of [`segments::TRUNK_CORNER_FRACTION`], the same random walk rolls several times as
+//!   often and completes its rolls (BENCHMARKS.md, "Issue 13").
 //! - **Joint limits that hold.** With rapier's default corrective velocity (3 rad/s) fast
 //!   limbs passed their limits by up to a radian; [`crate::plant::MAX_CORRECTIVE_VELOCITY`]
 //!   fixes that (and the rolling statistics survived it).
 //! - **Friction about 0.8** ([`FLOOR_FRICTION`]).
 //!
-//! Measured (`rollover explore --age-months 5 --seconds 3000 --commands random-walk`, peaks of
-//! the 4-degree-smoothed 3600-bin histogram): seed 1: 6 peaks (79, 117, 180, 243, 281, 360
-//! degrees), 217 moves between their regions; seed 2: 6 peaks (0, 81, 118, 180, 242, 280),
-//! 214 moves; seed 3: 5 peaks (80, 117, 180, 281, 360), 120 moves. Shuffled, seed 1, 1000 s:
-//! 1 peak (180), no moves. Side-lying rests near 80 and 280 degrees (just past the side
-//! towards prone, as in the probe), with shallower rests near 118 and 242 (half-way between
-//! supine and the side, propped on the lower arm).
+//! What the body does is judged by an ensemble of seeds, never by one seed's bits (the body is
+//! chaotic): `scripts/ensemble.py` prints, per seed and pooled, the density's peaks, the
+//! stable states, the transitions and their transit times; BENCHMARKS.md ("Issue 13") keeps
+//! the tables of every body change.
 
 pub mod anthropometry;
 pub mod joints;

@@ -135,12 +135,19 @@ pub struct HillParams {
     pub optimal_length: f32,
     /// Tendon (rigid) length, m.
     pub tendon_length: f32,
+    /// Maximum shortening velocity, m/s ([`V_MAX_PER_S`] optimal lengths per second).
+    pub v_max: f32,
 }
 
 impl HillParams {
     /// The constants of `m`.
     pub fn of(m: &Muscle) -> Self {
-        Self { fmax: m.fmax, optimal_length: m.optimal_length, tendon_length: m.tendon_length }
+        Self {
+            fmax: m.fmax,
+            optimal_length: m.optimal_length,
+            tendon_length: m.tendon_length,
+            v_max: V_MAX_PER_S * m.optimal_length,
+        }
     }
 
     /// Force along the path in N for activation `a`, path length `length` m and lengthening
@@ -148,7 +155,7 @@ impl HillParams {
     #[inline]
     pub fn force(&self, a: f32, length: f32, velocity: f32) -> f32 {
         let l = (length - self.tendon_length) / self.optimal_length;
-        let v = velocity / (V_MAX_PER_S * self.optimal_length);
+        let v = velocity / self.v_max;
         let f = a * active_force_length(l) * force_velocity(v) + passive_force_length(l);
         (self.fmax * f).max(0.0)
     }

@@ -168,11 +168,15 @@ pub fn mirror(v: Vector, side: f32) -> Vector {
     Vector::new(v.x, v.y, v.z * side)
 }
 
-/// The trunk's cross-section corner radius as a fraction of its depth: 0.19, so the four
-/// corner capsules leave flat faces about 60 % of the depth wide. A flat-sided trunk is what
-/// makes side-lying and prone resting postures (DESIGN.md: round trunks made prone absorbing
-/// or side-lying a pass-through).
-pub const TRUNK_CORNER_FRACTION: f32 = 0.19;
+/// The trunk's cross-section corner radius as a fraction of its depth: 0.30, so the four
+/// corner capsules leave flat faces about 40 % of the depth wide. Flat sides make side-lying a
+/// resting posture (DESIGN.md: round trunks made prone absorbing or side-lying a
+/// pass-through); with the stiff joints of [`super::joints::stiffness_5mo`], 0.19 split each
+/// side-lying rest into two close peaks (97 and 116, 245 and 262 degrees on seed 1) between
+/// which most counted transitions were flips of a few degrees, 0.10 rolled a twentieth as
+/// often, and 0.30 gave well-separated states without intermediate rests (BENCHMARKS.md,
+/// "Issue 13").
+pub const TRUNK_CORNER_FRACTION: f32 = 0.30;
 
 /// Landmarks of the assembled body at the neutral pose, in the build frame, m.
 #[derive(Clone, Copy, Debug, PartialEq)]

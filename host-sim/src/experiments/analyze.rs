@@ -65,10 +65,12 @@ struct Counts {
     failure: u32,
 }
 
-#[derive(Clone, Copy, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 struct TransitionOut {
     online: Counts,
     offline: Counts,
+    /// Offline successes: ticks from departure to the first tick in the target region.
+    offline_success_transit_ticks: Vec<u64>,
 }
 
 #[derive(Serialize)]
@@ -114,6 +116,9 @@ pub struct TrialRecord {
     pub to: u8,
     /// Success?
     pub success: bool,
+    /// Ticks from the departure to the first tick of the confirmed entry into the state it
+    /// ended in (the target for a success, the start for a failure).
+    pub transit_ticks: u64,
 }
 
 /// The online model at the end of a replay.
@@ -152,6 +157,7 @@ pub fn replay_online(thetas: &[f32]) -> Result<Online> {
                         from: d.from,
                         to: d.to,
                         success: o == Outcome::Success,
+                        transit_ticks: arrival_tick(tick, &cfg).saturating_sub(d.tick),
                     },
                 ));
             }
@@ -212,11 +218,18 @@ pub fn segment_offline(thetas: &[f32], states: &[batch::State]) -> Vec<TrialReco
                     from: d.from,
                     to: d.to,
                     success: o == Outcome::Success,
+                    transit_ticks: arrival_tick(i as u64 + 1, &cfg).saturating_sub(d.tick),
                 });
             }
         }
     }
     out
+}
+
+/// The first tick of the entry confirmed at `resolved` (the segmenter confirms an entry after
+/// `entry_dwell_ticks` consecutive ticks in the region).
+fn arrival_tick(resolved: u64, cfg: &LearningConfig) -> u64 {
+    resolved.saturating_sub(u64::from(cfg.entry_dwell_ticks.max(1)) - 1)
 }
 
 fn circ_deg(a: f64, b: f64) -> f64 {
@@ -320,7 +333,12 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
     let name = |f: u8, t: u8| format!("{}to{}", label_char(f), label_char(t));
     for t in &offline {
         let e = transitions.entry(name(t.from, t.to)).or_default();
-        if t.success { e.offline.success += 1 } else { e.offline.failure += 1 }
+        if t.success {
+            e.offline.success += 1;
+            e.offline_success_transit_ticks.push(t.transit_ticks);
+        } else {
+            e.offline.failure += 1
+        }
     }
     for t in &online.trials {
         let e = transitions.entry(name(t.from, t.to)).or_default();
@@ -496,4 +514,46 @@ pub fn run(args: &Args) -> Result<()> {
     }
     println!("wrote {}", dir.join("analysis.json").display());
     Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn state(label: u8, peak: f64, lo: f64, hi: f64) -> batch::State {
+        batch::State {
+            label,
+            peak_rad: peak.to_radians(),
+            lower_rad: lo.to_radians(),
+            upper_rad: hi.to_radians(),
+            weight: 0.5,
+        }
+    }
+
+    /// A constructed theta path: 30 ticks supine, a roll to the left side that leaves the
+    /// supine band (170-190 degrees) plus the 10-degree departure margin at tick 31 and enters
+    /// the side band (80-100) at tick 39, then back in one tick and a wobble that stays within
+    /// the margin.
+    #[test]
+    fn transit_runs_from_the_departure_to_the_first_tick_in_the_target() {
+        let states = [state(0, 90.0, 80.0, 100.0), state(1, 180.0, 170.0, 190.0)];
+        let mut deg: Vec<f64> = vec![180.0; 30];
+        // Tick 31 (index 30) is 12 degrees out; 8 degrees a tick reach 94 at tick 39.
+        deg.extend((0..10).map(|k| 158.0 - 8.0 * k as f64));
+        deg.extend(std::iter::repeat_n(90.0, 30));
+        deg.extend(std::iter::repeat_n(182.0, 30));
+        deg.extend([165.0, 162.0, 168.0]);
+        deg.extend(std::iter::repeat_n(180.0, 20));
+        let thetas: Vec<f32> = deg.iter().map(|d| d.to_radians() as f32).collect();
+        let trials = segment_offline(&thetas, &states);
+        let ok: Vec<_> = trials.iter().filter(|t| t.success).collect();
+        assert_eq!(ok.len(), 2, "{trials:?}");
+        // BtoA: departure at tick 31 (158 degrees), first tick in A's band at tick 39 (94).
+        assert_eq!((ok[0].from, ok[0].to, ok[0].tick), (1, 0, 31));
+        assert_eq!(ok[0].transit_ticks, 8);
+        // The jump back is AtoB in no tick; the wobble to 162 degrees (8 out) is no trial.
+        assert_eq!((ok[1].from, ok[1].to, ok[1].transit_ticks), (0, 1, 0));
+        assert_eq!(trials.len(), 2);
+    }
 }

@@ -118,11 +118,12 @@ pub struct ShuffledSeries {
     frames: Vec<[f32; MUSCLES]>,
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): a small, well-mixed stream for the permutation.
-struct SplitMix64(u64);
+/// SplitMix64 (Steele, Lea & Flood 2014): a small, well-mixed stream for the permutation (and
+/// for realize's random masks).
+pub(crate) struct SplitMix64(pub(crate) u64);
 
 impl SplitMix64 {
-    fn next(&mut self) -> u64 {
+    pub(crate) fn next(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -130,7 +131,7 @@ impl SplitMix64 {
         z ^ (z >> 31)
     }
     /// Uniform in [0, n) (Lemire's multiply-shift; the bias is below 2^-32 for n < 2^32).
-    fn below(&mut self, n: u64) -> u64 {
+    pub(crate) fn below(&mut self, n: u64) -> u64 {
         ((self.next() >> 32) * n) >> 32
     }
 }

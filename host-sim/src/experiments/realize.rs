@@ -28,6 +28,7 @@
 //! contribution, with the control) and DIR/chain_<sequence>.png (theta over time while
 //! chaining, Fig. 15-16).
 
+use super::explore::SplitMix64;
 use crate::body::{Body, BodyParams};
 use crate::experiments::explore::Explorer;
 use crate::experiments::primitives::{consolidate, parse_contribution};
@@ -40,7 +41,7 @@ use rollover_core::MUSCLES;
 use rollover_core::config::{MAX_CHAIN_STEPS, TICKS_PER_SECOND};
 use rollover_core::executor::{Executor, Sensed, StepOutcome, StepReport};
 use rollover_core::memory::Outcome;
-use rollover_core::primitive::{Primitive, STATIONARY_MEAN_COMMAND};
+use rollover_core::primitive::{AfterWindow, MuscleMask, Primitive, STATIONARY_MEAN_COMMAND};
 use rollover_core::sense::head_direction;
 use rollover_core::states::{StableStates, label_char};
 use serde::Serialize;
@@ -70,6 +71,63 @@ pub struct Args {
     /// Worker threads for the realisations (each has its own copy of the body).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub jobs: u32,
+    /// Random masks per transition and contribution level: each keeps as many muscles as the
+    /// Fisher mask of that level, drawn uniformly, and is played from the same starts (the
+    /// chance level the Fisher masks are compared with).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(0..=100))]
+    pub random_masks: u32,
+    /// What the kept muscles get after a primitive's window (default: the run's executor
+    /// configuration). The control and the own-trial check follow the same policy.
+    #[arg(long, value_enum)]
+    pub after_window: Option<AfterWindowArg>,
+}
+
+/// `--after-window`: the executor's [`AfterWindow`] policies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AfterWindowArg {
+    /// Every muscle at the rest command.
+    Rest,
+    /// The kept muscles hold the last column.
+    HoldLast,
+    /// The kept muscles' random walk goes on.
+    Continue,
+}
+
+impl AfterWindowArg {
+    /// The core's policy.
+    pub fn policy(self) -> AfterWindow {
+        match self {
+            Self::Rest => AfterWindow::Rest,
+            Self::HoldLast => AfterWindow::HoldLast,
+            Self::Continue => AfterWindow::Continue,
+        }
+    }
+}
+
+/// Name of a policy in realize.json.
+fn after_window_name(a: AfterWindow) -> &'static str {
+    match a {
+        AfterWindow::Rest => "rest",
+        AfterWindow::HoldLast => "hold-last",
+        AfterWindow::Continue => "continue",
+    }
+}
+
+/// A copy of `p` whose mask keeps as many muscles, drawn uniformly without replacement
+/// (partial Fisher-Yates with a SplitMix64 stream of `seed`).
+fn random_mask_of(p: &Primitive<MUSCLES>, seed: u64) -> Primitive<MUSCLES> {
+    let mut idx: Vec<usize> = (0..MUSCLES).collect();
+    let mut rng = SplitMix64(seed);
+    let n = p.kept() as usize;
+    for i in 0..n.min(MUSCLES) {
+        let j = i + rng.below((MUSCLES - i) as u64) as usize;
+        idx.swap(i, j);
+    }
+    let mut mask = MuscleMask::EMPTY;
+    for &i in &idx[..n.min(MUSCLES)] {
+        mask.insert(i);
+    }
+    Primitive { mask, ..*p }
 }
 
 /// A start posture needs this many ticks in the start state before it (0.5 s: the body has
@@ -119,6 +177,8 @@ struct LevelOut {
     counts: Counts,
     /// Median ticks from the start of playing to the target, over the reached starts.
     median_ticks_to_target: Option<u32>,
+    /// Random masks of the same size from the same starts (`--random-masks` per level).
+    random_masks: Counts,
 }
 
 #[derive(Serialize)]
@@ -198,6 +258,9 @@ fn outcome_name(o: StepOutcome) -> &'static str {
 struct Summary {
     run: String,
     memory: &'static str,
+    /// The executor's policy after a primitive's window.
+    after_window: &'static str,
+    random_masks_per_level: u32,
     stable_states: Vec<String>,
     starts_requested: u32,
     transitions: Vec<TransitionOut>,
@@ -217,8 +280,26 @@ struct Job {
     /// Keep the body's link poses every [`POSE_EVERY_TICKS`] (for the animation).
     record_poses: bool,
     /// The own-trial check: the tick index of the window's plant state, the target, and
-    /// ticks to hold the rest command after the window.
+    /// ticks to go on after the window (with the executor's after-window policy).
     own: Option<(usize, u8, u32)>,
+    /// What the result counts for.
+    kind: JobKind,
+}
+
+/// What a realisation measures (indices into the built transitions, their levels, the
+/// chains).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum JobKind {
+    /// The Fisher mask of a level.
+    Level { transition: usize, level: usize },
+    /// A random mask of the same size as that level's.
+    Random { transition: usize, level: usize },
+    /// Every muscle at the rest command.
+    Control { transition: usize },
+    /// The representative from its own start.
+    Own { transition: usize },
+    /// A chain.
+    Chain { chain: usize },
 }
 
 struct JobResult {
@@ -401,13 +482,16 @@ pub fn run(args: &Args) -> Result<()> {
     let postures = resimulate(&body, &run, &all_ticks)?;
     let posture_of = |tick: usize| all_ticks.binary_search(&tick).unwrap_or(0);
 
-    // Jobs.
-    let exec = run.header.config.executor;
+    // Jobs, each tagged with what it measures (the tally reads the tags, not positions).
+    let mut exec = run.header.config.executor;
+    if let Some(a) = args.after_window {
+        exec.after_window = a.policy();
+    }
     let control_ticks = exec.start_dwell_ticks + exec.step_timeout_ticks;
     let mut jobs = Vec::new();
     for (bi, b) in built.iter().enumerate() {
         for (k, &t) in start_sets[bi].iter().enumerate() {
-            for p in &b.per_level {
+            for (li, p) in b.per_level.iter().enumerate() {
                 let animate = k == 0 && (p.contribution - args.chain_contribution).abs() < 1e-6;
                 jobs.push(Job {
                     start: posture_of(t),
@@ -416,7 +500,25 @@ pub fn run(args: &Args) -> Result<()> {
                     record_theta: animate,
                     record_poses: animate,
                     own: None,
+                    kind: JobKind::Level { transition: bi, level: li },
                 });
+                for r in 0..args.random_masks {
+                    // One mask per (transition, level, r), the same for every start.
+                    let seed = ((b.from as u64) << 48)
+                        ^ ((b.to as u64) << 40)
+                        ^ ((li as u64) << 32)
+                        ^ r as u64
+                        ^ 0x5241_4E44_4D41_534B;
+                    jobs.push(Job {
+                        start: posture_of(t),
+                        chain: vec![random_mask_of(p, seed)],
+                        control: None,
+                        record_theta: false,
+                        record_poses: false,
+                        own: None,
+                        kind: JobKind::Random { transition: bi, level: li },
+                    });
+                }
             }
             jobs.push(Job {
                 start: posture_of(t),
@@ -425,11 +527,11 @@ pub fn run(args: &Args) -> Result<()> {
                 record_theta: false,
                 record_poses: false,
                 own: None,
+                kind: JobKind::Control { transition: bi },
             });
         }
     }
-    let own_base = jobs.len();
-    for b in &built {
+    for (bi, b) in built.iter().enumerate() {
         if let Some(w) = b.window_index {
             jobs.push(Job {
                 start: posture_of(w),
@@ -438,10 +540,10 @@ pub fn run(args: &Args) -> Result<()> {
                 record_theta: false,
                 record_poses: false,
                 own: Some((w, b.to, control_ticks)),
+                kind: JobKind::Own { transition: bi },
             });
         }
     }
-    let chain_base = jobs.len();
     for (ci, (_, chain)) in chains.iter().enumerate() {
         for (k, &t) in start_sets[built.len() + ci].iter().enumerate() {
             jobs.push(Job {
@@ -451,6 +553,7 @@ pub fn run(args: &Args) -> Result<()> {
                 record_theta: k < 3,
                 record_poses: k == 0,
                 own: None,
+                kind: JobKind::Chain { chain: ci },
             });
         }
     }
@@ -465,35 +568,40 @@ pub fn run(args: &Args) -> Result<()> {
 
     // Tally.
     let mut transitions = Vec::new();
-    let mut cursor = 0;
-    let mut own_cursor = own_base;
     for (bi, b) in built.iter().enumerate() {
         let mut levels: Vec<Counts> = vec![Counts::default(); b.per_level.len()];
+        let mut random: Vec<Counts> = vec![Counts::default(); b.per_level.len()];
         let mut to_target: Vec<Vec<u32>> = vec![Vec::new(); b.per_level.len()];
         let mut control = Counts::default();
-        for _ in &start_sets[bi] {
-            for (li, counts) in levels.iter_mut().enumerate() {
-                let r = &results[cursor];
-                cursor += 1;
-                let outcome = r.reports.first().map_or(StepOutcome::NotRun, |s| s.outcome);
-                counts.add(outcome);
-                if let (StepOutcome::Reached, Some(s)) = (outcome, r.reports.first()) {
-                    to_target[li].push(s.play_ticks);
+        let mut own_replay = None;
+        for (job, r) in jobs.iter().zip(&results) {
+            let first = r.reports.first();
+            let outcome = first.map_or(StepOutcome::NotRun, |s| s.outcome);
+            match job.kind {
+                JobKind::Level { transition, level } if transition == bi => {
+                    levels[level].add(outcome);
+                    if let (StepOutcome::Reached, Some(s)) = (outcome, first) {
+                        to_target[level].push(s.play_ticks);
+                    }
                 }
+                JobKind::Random { transition, level } if transition == bi => {
+                    random[level].add(outcome)
+                }
+                JobKind::Control { transition } if transition == bi => control.add(if r.reached {
+                    StepOutcome::Reached
+                } else {
+                    StepOutcome::TimedOut
+                }),
+                JobKind::Own { transition } if transition == bi => {
+                    own_replay = Some(OwnOut {
+                        theta_equal_ticks: r.own_equal_ticks,
+                        window_ticks: b.full.length,
+                        reached: r.reached,
+                    })
+                }
+                _ => {}
             }
-            let r = &results[cursor];
-            cursor += 1;
-            control.add(if r.reached { StepOutcome::Reached } else { StepOutcome::TimedOut });
         }
-        let own_replay = b.window_index.map(|_| {
-            let r = &results[own_cursor];
-            own_cursor += 1;
-            OwnOut {
-                theta_equal_ticks: r.own_equal_ticks,
-                window_ticks: b.full.length,
-                reached: r.reached,
-            }
-        });
         transitions.push(TransitionOut {
             own_replay,
             success_entry_ticks: b.entries.clone(),
@@ -505,25 +613,29 @@ pub fn run(args: &Args) -> Result<()> {
                 .per_level
                 .iter()
                 .zip(levels)
+                .zip(random)
                 .zip(to_target)
-                .map(|((p, counts), mut ticks)| LevelOut {
+                .map(|(((p, counts), random_masks), mut ticks)| LevelOut {
                     contribution: output::decimal(p.contribution),
                     muscles_kept: p.kept(),
                     counts,
                     median_ticks_to_target: median(&mut ticks),
+                    random_masks,
                 })
                 .collect(),
             control,
         });
     }
     let mut chain_out = Vec::new();
-    let mut cursor = chain_base;
     for (ci, (name, chain)) in chains.iter().enumerate() {
-        let runs = start_sets[built.len() + ci].len();
+        let mut runs = 0;
         let mut steps: Vec<Counts> = vec![Counts::default(); chain.len()];
         let mut complete = 0;
         let mut traces: Vec<Vec<f32>> = Vec::new();
-        for r in &results[cursor..cursor + runs] {
+        for (_, r) in
+            jobs.iter().zip(&results).filter(|(j, _)| j.kind == JobKind::Chain { chain: ci })
+        {
+            runs += 1;
             for (i, s) in steps.iter_mut().enumerate() {
                 s.add(r.reports.get(i).map_or(StepOutcome::NotRun, |x| x.outcome));
             }
@@ -536,7 +648,6 @@ pub fn run(args: &Args) -> Result<()> {
                 traces.push(r.theta_deg.clone());
             }
         }
-        cursor += runs;
         let figure = format!("chain_{name}.png");
         chain_figure(&args.dir.join(&figure), name, &traces, &states)?;
         chain_out.push(ChainOut {
@@ -590,6 +701,8 @@ pub fn run(args: &Args) -> Result<()> {
     let summary = Summary {
         run: args.dir.display().to_string(),
         memory: args.memory.name(),
+        after_window: after_window_name(exec.after_window),
+        random_masks_per_level: args.random_masks,
         stable_states: run_memory::describe(&states),
         starts_requested: args.starts,
         transitions,
@@ -605,17 +718,23 @@ pub fn run(args: &Args) -> Result<()> {
 }
 
 fn print_summary(s: &Summary) {
+    println!(
+        "after the window: {}; {} random mask(s) per level",
+        s.after_window, s.random_masks_per_level
+    );
     for t in &s.transitions {
         let levels: Vec<String> = t
             .levels
             .iter()
             .map(|l| {
                 format!(
-                    "{:.0} %: {}/{} ({} muscles)",
+                    "{:.0} %: {}/{} ({} muscles; random {}/{})",
                     l.contribution * 100.0,
                     l.counts.reached,
                     l.counts.starts,
-                    l.muscles_kept
+                    l.muscles_kept,
+                    l.random_masks.reached,
+                    l.random_masks.starts
                 )
             })
             .collect();
@@ -821,7 +940,14 @@ fn run_jobs(
                         let Some(job) = jobs.get(i) else { return Ok(()) };
                         plant.restore(&postures[job.start]);
                         let r = match job.own {
-                            Some(own) => own_replay(&mut plant, states, recorded, job, own)?,
+                            Some(own) => own_replay(
+                                &mut plant,
+                                states,
+                                recorded,
+                                job,
+                                own,
+                                exec.after_window,
+                            )?,
                             None => realise(&mut plant, &mut executor, states, job)?,
                         };
                         if let Ok(mut v) = results.lock() {
@@ -851,10 +977,11 @@ fn own_replay(
     recorded: &[f32],
     job: &Job,
     (index, to, rest_ticks): (usize, u8, u32),
+    after: AfterWindow,
 ) -> Result<JobResult> {
     let primitive =
         job.chain.first().ok_or_else(|| anyhow!("own-trial check without a primitive"))?;
-    let mut player = primitive.player().map_err(|e| anyhow!("{e}"))?;
+    let mut player = primitive.player_with(after).map_err(|e| anyhow!("{e}"))?;
     let mut out = [0.0f32; MUSCLES];
     let mut equal = 0;
     let mut c = 0;
@@ -871,8 +998,14 @@ fn own_replay(
         c += 1;
         reached |= arrival.observe(plant);
     }
-    if !reached {
-        reached = arrival.hold(plant, primitive.rest_command, rest_ticks)?;
+    // After the window: the policy's commands (`next` keeps writing them).
+    for _ in 0..if reached { 0 } else { rest_ticks } {
+        player.next(&mut out);
+        plant.tick(&out).map_err(|e| anyhow!("own-trial check: {e}"))?;
+        if arrival.observe(plant) {
+            reached = true;
+            break;
+        }
     }
     Ok(JobResult { own_equal_ticks: equal, ..JobResult::held(reached) })
 }
@@ -1097,6 +1230,34 @@ mod tests {
     }
 
     #[test]
+    fn a_random_mask_keeps_as_many_muscles_and_depends_only_on_its_seed() {
+        let mut p = primitive(0, 1);
+        p.mask = MuscleMask::EMPTY;
+        for i in (0..MUSCLES).step_by(3) {
+            p.mask.insert(i);
+        }
+        let a = random_mask_of(&p, 7);
+        assert_eq!(a.mask.count(), p.mask.count());
+        assert_eq!(a.mask, random_mask_of(&p, 7).mask);
+        assert_ne!(a.mask, random_mask_of(&p, 8).mask);
+        assert_ne!(a.mask, p.mask);
+        // Everything but the mask is the primitive's.
+        assert_eq!(Primitive { mask: p.mask, ..a }, p);
+        // Every muscle is drawn about equally often over many seeds (chance, not a subset).
+        let mut hits = [0u32; MUSCLES];
+        for seed in 0..2000 {
+            let r = random_mask_of(&p, seed);
+            for (i, h) in hits.iter_mut().enumerate() {
+                *h += r.mask.contains(i) as u32;
+            }
+        }
+        let expect = 2000.0 * p.mask.count() as f64 / MUSCLES as f64;
+        for h in hits {
+            assert!((h as f64 - expect).abs() < 0.25 * expect, "{h} vs {expect}");
+        }
+    }
+
+    #[test]
     fn the_longest_chain_uses_each_primitive_once() {
         // A<->B, B<->C, and C->A: the longest path through distinct edges has 5 of them.
         let lib =
@@ -1156,7 +1317,7 @@ mod tests {
         explore::run(&explore::Args {
             age_months: 5.0,
             seconds: 60.0,
-            seed: 3,
+            seed: 1,
             commands: CommandKind::RandomWalk,
             out: dir.clone(),
             strength: 1.0,
@@ -1194,10 +1355,17 @@ mod tests {
             record_theta: false,
             record_poses: false,
             own: None,
+            kind: JobKind::Own { transition: 0 },
         };
-        let r =
-            own_replay(&mut plant, run.states(), &run.thetas, &job, (index, trial.departure.to, 0))
-                .unwrap();
+        let r = own_replay(
+            &mut plant,
+            run.states(),
+            &run.thetas,
+            &job,
+            (index, trial.departure.to, 0),
+            AfterWindow::HoldLast,
+        )
+        .unwrap();
         assert_eq!(r.own_equal_ticks, p.length as u32);
         let _ = std::fs::remove_dir_all(&dir);
     }
