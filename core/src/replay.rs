@@ -114,8 +114,9 @@ pub struct ReplayReport {
 /// Replays `records` (the rest of a [`crate::trace::TraceReader`]) through `controller`,
 /// which must be fresh and built from `header.config`.
 ///
-/// A trace that stops early (killed run) replays up to its last complete record and reports
-/// `complete: false`; a corrupt record is an error, because the frames it held are lost.
+/// A trace that stops early after a complete record (killed run) replays up to that record
+/// and reports `complete: false`; a corrupt, inconsistent or cut-short record, or bytes after
+/// the end marker, are an error, because the file is damaged.
 pub fn replay<const M: usize>(
     header: &TraceHeader,
     controller: &mut Controller<M>,
@@ -184,7 +185,7 @@ pub fn replay<const M: usize>(
                 report.complete = true;
                 return Ok(report);
             }
-            Err(TraceError::Truncated { .. }) => break,
+            Err(TraceError::Incomplete { .. }) => break,
             Err(e) => return Err(ReplayError::Trace(e)),
         }
     }
@@ -259,9 +260,43 @@ mod tests {
     #[test]
     fn killed_run_replays_up_to_its_last_record() {
         let bytes = record(500, false);
-        let r = run(&bytes[..bytes.len() - 7]).unwrap();
-        assert_eq!(r.ticks, 499);
+        let r = run(&bytes).unwrap();
+        assert_eq!(r.ticks, 500);
         assert!(!r.complete);
+        // A header alone is an incomplete run of no ticks.
+        let r = run(&bytes[..HEADER_BYTES]).unwrap();
+        assert_eq!((r.ticks, r.complete), (0, false));
+    }
+
+    /// Issue 16, finding 5: a record cut in half is damage, not an interrupted run.
+    #[test]
+    fn a_record_cut_in_half_is_an_error() {
+        let bytes = record(500, false);
+        let cut = bytes.len() - 7;
+        match run(&bytes[..cut]) {
+            Err(ReplayError::Trace(TraceError::CutShort { offset })) => {
+                assert_eq!(offset, bytes.len() - crate::trace::MAX_RECORD_BYTES);
+            }
+            other => panic!("expected a cut-short error, got {other:?}"),
+        }
+    }
+
+    /// Issue 16, finding 4: bytes after the end marker are an error at the first extra byte.
+    #[test]
+    fn bytes_after_the_end_marker_are_an_error() {
+        let bytes = record(100, true);
+        let mut twice = bytes.clone();
+        twice.extend_from_slice(&bytes);
+        assert_eq!(
+            run(&twice),
+            Err(ReplayError::Trace(TraceError::TrailingBytes { offset: bytes.len() }))
+        );
+        let mut one = bytes.clone();
+        one.push(0);
+        assert_eq!(
+            run(&one),
+            Err(ReplayError::Trace(TraceError::TrailingBytes { offset: bytes.len() }))
+        );
     }
 
     #[test]

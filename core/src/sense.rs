@@ -155,6 +155,12 @@ impl FaultCounters {
     }
 }
 
+/// Below this |g_z| (2^-64) [`head_direction`] compares on a scaled copy, so that the
+/// axis-aligned test cannot underflow.
+const SUBNORMAL_SAFE_AXIAL: f32 = 1.0 / AXIAL_SCALE;
+/// 2^64, the exact scale of that copy.
+const AXIAL_SCALE: f32 = 18_446_744_073_709_551_616.0;
+
 /// theta, the head direction in radians in [0, 2 pi), from gravity in the head frame.
 ///
 /// Errors: [`Fault::NonFinite`], [`Fault::ZeroGravity`], [`Fault::AxisAligned`]. Works for any
@@ -169,6 +175,15 @@ pub fn head_direction(gravity_head: [f32; 3]) -> Result<f32, Fault> {
     if transverse == 0.0 && axial == 0.0 {
         return Err(Fault::ZeroGravity);
     }
+    // `MIN_TRANSVERSE_RATIO * axial` underflows for a subnormal `axial` (|g_z| <= 1e-35): the
+    // product loses its bits or rounds to 0, and a vector along z would pass. Scaling both
+    // sides by 2^64 (exact: a power of two) keeps the product a normal number; the scaling
+    // only applies where it is needed, so every other frame is compared as before.
+    let (transverse, axial) = if axial < SUBNORMAL_SAFE_AXIAL {
+        (transverse * AXIAL_SCALE, axial * AXIAL_SCALE)
+    } else {
+        (transverse, axial)
+    };
     if transverse < MIN_TRANSVERSE_RATIO * axial {
         return Err(Fault::AxisAligned);
     }
@@ -221,6 +236,33 @@ mod tests {
         // Magnitude and the axial part do not matter.
         assert_eq!(head_direction([1.0, 0.0, 5.0]), Ok(0.0));
         assert_eq!(head_direction([-1e30, 0.0, -1e30]), Ok(PI));
+    }
+
+    /// Issue 16, finding 7: gravity along z with a subnormal magnitude is axis-aligned, not a
+    /// made-up theta (0, or pi for g_x = -0), because `1e-3 * |g_z|` no longer underflows.
+    #[test]
+    fn subnormal_axial_gravity_is_axis_aligned() {
+        let tiny = f32::from_bits(1); // 2^-149, the smallest subnormal
+        for gz in [9.9e-44, -9.9e-44, tiny, -tiny, 1e-40, 1.0e-38, 1e-36] {
+            for (gx, gy) in [(0.0, 0.0), (-0.0, 0.0), (0.0, -0.0), (-0.0, -0.0)] {
+                assert_eq!(head_direction([gx, gy, gz]), Err(Fault::AxisAligned), "{gx} {gy} {gz}");
+            }
+        }
+        // The ratio still decides at the subnormal edge: 1/100 of the axial part is enough,
+        // 1/2000 is not.
+        let axial = f32::from_bits(2000);
+        assert_eq!(head_direction([f32::from_bits(20), 0.0, axial]), Ok(0.0));
+        assert_eq!(head_direction([-f32::from_bits(20), 0.0, axial]), Ok(PI));
+        assert_eq!(head_direction([tiny, 0.0, axial]), Err(Fault::AxisAligned));
+        // Huge transverse parts against a subnormal axial one do not overflow into a fault.
+        assert_eq!(head_direction([f32::MAX, 0.0, tiny]), Ok(0.0));
+        // Where the product is a normal number the decision is the unscaled one.
+        for gz in [1.0f32, 9.81, 1e-30, 1e30, 5.0e-20, 6.0e-20] {
+            let edge = MIN_TRANSVERSE_RATIO * gz;
+            let below = f32::from_bits(edge.to_bits() - 1);
+            assert_eq!(head_direction([below, 0.0, gz]), Err(Fault::AxisAligned), "{gz}");
+            assert_eq!(head_direction([edge, 0.0, gz]), Ok(0.0), "{gz}");
+        }
     }
 
     #[test]

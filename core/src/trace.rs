@@ -383,6 +383,9 @@ fn decode_config(r: &mut Reader<'_>) -> Option<ControllerConfig> {
 }
 
 /// What is wrong with a trace, and where.
+///
+/// [`TraceError::Incomplete`] is the one error of an undamaged file: the run stopped (it was
+/// killed) after its last complete record. Every other variant means the bytes are damaged.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TraceError {
     /// The first bytes are not [`MAGIC`]: not a rollover trace.
@@ -392,19 +395,53 @@ pub enum TraceError {
         /// The version found.
         version: u16,
     },
-    /// The header's checksum or contents are wrong.
-    CorruptHeader,
+    /// The header's checksum does not match its bytes.
+    HeaderChecksum,
+    /// The header's checksum matches but a field holds a value no writer produces.
+    BadHeaderField {
+        /// The field: "source" or "weight convention".
+        field: &'static str,
+    },
     /// A record's checksum, tag or length is wrong at byte `offset`; the reader skipped to
     /// the next sync marker (losing at most [`SYNC_EVERY`] records).
     Corrupt {
         /// Byte offset of the bad record.
         offset: usize,
     },
-    /// The bytes end inside a record, or without an end marker, at byte `offset`.
-    Truncated {
-        /// Byte offset where the trace stops being complete.
+    /// The bytes end inside the header or inside a record at byte `offset` (the writer only
+    /// ever writes whole records, so this is damage, not an interrupted run).
+    CutShort {
+        /// Byte offset of the incomplete header or record.
         offset: usize,
     },
+    /// The bytes end after a complete record but without the end marker: an interrupted run.
+    Incomplete {
+        /// Length of the bytes (where the end marker is missing).
+        offset: usize,
+    },
+    /// Bytes follow the end marker, the first of them at `offset`.
+    TrailingBytes {
+        /// Byte offset of the first byte after the end marker.
+        offset: usize,
+    },
+    /// A record with a valid checksum contradicts what was read before it (a sync marker
+    /// missing, out of place or with the wrong count; an end marker whose counts differ from
+    /// the records read; a mode or request record that no writer would produce there). The
+    /// reader stops.
+    Inconsistent {
+        /// Byte offset of the record.
+        offset: usize,
+        /// What is wrong, in words.
+        what: &'static str,
+    },
+}
+
+impl TraceError {
+    /// Whether this is [`TraceError::Incomplete`]: the run was interrupted, the bytes that
+    /// are there are sound.
+    pub const fn is_incomplete(&self) -> bool {
+        matches!(self, Self::Incomplete { .. })
+    }
 }
 
 impl core::fmt::Display for TraceError {
@@ -414,9 +451,25 @@ impl core::fmt::Display for TraceError {
             Self::UnknownVersion { version } => {
                 write!(f, "trace version {version} is not supported (this reader: {VERSION})")
             }
-            Self::CorruptHeader => write!(f, "trace header is corrupt (checksum mismatch)"),
+            Self::HeaderChecksum => write!(f, "trace header is corrupt (checksum mismatch)"),
+            Self::BadHeaderField { field } => {
+                write!(f, "trace header is corrupt: its {field} byte holds an unknown value")
+            }
             Self::Corrupt { offset } => write!(f, "trace record corrupt at byte {offset}"),
-            Self::Truncated { offset } => write!(f, "trace truncated at byte {offset}"),
+            Self::CutShort { offset } => {
+                write!(f, "trace is cut short inside a record at byte {offset} (damaged file)")
+            }
+            Self::Incomplete { offset } => write!(
+                f,
+                "trace is incomplete: no end marker after its last record at byte {offset} \
+                 (an interrupted run)"
+            ),
+            Self::TrailingBytes { offset } => {
+                write!(f, "trace has extra bytes after its end marker, from byte {offset}")
+            }
+            Self::Inconsistent { offset, what } => {
+                write!(f, "trace record at byte {offset} is inconsistent: {what}")
+            }
         }
     }
 }
@@ -453,14 +506,38 @@ impl Reader<'_> {
 }
 
 /// Reads a trace from bytes: the header first ([`TraceReader::new`]), then records as an
-/// iterator of `Result<Record, TraceError>`. After an error the iterator resumes at the next
-/// sync marker; it ends after the end marker, or with one `Truncated` error when the bytes
-/// stop early.
+/// iterator of `Result<Record, TraceError>`. After a corrupt record the iterator resumes at
+/// the next sync marker; it ends after the end marker (or with [`TraceError::TrailingBytes`]
+/// when bytes follow it), with one [`TraceError::Incomplete`] or [`TraceError::CutShort`]
+/// when the bytes stop early, or after a [`TraceError::Inconsistent`] record.
+///
+/// Records with a valid checksum are cross-checked against what came before: a sync marker
+/// must come before every [`SYNC_EVERY`]-th record and only there, carrying the count of
+/// records before it; the end marker's tick and record counts must be those read; a mode
+/// record must announce a change of mode for the next tick, which must then be in that
+/// mode; a request must be for the ticks read so far and not repeat the record before it.
+/// (The end marker's output digest needs the controller: [`crate::replay`] checks it.)
 #[derive(Clone, Debug)]
 pub struct TraceReader<'a> {
     bytes: &'a [u8],
     pos: usize,
     done: bool,
+    /// Records read (sync markers excluded), as the encoder counts them.
+    records: u32,
+    /// Whether the sync marker due before record `records` has been read.
+    synced: bool,
+    /// Tick records read.
+    ticks: u64,
+    /// Mode of the last tick record (the controller starts exploring).
+    mode: Mode,
+    /// The mode a mode record announced for the next tick.
+    pending_mode: Option<Mode>,
+    /// The previous record, when it was a request.
+    last_request: Option<(u64, Request)>,
+    /// Records were lost to corruption and no sync marker has re-anchored the count yet.
+    lost: bool,
+    /// Ticks were lost to corruption: tick numbers can no longer be checked.
+    ticks_lost: bool,
 }
 
 impl<'a> TraceReader<'a> {
@@ -471,35 +548,48 @@ impl<'a> TraceReader<'a> {
             Some(m) if m == MAGIC => {}
             Some(_) => return Err(TraceError::NotATrace),
             None if bytes.starts_with(MAGIC.get(..bytes.len().min(8)).unwrap_or(&[])) => {
-                return Err(TraceError::Truncated { offset: bytes.len() });
+                return Err(TraceError::CutShort { offset: 0 });
             }
             None => return Err(TraceError::NotATrace),
         }
-        let version = r.u16().ok_or(TraceError::Truncated { offset: bytes.len() })?;
+        let version = r.u16().ok_or(TraceError::CutShort { offset: 0 })?;
         if version != VERSION {
             return Err(TraceError::UnknownVersion { version });
         }
         let body =
-            bytes.get(..HEADER_BYTES - 4).ok_or(TraceError::Truncated { offset: bytes.len() })?;
+            bytes.get(..HEADER_BYTES - 4).ok_or(TraceError::CutShort { offset: 0 })?;
         let stored = bytes
             .get(HEADER_BYTES - 4..HEADER_BYTES)
             .and_then(|b| b.try_into().ok())
             .map(u32::from_le_bytes)
-            .ok_or(TraceError::Truncated { offset: bytes.len() })?;
+            .ok_or(TraceError::CutShort { offset: 0 })?;
         if CRC32.checksum(body) != stored {
-            return Err(TraceError::CorruptHeader);
+            return Err(TraceError::HeaderChecksum);
         }
-        let muscles = r.u16().ok_or(TraceError::CorruptHeader)?;
+        let muscles = r.u16().ok_or(TraceError::CutShort { offset: 0 })?;
         let source = match r.u8() {
             Some(1) => Source::HostSim,
             Some(2) => Source::Firmware,
             Some(3) => Source::Other,
-            _ => return Err(TraceError::CorruptHeader),
+            _ => return Err(TraceError::BadHeaderField { field: "source" }),
         };
-        let config = decode_config(&mut r).ok_or(TraceError::CorruptHeader)?;
+        let config = decode_config(&mut r)
+            .ok_or(TraceError::BadHeaderField { field: "weight convention" })?;
         Ok((
             TraceHeader { muscles, source, config },
-            Self { bytes, pos: HEADER_BYTES, done: false },
+            Self {
+                bytes,
+                pos: HEADER_BYTES,
+                done: false,
+                records: 0,
+                synced: false,
+                ticks: 0,
+                mode: Mode::Explore,
+                pending_mode: None,
+                last_request: None,
+                lost: false,
+                ticks_lost: false,
+            },
         ))
     }
 
@@ -524,9 +614,10 @@ impl<'a> TraceReader<'a> {
         self.pos = self.bytes.len();
     }
 
-    /// Decodes the record at `pos`: Ok(Some(record)), Ok(None) for a sync marker, or an error.
-    fn decode_at(&self, pos: usize) -> Result<(Option<Record>, usize), TraceError> {
-        let truncated = TraceError::Truncated { offset: pos };
+    /// Decodes the record at `pos`: Ok(Ok(record)), Ok(Err(count)) for a sync marker with its
+    /// count of records before it, or an error.
+    fn decode_at(&self, pos: usize) -> Result<(Result<Record, u32>, usize), TraceError> {
+        let truncated = TraceError::CutShort { offset: pos };
         let corrupt = TraceError::Corrupt { offset: pos };
         let tag = *self.bytes.get(pos).ok_or(truncated)?;
         let len = *self.bytes.get(pos + 1).ok_or(truncated)? as usize;
@@ -604,7 +695,98 @@ impl<'a> TraceReader<'a> {
             }),
             _ => None,
         };
-        Ok((record, end))
+        match record {
+            Some(record) => Ok((Ok(record), end)),
+            None => {
+                let magic = r.take::<8>().ok_or(corrupt)?;
+                if magic != SYNC_MAGIC {
+                    return Err(corrupt);
+                }
+                Ok((Err(r.u32().ok_or(corrupt)?), end))
+            }
+        }
+    }
+}
+
+impl TraceReader<'_> {
+    /// Cross-checks a sync marker at `pos` carrying `count`.
+    fn check_sync(&mut self, pos: usize, count: u32) -> Result<(), TraceError> {
+        if self.lost {
+            // After lost records the marker re-anchors the count.
+            self.records = count;
+            self.synced = true;
+            self.lost = false;
+            return Ok(());
+        }
+        let inconsistent = |what| Err(TraceError::Inconsistent { offset: pos, what });
+        if !self.records.is_multiple_of(SYNC_EVERY) || self.synced {
+            return inconsistent("a sync marker where none is due");
+        }
+        if count != self.records {
+            return inconsistent("the sync marker's record count differs from the records read");
+        }
+        self.synced = true;
+        Ok(())
+    }
+
+    /// Cross-checks a record at `pos` against what was read before it.
+    fn check_record(&mut self, pos: usize, record: &Record) -> Result<(), TraceError> {
+        let inconsistent = |what| Err(TraceError::Inconsistent { offset: pos, what });
+        if !self.lost && self.records.is_multiple_of(SYNC_EVERY) && !self.synced {
+            return inconsistent("the sync marker due before this record is missing");
+        }
+        let request = match record {
+            Record::Tick(t) => {
+                if let Some(announced) = self.pending_mode.take()
+                    && t.mode != announced
+                {
+                    return inconsistent("the tick is not in the mode its mode record announced");
+                }
+                self.ticks += 1;
+                self.mode = t.mode;
+                None
+            }
+            Record::Mode { tick, mode } => {
+                if self.pending_mode.is_some() {
+                    return inconsistent("two mode records before one tick");
+                }
+                if !self.ticks_lost && *tick != self.ticks + 1 {
+                    return inconsistent("a mode record for another tick than the next");
+                }
+                if *mode == self.mode {
+                    return inconsistent("a mode record that changes nothing");
+                }
+                self.pending_mode = Some(*mode);
+                None
+            }
+            Record::Request { tick, request } => {
+                if !self.ticks_lost && *tick != self.ticks {
+                    return inconsistent("a request record for another tick than the last");
+                }
+                if self.last_request == Some((*tick, *request)) {
+                    return inconsistent("a request record repeated");
+                }
+                Some((*tick, *request))
+            }
+            Record::End { ticks, records, .. } => {
+                if self.pending_mode.is_some() {
+                    return inconsistent("a mode record without its tick before the end marker");
+                }
+                if !self.ticks_lost && *ticks != self.ticks {
+                    return inconsistent("the end marker's tick count differs from the ticks read");
+                }
+                if !self.lost && *records != self.records {
+                    return inconsistent(
+                        "the end marker's record count differs from the records read",
+                    );
+                }
+                None
+            }
+        };
+        self.last_request = request;
+        self.records = self.records.wrapping_add(1);
+        self.synced = false;
+        Ok(())
     }
 }
 
@@ -617,23 +799,40 @@ impl Iterator for TraceReader<'_> {
         while !self.done {
             if self.pos >= self.bytes.len() {
                 self.done = true;
-                return Some(Err(TraceError::Truncated { offset: self.bytes.len() }));
+                return Some(Err(TraceError::Incomplete { offset: self.bytes.len() }));
             }
             let pos = self.pos;
-            match self.decode_at(pos) {
-                Ok((Some(record), end)) => {
+            let checked = match self.decode_at(pos) {
+                Ok((Ok(record), end)) => self.check_record(pos, &record).map(|()| (record, end)),
+                Ok((Err(count), end)) => match self.check_sync(pos, count) {
+                    Ok(()) => {
+                        self.pos = end;
+                        continue;
+                    }
+                    Err(e) => Err(e),
+                },
+                Err(e) => Err(e),
+            };
+            match checked {
+                Ok((record, end)) => {
                     self.pos = end;
                     if matches!(record, Record::End { .. }) {
                         self.done = true;
+                        if end < self.bytes.len() {
+                            return Some(Err(TraceError::TrailingBytes { offset: end }));
+                        }
                     }
                     return Some(Ok(record));
                 }
-                Ok((None, end)) => self.pos = end,
-                Err(e @ TraceError::Truncated { .. }) => {
+                Err(e @ (TraceError::CutShort { .. } | TraceError::Inconsistent { .. })) => {
                     self.done = true;
                     return Some(Err(e));
                 }
                 Err(e) => {
+                    self.lost = true;
+                    self.ticks_lost = true;
+                    self.pending_mode = None;
+                    self.last_request = None;
                     self.resync(pos);
                     return Some(Err(e));
                 }
@@ -773,12 +972,36 @@ mod tests {
         assert_eq!(TraceReader::new(&bytes).err(), Some(TraceError::UnknownVersion { version: 9 }));
         let mut bytes = encode(3, true);
         bytes[20] ^= 1;
-        assert_eq!(TraceReader::new(&bytes).err(), Some(TraceError::CorruptHeader));
-        assert_eq!(TraceReader::new(&bytes[..5]).err(), Some(TraceError::Truncated { offset: 5 }));
-        assert_eq!(
-            TraceReader::new(&bytes[..30]).err(),
-            Some(TraceError::Truncated { offset: 30 })
-        );
+        assert_eq!(TraceReader::new(&bytes).err(), Some(TraceError::HeaderChecksum));
+        assert_eq!(TraceReader::new(&bytes[..5]).err(), Some(TraceError::CutShort { offset: 0 }));
+        assert_eq!(TraceReader::new(&bytes[..30]).err(), Some(TraceError::CutShort { offset: 0 }));
+    }
+
+    /// Re-seals the header's checksum after an edit.
+    fn reseal_header(bytes: &mut [u8]) {
+        let crc = CRC32.checksum(&bytes[..HEADER_BYTES - 4]);
+        bytes[HEADER_BYTES - 4..HEADER_BYTES].copy_from_slice(&crc.to_le_bytes());
+    }
+
+    /// Issue 16, also mend: a header whose checksum is right but whose source or weight
+    /// convention byte is unknown names the field, not a checksum mismatch.
+    #[test]
+    fn a_bad_header_field_is_named() {
+        let mut bytes = encode(3, true);
+        bytes[12] = 7; // source
+        reseal_header(&mut bytes);
+        let e = TraceReader::new(&bytes).err().unwrap();
+        assert_eq!(e, TraceError::BadHeaderField { field: "source" });
+        assert!(!std::format!("{e}").contains("checksum"), "{e}");
+        let mut bytes = encode(3, true);
+        // The convention byte follows seed, drift, learning, frozen, explore, contribution.
+        let at = 13 + 8 + 3 * 4 + 9 * 4 + 4 + 8 + 4;
+        assert!(bytes[at] <= 1);
+        bytes[at] = 5;
+        reseal_header(&mut bytes);
+        let e = TraceReader::new(&bytes).err().unwrap();
+        assert_eq!(e, TraceError::BadHeaderField { field: "weight convention" });
+        assert!(std::format!("{e}").contains("weight convention"), "{e}");
     }
 
     #[test]
@@ -788,15 +1011,126 @@ mod tests {
         let (_, reader) = TraceReader::new(&bytes[..cut]).unwrap();
         let records: Vec<_> = reader.collect();
         assert_eq!(records.iter().filter(|r| r.is_ok()).count(), 100);
+        // Cut inside the end marker: damage, located at the record.
         assert!(
-            matches!(records.last(), Some(Err(TraceError::Truncated { offset })) if *offset < cut)
+            matches!(records.last(), Some(Err(TraceError::CutShort { offset })) if *offset < cut)
         );
-        // No end marker: complete records, then Truncated at the end of the bytes.
+        // No end marker after a complete record: an interrupted run.
         let bytes = encode(10, false);
         let (_, reader) = TraceReader::new(&bytes).unwrap();
         let records: Vec<_> = reader.collect();
         assert_eq!(records.len(), 11);
-        assert_eq!(records[10], Err(TraceError::Truncated { offset: bytes.len() }));
+        assert_eq!(records[10], Err(TraceError::Incomplete { offset: bytes.len() }));
+        assert!(records[10].unwrap_err().is_incomplete());
+    }
+
+    /// Encodes `records` after the header, with the encoder's sync markers.
+    fn encode_records(records: &[Record]) -> Vec<u8> {
+        let mut enc = TraceEncoder::new();
+        let mut bytes = std::vec![0u8; HEADER_BYTES];
+        enc.header(&header(), &mut bytes).unwrap();
+        let mut buf = [0u8; MAX_WRITE_BYTES];
+        for r in records {
+            let k = enc.record(r, &mut buf).unwrap();
+            bytes.extend_from_slice(&buf[..k]);
+        }
+        bytes
+    }
+
+    fn errors(bytes: &[u8]) -> Vec<TraceError> {
+        let (_, reader) = TraceReader::new(bytes).unwrap();
+        reader.filter_map(Result::err).collect()
+    }
+
+    fn inconsistent(bytes: &[u8]) -> &'static str {
+        match errors(bytes).as_slice() {
+            [TraceError::Inconsistent { what, .. }] => what,
+            other => panic!("expected one inconsistency, got {other:?}"),
+        }
+    }
+
+    fn ticks_then_end(n: u32, extra: &[(usize, Record)]) -> Vec<Record> {
+        let mut v: Vec<Record> = (0..n).map(tick).collect();
+        for (at, r) in extra.iter().rev() {
+            v.insert(*at, *r);
+        }
+        let ticks = v.iter().filter(|r| matches!(r, Record::Tick(_))).count() as u64;
+        v.push(Record::End { ticks, records: v.len() as u32, output_digest: 42 });
+        v
+    }
+
+    /// Issue 16, finding 4: bytes after the end marker.
+    #[test]
+    fn bytes_after_the_end_marker_are_reported() {
+        let bytes = encode(300, true);
+        let mut twice = bytes.clone();
+        twice.extend_from_slice(&bytes);
+        assert_eq!(errors(&twice), [TraceError::TrailingBytes { offset: bytes.len() }]);
+        assert_eq!(errors(&bytes), []);
+    }
+
+    /// Issue 16, finding 6: records with a valid CRC are cross-checked.
+    #[test]
+    fn valid_records_are_cross_checked() {
+        // The end marker's counts.
+        let mut v = ticks_then_end(300, &[]);
+        if let Some(Record::End { records, .. }) = v.last_mut() {
+            *records += 1;
+        }
+        assert!(inconsistent(&encode_records(&v)).contains("record count"));
+        let mut v = ticks_then_end(300, &[]);
+        if let Some(Record::End { ticks, .. }) = v.last_mut() {
+            *ticks -= 1;
+        }
+        assert!(inconsistent(&encode_records(&v)).contains("tick count"));
+
+        // Sync markers: the second (before record 256) deleted, or the first duplicated.
+        let bytes = encode(300, true);
+        let sync = 2 + 12 + 4;
+        let second = HEADER_BYTES + sync + 256 * MAX_RECORD_BYTES;
+        assert_eq!(bytes[second], TAG_SYNC);
+        let mut deleted = bytes.clone();
+        deleted.drain(second..second + sync);
+        assert!(inconsistent(&deleted).contains("missing"));
+        let mut duplicated = bytes.clone();
+        let first = bytes[HEADER_BYTES..HEADER_BYTES + sync].to_vec();
+        duplicated.splice(HEADER_BYTES..HEADER_BYTES, first);
+        assert!(inconsistent(&duplicated).contains("none is due"));
+        // A sync marker resealed with another count.
+        let mut recount = bytes.clone();
+        recount[second + 10..second + 14].copy_from_slice(&255u32.to_le_bytes());
+        let crc = CRC32.checksum(&recount[second..second + 14]);
+        recount[second + 14..second + 18].copy_from_slice(&crc.to_le_bytes());
+        assert!(inconsistent(&recount).contains("count"));
+
+        // Mode records: one that changes nothing, one for a later tick, two in a row, and
+        // one whose tick is in another mode.
+        let explore = Record::Mode { tick: 11, mode: Mode::Explore };
+        assert!(inconsistent(&encode_records(&ticks_then_end(20, &[(10, explore)]))).contains("nothing"));
+        let later = Record::Mode { tick: 15, mode: Mode::Rest };
+        assert!(inconsistent(&encode_records(&ticks_then_end(20, &[(10, later)]))).contains("next"));
+        let rest = Record::Mode { tick: 11, mode: Mode::Rest };
+        let v = ticks_then_end(20, &[(10, rest), (10, rest)]);
+        assert!(inconsistent(&encode_records(&v)).contains("two mode records"));
+        assert!(inconsistent(&encode_records(&ticks_then_end(20, &[(10, rest)]))).contains("announced"));
+
+        // Requests: for another tick, or repeated.
+        let request = Record::Request { tick: 10, request: Request::Rest };
+        let v = ticks_then_end(20, &[(10, request)]);
+        assert_eq!(errors(&encode_records(&v)), []);
+        let v = ticks_then_end(20, &[(10, request), (10, request)]);
+        assert!(inconsistent(&encode_records(&v)).contains("repeated"));
+        let v = ticks_then_end(20, &[(12, request)]);
+        assert!(inconsistent(&encode_records(&v)).contains("another tick"));
+
+        // A mode change the mode record announces is accepted.
+        let mut v = ticks_then_end(20, &[(10, rest)]);
+        for r in v.iter_mut().skip(11) {
+            if let Record::Tick(t) = r {
+                t.mode = Mode::Rest;
+            }
+        }
+        assert_eq!(errors(&encode_records(&v)), []);
     }
 
     #[test]
