@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod body;
+pub mod cli;
 pub mod experiments;
 pub mod figures;
 pub mod interrupt;

@@ -2,6 +2,7 @@
 //! every command lives in `rollover_host_sim::experiments`.
 
 use clap::{Parser, Subcommand};
+use rollover_host_sim::cli::excerpt;
 use rollover_host_sim::experiments;
 use std::process::ExitCode;
 
@@ -61,8 +62,15 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("rollover: {e:#}");
-            ExitCode::FAILURE
+            let status = rollover_host_sim::cli::exit_status(&e);
+            let text = format!("{e:#}");
+            let line = text.lines().next().unwrap_or("failed");
+            if status == rollover_host_sim::cli::EXIT_USAGE {
+                eprintln!("rollover: {line} (see rollover --help)");
+            } else {
+                eprintln!("rollover: {line}");
+            }
+            ExitCode::from(status)
         }
     }
 }
@@ -80,11 +88,39 @@ fn argument_error(e: clap::Error) -> ExitCode {
             eprintln!("rollover: a command is needed (see rollover --help)");
             ExitCode::from(2)
         }
+        ErrorKind::MissingRequiredArgument => {
+            use clap::error::{ContextKind, ContextValue};
+            let names = match e.get(ContextKind::InvalidArg) {
+                Some(ContextValue::Strings(v)) => v.join(", "),
+                Some(ContextValue::String(v)) => v.clone(),
+                _ => "an argument".to_string(),
+            };
+            eprintln!("rollover: a required argument is missing: {names} (see rollover --help)");
+            ExitCode::from(2)
+        }
+        ErrorKind::ValueValidation => {
+            use clap::error::{ContextKind, ContextValue};
+            let context = |kind| match e.get(kind) {
+                Some(ContextValue::String(v)) => Some(v.clone()),
+                _ => None,
+            };
+            let arg = context(ContextKind::InvalidArg).unwrap_or_else(|| "an argument".into());
+            let value = context(ContextKind::InvalidValue).unwrap_or_default();
+            let reason = std::error::Error::source(&e)
+                .map_or_else(|| "invalid value".to_string(), |r| r.to_string());
+            let reason = reason.lines().next().unwrap_or("invalid value").to_string();
+            eprintln!(
+                "rollover: invalid value '{}' for '{arg}': {} (see rollover --help)",
+                excerpt(&value, 40).escape_debug(),
+                excerpt(&reason, 200)
+            );
+            ExitCode::from(2)
+        }
         _ => {
             let text = e.to_string();
             let first = text.lines().next().unwrap_or("invalid arguments");
             let first = first.strip_prefix("error: ").unwrap_or(first);
-            eprintln!("rollover: {first} (see rollover --help)");
+            eprintln!("rollover: {} (see rollover --help)", excerpt(first, 200));
             ExitCode::from(2)
         }
     }

@@ -22,17 +22,63 @@ pub fn prepare_dir(dir: &Path) -> Result<PathBuf> {
     Ok(dir.to_path_buf())
 }
 
-/// Writes `bytes` to `path` atomically: a sibling temporary file, flushed and synced, then
-/// renamed over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+/// Refuses an output path that exists and is not a regular file (a symlink, FIFO, device
+/// node, socket or directory): result files only ever replace regular files, so writing a
+/// result never turns `/dev/null` or a FIFO into a file, nor follows a link elsewhere.
+pub fn check_target(path: &Path) -> Result<()> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if !m.file_type().is_file() => {
+            let ft = m.file_type();
+            let what = if ft.is_symlink() {
+                "a symbolic link"
+            } else if ft.is_dir() {
+                "a directory"
+            } else {
+                "a device, FIFO or socket"
+            };
+            bail!("refusing to write {}: it is {what}, not a regular file", path.display())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// A fresh sibling temporary file of `path` (`.NAME.partial`, or `.NAME.partial.EXT` with
+/// `ext`), created exclusively: a stale one is removed first, and a link there is never
+/// followed.
+pub fn create_partial(path: &Path, ext: Option<&str>) -> Result<(PathBuf, fs::File)> {
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let tmp = path.with_file_name(format!(".{name}.partial"));
-    let mut f =
-        fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.write_all(bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.sync_all().with_context(|| format!("cannot sync {}", tmp.display()))?;
-    fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))?;
-    Ok(())
+    let tmp = match ext {
+        Some(ext) => path.with_file_name(format!(".{name}.partial.{ext}")),
+        None => path.with_file_name(format!(".{name}.partial")),
+    };
+    if fs::symlink_metadata(&tmp).is_ok_and(|m| !m.is_dir()) {
+        let _ = fs::remove_file(&tmp);
+    }
+    let f = fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    Ok((tmp, f))
+}
+
+/// Writes `bytes` to `path` atomically: a sibling temporary file, flushed and synced, then
+/// renamed over `path`. A `path` that exists and is not a regular file is refused
+/// ([`check_target`]); on failure the temporary file is removed and `path` is untouched.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    check_target(path)?;
+    let (tmp, mut f) = create_partial(path, None)?;
+    let result = (|| {
+        f.write_all(bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        f.sync_all().with_context(|| format!("cannot write {}", path.display()))?;
+        drop(f);
+        fs::rename(&tmp, path)
+            .with_context(|| format!("cannot move {} into place", path.display()))
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// Name of the checksum field [`write_json`] adds to every result object.
@@ -107,6 +153,32 @@ mod tests {
         fs::write(&p, &text[..text.len() / 2]).unwrap();
         assert!(read_json(&p).is_err());
         assert!(!dir.join(".a.json.partial").exists());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Issue 16, finding 1: a symlink, FIFO or device at the output path is refused, and
+    /// left as it was.
+    #[test]
+    fn non_regular_targets_are_refused() {
+        let dir = std::env::temp_dir().join(format!("rollover-nonreg-{}", std::process::id()));
+        prepare_dir(&dir).unwrap();
+        let target = dir.join("target.txt");
+        fs::write(&target, b"keep").unwrap();
+        let link = dir.join("link.json");
+        let _ = fs::remove_file(&link);
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let e = write_atomic(&link, b"new").unwrap_err().to_string();
+        assert!(e.contains("symbolic link"), "{e}");
+        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(fs::read(&target).unwrap(), b"keep");
+        let e = write_atomic(Path::new("/dev/null"), b"x").unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        // A stale link where the temporary file goes is not followed.
+        let partial = dir.join(".out.json.partial");
+        std::os::unix::fs::symlink(&target, &partial).unwrap();
+        write_atomic(&dir.join("out.json"), b"fresh").unwrap();
+        assert_eq!(fs::read(&target).unwrap(), b"keep");
+        assert_eq!(fs::read(dir.join("out.json")).unwrap(), b"fresh");
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -73,6 +73,8 @@ pub struct RunMemory {
     pub thetas: Vec<f32>,
     /// Ticks replayed.
     pub ticks: u64,
+    /// Whether the trace ended with its end marker (false: the run was killed).
+    pub trace_complete: bool,
 }
 
 impl RunMemory {
@@ -134,11 +136,11 @@ pub fn load(dir: &Path, source: MemorySource) -> Result<RunMemory> {
             }
             Ok(Record::Request { request, .. }) => {
                 again.request(request).map_err(|e| {
-                    anyhow!("{}: a recorded request was refused on replay: {e:?}", path.display())
+                    anyhow!("{}: a recorded request was refused on replay: {e}", path.display())
                 })?;
             }
             Ok(Record::Mode { .. } | Record::End { .. }) => {}
-            Err(TraceError::Truncated { .. }) => break,
+            Err(TraceError::Incomplete { .. }) => break,
             Err(e) => bail!("{}: {e}", path.display()),
         }
     }
@@ -153,6 +155,7 @@ pub fn load(dir: &Path, source: MemorySource) -> Result<RunMemory> {
         states: final_states,
         thetas,
         ticks: report.ticks,
+        trace_complete: report.complete,
     })
 }
 
@@ -179,7 +182,7 @@ fn recorded_thetas(bytes: &[u8]) -> Result<Vec<f32>, TraceError> {
         match record {
             Ok(Record::Tick(t)) => thetas.push(t.theta.unwrap_or(f32::NAN)),
             Ok(_) => {}
-            Err(TraceError::Truncated { .. }) => break,
+            Err(TraceError::Incomplete { .. }) => break,
             Err(e) => return Err(e),
         }
     }

@@ -31,6 +31,7 @@ pub struct RunTraceWriter {
 impl RunTraceWriter {
     /// Creates `path` and writes the header for a controller built from `config`.
     pub fn create(path: &Path, config: &ControllerConfig) -> Result<Self> {
+        crate::output::check_target(path)?;
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         let mut w = Self {

@@ -19,28 +19,41 @@ pub struct Args {
     /// Age of the infant model in months, 0-12.
     #[arg(long, default_value_t = 5.0, value_parser = parse_age)]
     pub age_months: f32,
-    /// Simulated seconds (> 0).
-    #[arg(long, default_value_t = 120.0, value_parser = super::commands::parse_seconds, allow_negative_numbers = true)]
+    /// Simulated seconds, in (0, 3600].
+    #[arg(long, default_value_t = 120.0, value_parser = parse_bench_seconds, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of the controller.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Solver iterations per physics step.
-    #[arg(long, default_value_t = PlantConfig::default().solver_iterations)]
+    /// Solver iterations per physics step, 1-50.
+    #[arg(long, default_value_t = PlantConfig::default().solver_iterations, value_parser = crate::cli::solver_iterations)]
     pub solver_iterations: usize,
-    /// Physics step in ms; must divide the 20 ms tick (explore uses the default, 2 ms).
-    #[arg(long, default_value_t = PlantConfig::default().physics_step_s * 1e3)]
+    /// Physics step in ms, 0.5-20; must divide the 20 ms tick (explore uses the default, 2 ms).
+    #[arg(long, default_value_t = PlantConfig::default().physics_step_s * 1e3, value_parser = crate::cli::physics_step_ms, allow_negative_numbers = true)]
     pub physics_step_ms: f32,
     /// Keep jointed links out of the broad phase (`PlantConfig::filter_jointed_pairs`).
     #[arg(long)]
     pub filter_jointed_pairs: bool,
-    /// Stabilization passes per solver iteration (`PlantConfig::stabilization_iterations`).
-    #[arg(long, default_value_t = PlantConfig::default().stabilization_iterations)]
+    /// Stabilization passes per solver iteration (`PlantConfig::stabilization_iterations`),
+    /// 0-50.
+    #[arg(long, default_value_t = PlantConfig::default().stabilization_iterations, value_parser = crate::cli::stabilization_iterations)]
     pub stabilization_iterations: usize,
     /// After the timed run, run the same ticks again and print the collider pairs the
     /// narrow phase keeps (sampled every 10th tick), by link pair.
     #[arg(long)]
     pub contacts: bool,
+}
+
+/// Most simulated seconds of one bench run (an hour: about 2 minutes of wall time).
+pub const MAX_BENCH_SECONDS: f64 = 3600.0;
+
+/// Simulated seconds of a bench run, in (0, [`MAX_BENCH_SECONDS`]].
+pub fn parse_bench_seconds(s: &str) -> Result<f64, String> {
+    let v = super::commands::parse_seconds(s)?;
+    if v > MAX_BENCH_SECONDS {
+        return Err(format!("bench runs at most {MAX_BENCH_SECONDS} simulated seconds, got {s}"));
+    }
+    Ok(v)
 }
 
 /// Runs the command.

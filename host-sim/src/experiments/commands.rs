@@ -19,6 +19,7 @@ use anyhow::{Context, Result};
 use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
 use rollover_core::{DriftParams, RandomWalkDrift};
 use serde::Serialize;
+use std::io::Write;
 use std::path::PathBuf;
 
 /// Arguments of `rollover commands`.
@@ -34,12 +35,13 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Drift B per 20 ms step (>= 0).
-    #[arg(long, default_value_t = DriftParams::PAPER.drift)]
+    #[arg(long, default_value_t = DriftParams::PAPER.drift, value_parser = crate::cli::non_negative_f32)]
     pub drift: f32,
     /// Step deviation sigma (> 0).
-    #[arg(long, default_value_t = DriftParams::PAPER.sigma)]
+    #[arg(long, default_value_t = DriftParams::PAPER.sigma, value_parser = crate::cli::positive_f32)]
     pub sigma: f32,
-    /// Also write DIR/commands.f32, the raw series (header + ticks x muscles f32 LE).
+    /// Also write DIR/commands.f32, the raw series (header + ticks x muscles f32 LE), streamed
+    /// to disk; with --seconds at most 1e5 (2.9 GB).
     #[arg(long)]
     pub raw: bool,
 }
@@ -48,6 +50,8 @@ pub struct Args {
 pub const RAW_MAGIC: [u8; 8] = *b"RLVRCMD1";
 /// Length of the raw command file's header, bytes.
 pub const RAW_HEADER_LEN: usize = 32;
+/// Most simulated seconds `--raw` writes: 5,000,000 ticks x 146 x 4 bytes = 2.9 GB.
+pub const MAX_RAW_SECONDS: f64 = 1e5;
 
 /// The raw file's header for `ticks` rows of `MUSCLES` commands generated from `seed`.
 pub fn raw_header(ticks: u64, seed: u64) -> [u8; RAW_HEADER_LEN] {
@@ -96,9 +100,17 @@ const FIG3_MUSCLES: [usize; 4] = [0, 1, 2, 3];
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    if args.raw && args.seconds > MAX_RAW_SECONDS {
+        return Err(crate::cli::UsageError(format!(
+            "--raw writes at most --seconds {MAX_RAW_SECONDS:e} ({:.1} GB), got {}",
+            MAX_RAW_SECONDS * TICKS_PER_SECOND as f64 * (MUSCLES * 4) as f64 / 1e9,
+            args.seconds
+        ))
+        .into());
+    }
     let params = DriftParams { drift: args.drift, sigma: args.sigma, ..DriftParams::PAPER };
     let mut generator = RandomWalkDrift::<MUSCLES>::new(params, args.seed)
-        .map_err(|e| anyhow::anyhow!("invalid random walk: {e}"))?;
+        .map_err(|e| crate::cli::UsageError(format!("invalid random walk: {e}")))?;
     let dir = output::prepare_dir(&args.out)?;
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
     let fig3_ticks = ((FIG3_SECONDS * TICKS_PER_SECOND as f64) as u64).min(ticks);
@@ -108,20 +120,29 @@ pub fn run(args: &Args) -> Result<()> {
     let mut ones = 0u64;
     let mut bins = [0u64; DISTRIBUTION_BINS];
     let mut traces: Vec<Vec<(f64, f64)>> = vec![Vec::new(); FIG3_MUSCLES.len()];
-    let mut raw: Vec<u8> = Vec::new();
-    if args.raw {
-        let bytes = usize::try_from(ticks)
-            .ok()
-            .and_then(|t| t.checked_mul(MUSCLES * 4))
-            .context("too many ticks for a raw file")?;
-        raw.reserve_exact(RAW_HEADER_LEN + bytes);
-        raw.extend_from_slice(&raw_header(ticks, args.seed));
-    }
+    // The raw series is streamed into a temporary file and moved into place at the end.
+    let raw_path = dir.join("commands.f32");
+    let mut raw = if args.raw {
+        output::check_target(&raw_path)?;
+        let (tmp, file) = output::create_partial(&raw_path, None)?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+        w.write_all(&raw_header(ticks, args.seed))
+            .with_context(|| format!("cannot write {}", raw_path.display()))?;
+        Some((tmp, w))
+    } else {
+        None
+    };
+    let mut row = [0u8; MUSCLES * 4];
     for t in 0..ticks {
         let m = generator.step();
-        if args.raw {
-            for &a in m.iter() {
-                raw.extend_from_slice(&a.to_le_bytes());
+        if let Some((tmp, w)) = raw.as_mut() {
+            for (b, &a) in row.chunks_exact_mut(4).zip(m.iter()) {
+                b.copy_from_slice(&a.to_le_bytes());
+            }
+            if let Err(e) = w.write_all(&row) {
+                let _ = std::fs::remove_file(&*tmp);
+                return Err(anyhow::Error::new(e)
+                    .context(format!("cannot write {}", raw_path.display())));
             }
         }
         for &a in m.iter() {
@@ -182,8 +203,16 @@ pub fn run(args: &Args) -> Result<()> {
         width,
         &density,
     )?;
-    if args.raw {
-        output::write_atomic(&dir.join("commands.f32"), &raw)?;
+    if let Some((tmp, w)) = raw {
+        let moved = w
+            .into_inner()
+            .map_err(|e| anyhow::Error::new(e.into_error()))
+            .and_then(|f| f.sync_all().map_err(anyhow::Error::new))
+            .and_then(|()| std::fs::rename(&tmp, &raw_path).map_err(anyhow::Error::new));
+        if let Err(e) = moved {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e.context(format!("cannot write {}", raw_path.display())));
+        }
     }
     output::write_json(&dir.join("summary.json"), &summary).context("writing summary.json")?;
     println!(

@@ -87,8 +87,8 @@ pub struct Args {
     /// Output directory (created if missing).
     #[arg(long)]
     pub out: PathBuf,
-    /// Factor on every muscle's maximum force (1 = the body's table).
-    #[arg(long, default_value_t = 1.0)]
+    /// Factor on every muscle's maximum force (1 = the body's table), in (0, 10].
+    #[arg(long, default_value_t = 1.0, value_parser = crate::cli::strength)]
     pub strength: f32,
     /// Do not draw a progress bar.
     #[arg(long)]
@@ -516,9 +516,8 @@ pub fn run(args: &Args) -> Result<()> {
     let config = PlantConfig::default();
     let mut explorer = Explorer::new(&body, config, args.seed, args.commands, ticks)?;
     let trace_path = dir.join("theta_trace.bin");
-    let partial_trace = dir.join(".theta_trace.bin.partial");
-    let file = std::fs::File::create(&partial_trace)
-        .with_context(|| format!("cannot write {}", partial_trace.display()))?;
+    output::check_target(&trace_path)?;
+    let (partial_trace, file) = output::create_partial(&trace_path, None)?;
     let header = TraceHeader {
         links: body.links.len() as u16,
         keyframe_interval: KEYFRAME_INTERVAL as u16,

@@ -126,7 +126,7 @@ pub fn consolidate(
     let config = ConsolidationConfig { contribution, ..header.config.consolidation };
     let mut consolidation = Box::new(
         Consolidation::<MUSCLES>::new(config, header.config.drift)
-            .map_err(|e| anyhow!("invalid consolidation parameters: {e:?}"))?,
+            .map_err(|e| anyhow!("the run's consolidation parameters are invalid: {e}"))?,
     );
     let mut workspace = Box::new(FisherWorkspace::<MUSCLES>::new());
     let mut calls_us = Vec::new();
@@ -134,7 +134,7 @@ pub fn consolidate(
         let start = std::time::Instant::now();
         let p = consolidation
             .work(&mut workspace, &run.memory, run.states(), OPS_PER_CALL)
-            .map_err(|e| anyhow!("consolidation failed: {e:?}"))?;
+            .map_err(|e| anyhow!("consolidation failed: {e}"))?;
         calls_us.push(start.elapsed().as_secs_f64() * 1e6);
         if p.done {
             break;
@@ -171,7 +171,7 @@ pub fn run(args: &Args) -> Result<()> {
         if let Some(m) = map {
             for c in LEVELS {
                 let mask = select_muscles(&m.weights, c, config.convention)
-                    .map_err(|e| anyhow!("{tname}: {e:?}"))?;
+                    .map_err(|e| anyhow!("{tname}: {e}"))?;
                 kept.push(Kept { contribution: output::decimal(c), muscles: mask.count() });
             }
             let curve: Vec<(f64, f64)> = (1..=100)
@@ -220,7 +220,7 @@ pub fn run(args: &Args) -> Result<()> {
 
     let library = consolidation.library();
     let mut buf = vec![0u8; library.encoded_len()];
-    let n = library.encode(&mut buf).map_err(|e| anyhow!("encoding the library: {e:?}"))?;
+    let n = library.encode(&mut buf).map_err(|e| anyhow!("encoding the library: {e}"))?;
     buf.truncate(n);
     output::write_atomic(&args.dir.join(LIBRARY_FILE), &buf)?;
     discriminant_figure(&args.dir, &discriminant, &discriminant_fail, transitions.len())?;

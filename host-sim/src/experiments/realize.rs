@@ -56,7 +56,8 @@ pub struct Args {
           value_parser = parse_contribution)]
     pub contribution: Vec<f32>,
     /// A chain of state labels (e.g. C,B,C), or `longest`; repeat the flag for more chains.
-    #[arg(long, default_values_t = ["C,B,C".to_string(), "longest".to_string()])]
+    #[arg(long, default_values_t = ["C,B,C".to_string(), "longest".to_string()],
+          value_parser = crate::cli::sequence)]
     pub sequence: Vec<String>,
     /// Start postures per transition and contribution (and per chain), >= 1.
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=1000))]
@@ -323,7 +324,7 @@ pub fn run(args: &Args) -> Result<()> {
                     run.header.config.drift,
                     config.rest_command,
                 )
-                .map_err(|e| anyhow!("{} at C = {c}: {e:?}", tname(s.from, s.to)))
+                .map_err(|e| anyhow!("{} at C = {c}: {e}", tname(s.from, s.to)))
             })
             .collect::<Result<Vec<_>>>()?;
         let full = Primitive::build(
@@ -334,7 +335,7 @@ pub fn run(args: &Args) -> Result<()> {
             run.header.config.drift,
             config.rest_command,
         )
-        .map_err(|e| anyhow!("{}: {e:?}", tname(s.from, s.to)))?;
+        .map_err(|e| anyhow!("{}: {e}", tname(s.from, s.to)))?;
         let entries: Vec<u32> =
             trials.iter().filter_map(|t| entry_ticks(&run.thetas, &states, t)).collect();
         built.push(Built {
