@@ -3,10 +3,53 @@
 //! Text uses DejaVu Sans, embedded in the binary (`assets/DejaVuSans.ttf`, its licence beside
 //! it), so figures render the same on a machine without any system fonts.
 
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
+use plotters_bitmap::BitMapBackendError;
 use std::path::Path;
 use std::sync::Once;
+
+/// Draws a PNG atomically, like [`crate::output::write_atomic`]: `draw` renders into a
+/// sibling temporary file (`.NAME.partial.png`: the backend picks the format from the
+/// extension), which replaces `path` only once it is complete; on failure it is removed and
+/// `path` is untouched. A `path` that is not a regular file is refused.
+pub fn atomic_png(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    crate::output::check_target(path)?;
+    let (tmp, file) = crate::output::create_partial(path, Some("png"))?;
+    drop(file);
+    // Everything `draw` made (the backend retries its write when dropped unsaved) is gone
+    // when it returns, so removing the temporary file afterwards is final.
+    let result = draw(&tmp).and_then(|()| {
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot move {} into place", path.display()))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// One readable line for a failed PNG write (plotters prints its backend errors as Rust
+/// debug text): "cannot write PATH: No space left on device (os error 28)".
+pub fn present_error(path: &Path, e: DrawingAreaErrorKind<BitMapBackendError>) -> anyhow::Error {
+    use plotters_backend::DrawingErrorKind::{DrawingError, FontError};
+    let why = match &e {
+        DrawingAreaErrorKind::BackendError(DrawingError(BitMapBackendError::IOError(io))) => {
+            io.to_string()
+        }
+        DrawingAreaErrorKind::BackendError(DrawingError(BitMapBackendError::ImageError(im))) => {
+            im.to_string()
+        }
+        DrawingAreaErrorKind::BackendError(DrawingError(BitMapBackendError::InvalidBuffer)) => {
+            "invalid pixel buffer".to_string()
+        }
+        DrawingAreaErrorKind::BackendError(FontError(f)) => format!("font error: {f}"),
+        DrawingAreaErrorKind::SharingError => "the drawing area is in use".to_string(),
+        DrawingAreaErrorKind::LayoutError => "bad layout".to_string(),
+    };
+    anyhow!("cannot write {}: {why}", path.display())
+}
 
 /// Figure size in pixels.
 pub const SIZE: (u32, u32) = (900, 560);
@@ -92,8 +135,28 @@ fn banded_chart(
     bands: &[Band<'_>],
     along_x: bool,
 ) -> Result<()> {
+    atomic_png(path, |out| {
+        banded_chart_into(
+            path, out, title, x_label, y_label, x_range, y_range, series, bands, along_x,
+        )
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn banded_chart_into(
+    path: &Path,
+    out: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    series: &[Series<'_>],
+    bands: &[Band<'_>],
+    along_x: bool,
+) -> Result<()> {
     init_fonts();
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let root = BitMapBackend::new(out, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -159,7 +222,7 @@ fn banded_chart(
             .draw()
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     }
-    root.present().map_err(|e| anyhow!("writing {}: {e}", path.display()))?;
+    root.present().map_err(|e| present_error(path, e))?;
     Ok(())
 }
 
@@ -173,10 +236,24 @@ pub fn bar_chart(
     width: f64,
     bins: &[f64],
 ) -> Result<()> {
+    atomic_png(path, |out| bar_chart_into(path, out, title, x_label, y_label, x0, width, bins))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn bar_chart_into(
+    path: &Path,
+    out: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x0: f64,
+    width: f64,
+    bins: &[f64],
+) -> Result<()> {
     init_fonts();
     let top = bins.iter().copied().fold(0.0f64, f64::max).max(1e-12) * 1.08;
     let x1 = x0 + width * bins.len() as f64;
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let root = BitMapBackend::new(out, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -198,7 +275,7 @@ pub fn bar_chart(
             Rectangle::new([(a, 0.0), (a + width, h)], BLUE.mix(0.7).filled())
         }))
         .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    root.present().map_err(|e| anyhow!("writing {}: {e}", path.display()))?;
+    root.present().map_err(|e| present_error(path, e))?;
     Ok(())
 }
 
@@ -253,11 +330,20 @@ const POSTURE_PX_PER_M: f64 = 450.0;
 /// world +x, right = +z) and from the feet (image up = +y, right = +z, the floor drawn as a
 /// line). Solids are painted back to front. Each view is centred on the solids' mean.
 pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Result<()> {
+    atomic_png(path, |out| posture_panels_into(path, out, title, postures))
+}
+
+fn posture_panels_into(
+    path: &Path,
+    out: &Path,
+    title: &str,
+    postures: &[Posture<'_>],
+) -> Result<()> {
     init_fonts();
     let n = postures.len().max(1) as u32;
     let panel_w = 300u32;
     let (w, h) = ((panel_w * n).max(720), 760u32);
-    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    let root = BitMapBackend::new(out, (w, h)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| err(&e))?;
@@ -363,7 +449,7 @@ pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Res
             }
         }
     }
-    root.present().map_err(|e| anyhow!("writing {}: {e}", path.display()))?;
+    root.present().map_err(|e| present_error(path, e))?;
     Ok(())
 }
 
@@ -387,9 +473,25 @@ pub fn scatter_chart(
     y_range: (f64, f64),
     sets: &[PointSet<'_>],
 ) -> Result<()> {
+    atomic_png(path, |out| {
+        scatter_chart_into(path, out, title, x_label, y_label, x_range, y_range, sets)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn scatter_chart_into(
+    path: &Path,
+    out: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    sets: &[PointSet<'_>],
+) -> Result<()> {
     init_fonts();
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let root = BitMapBackend::new(out, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -419,6 +521,6 @@ pub fn scatter_chart(
         .label_font(("sans-serif", 14))
         .draw()
         .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
+    root.present().map_err(|e| present_error(path, e))?;
     Ok(())
 }

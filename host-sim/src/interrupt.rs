@@ -1,7 +1,8 @@
-//! SIGINT (Ctrl-C) as a request to stop at the next tick boundary.
+//! SIGINT (Ctrl-C) and SIGTERM (what `timeout`, Slurm and container runtimes send) as a
+//! request to stop at the next tick boundary (ctrlc's `termination` feature).
 //!
 //! Long runs poll [`requested`] once per tick and, when it is set, stop cleanly and write a
-//! run that says it is partial. A second Ctrl-C while the first is being handled ends the
+//! run that says it is partial. A second signal while the first is being handled ends the
 //! process at once, as users expect.
 
 use std::sync::Once;
@@ -19,9 +20,9 @@ pub fn install() -> Result<(), String> {
                 eprintln!("rollover: interrupted twice, stopping now");
                 std::process::exit(130);
             }
-            eprintln!("rollover: interrupt: stopping at the next tick boundary");
+            eprintln!("rollover: interrupted (SIGINT or SIGTERM): stopping at the next tick boundary");
         })
-        .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"));
+        .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"));
     });
     result
 }

@@ -171,8 +171,12 @@ mod tests {
         assert!(e.contains("symbolic link"), "{e}");
         assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
         assert_eq!(fs::read(&target).unwrap(), b"keep");
-        let e = write_atomic(Path::new("/dev/null"), b"x").unwrap_err().to_string();
+        let fifo = dir.join("fifo.json");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+        assert!(made.success());
+        let e = write_atomic(&fifo, b"x").unwrap_err().to_string();
         assert!(e.contains("not a regular file"), "{e}");
+        assert!(!fs::symlink_metadata(&fifo).unwrap().file_type().is_file());
         // A stale link where the temporary file goes is not followed.
         let partial = dir.join(".out.json.partial");
         std::os::unix::fs::symlink(&target, &partial).unwrap();

@@ -67,6 +67,18 @@ pub fn run(args: &Args) -> Result<()> {
     if !args.dir.is_dir() {
         bail!("{} is not a demo directory", args.dir.display());
     }
+    let results = [
+        args.dir.join(DEMO_FILE),
+        args.dir.join(COMMANDS_DIR).join("summary.json"),
+        args.dir.join(EXPLORE_DIR).join("summary.json"),
+        args.dir.join(SHUFFLED_DIR).join("summary.json"),
+    ];
+    if !results.iter().any(|p| p.is_file()) {
+        bail!(
+            "{} is not a demo directory: it has none of demo.json, commands/, explore/ or shuffled/summary.json",
+            args.dir.display()
+        );
+    }
     let path = write_report(&args.dir)?;
     println!("wrote {} and {}", path.display(), args.dir.join(ANIMATION_FILE).display());
     Ok(())

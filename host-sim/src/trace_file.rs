@@ -88,12 +88,16 @@ pub enum TraceError {
     BadMagic,
     /// A version this reader does not know.
     Version(u16),
+    /// A header field holds a value the writer never writes (the field is named).
+    BadHeader(&'static str),
     /// The file ends inside a record, or has no end record (an interrupted run).
     Truncated,
     /// An unknown record tag at this byte offset.
     BadTag(usize),
     /// The end record's CRC or count does not match.
     Corrupt,
+    /// Bytes follow the end record, the first at this offset.
+    TrailingBytes(usize),
 }
 
 impl std::fmt::Display for TraceError {
@@ -101,9 +105,17 @@ impl std::fmt::Display for TraceError {
         match self {
             TraceError::BadMagic => write!(f, "not a rollover theta trace"),
             TraceError::Version(v) => write!(f, "theta trace version {v} is not supported"),
+            TraceError::BadHeader(field) => {
+                write!(f, "theta trace header is corrupt: bad {field}")
+            }
             TraceError::Truncated => write!(f, "theta trace is truncated (incomplete run)"),
             TraceError::BadTag(o) => write!(f, "theta trace has an unknown record at byte {o}"),
-            TraceError::Corrupt => write!(f, "theta trace checksum or count mismatch"),
+            TraceError::Corrupt => {
+                write!(f, "theta trace is corrupt: its checksum or count does not match")
+            }
+            TraceError::TrailingBytes(o) => {
+                write!(f, "theta trace has extra bytes after its end record, from byte {o}")
+            }
         }
     }
 }
@@ -195,8 +207,40 @@ fn f32_at(b: &[u8], at: &mut usize) -> Result<f32, TraceError> {
     u32_at(b, at).map(f32::from_bits)
 }
 
-/// Decodes a whole trace, checking the end record.
+/// Whether `bytes` end with an end record whose CRC covers everything before it: the file
+/// was written whole, so any later parse failure is damage, not an interrupted run.
+fn sealed(bytes: &[u8]) -> bool {
+    let Some(at) = bytes.len().checked_sub(13).filter(|&a| a >= HEADER_LEN) else {
+        return false;
+    };
+    bytes[at] == TAG_END
+        && bytes[at + 9..].try_into().map(u32::from_le_bytes).ok()
+            == Some(CRC.checksum(&bytes[..at]))
+}
+
+/// Whether the last 13 bytes look like an end record (its tag and a tick count the file could
+/// hold): a file ending so is damaged when it does not parse, not cut short.
+fn ends_like_a_trace(bytes: &[u8]) -> bool {
+    let Some(at) = bytes.len().checked_sub(13).filter(|&a| a >= HEADER_LEN) else {
+        return false;
+    };
+    let count = bytes[at + 1..at + 9].try_into().map(u64::from_le_bytes).unwrap_or(u64::MAX);
+    bytes[at] == TAG_END && count <= (bytes.len() / 9) as u64
+}
+
+/// Decodes a whole trace, checking the header, the end record and that nothing follows it.
 pub fn read_trace(bytes: &[u8]) -> Result<Trace, TraceError> {
+    let damaged = sealed(bytes) || ends_like_a_trace(bytes);
+    match decode(bytes) {
+        // A whole file that does not parse was damaged, not interrupted.
+        Err(TraceError::Truncated) if damaged && bytes.len() >= HEADER_LEN => {
+            Err(TraceError::Corrupt)
+        }
+        r => r,
+    }
+}
+
+fn decode(bytes: &[u8]) -> Result<Trace, TraceError> {
     let h = bytes.get(..HEADER_LEN).ok_or(TraceError::Truncated)?;
     if h[0..4] != MAGIC {
         return Err(TraceError::BadMagic);
@@ -206,6 +250,15 @@ pub fn read_trace(bytes: &[u8]) -> Result<Trace, TraceError> {
         return Err(TraceError::Version(version));
     }
     let header_len = u16::from_le_bytes([h[6], h[7]]) as usize;
+    if header_len != HEADER_LEN {
+        return Err(TraceError::BadHeader("header length"));
+    }
+    if h[28] > 1 {
+        return Err(TraceError::BadHeader("command kind"));
+    }
+    if h[29..32] != [0, 0, 0] {
+        return Err(TraceError::BadHeader("reserved bytes"));
+    }
     let f32_of = |i: usize| f32::from_le_bytes([h[i], h[i + 1], h[i + 2], h[i + 3]]);
     let mut seed = [0u8; 8];
     seed.copy_from_slice(&h[20..28]);
@@ -217,7 +270,7 @@ pub fn read_trace(bytes: &[u8]) -> Result<Trace, TraceError> {
         seed: u64::from_le_bytes(seed),
         command_kind: h[28],
     };
-    let mut at = header_len.max(HEADER_LEN);
+    let mut at = HEADER_LEN;
     let mut trace = Trace { header, ticks: Vec::new(), keyframes: Vec::new() };
     loop {
         let tag_at = at;
@@ -251,6 +304,9 @@ pub fn read_trace(bytes: &[u8]) -> Result<Trace, TraceError> {
                 let crc = u32::from_le_bytes([s[8], s[9], s[10], s[11]]);
                 if count != trace.ticks.len() as u64 || crc != CRC.checksum(&bytes[..tag_at]) {
                     return Err(TraceError::Corrupt);
+                }
+                if at != bytes.len() {
+                    return Err(TraceError::TrailingBytes(at));
                 }
                 return Ok(trace);
             }
@@ -292,5 +348,47 @@ mod tests {
         let mut bad = bytes.clone();
         bad[40] ^= 1;
         assert!(read_trace(&bad).is_err());
+    }
+
+    fn sample() -> Vec<u8> {
+        let pose = LinkPose { translation: [1.0, 2.0, 3.0], rotation: [0.0, 0.0, 0.0, 1.0] };
+        let mut w = TraceWriter::new(Vec::new(), &header()).unwrap();
+        for t in 1..=50 {
+            w.tick(t, 0.01 * t as f32).unwrap();
+            if t % 25 == 0 {
+                w.keyframe(t, &[pose, pose]).unwrap();
+            }
+        }
+        w.finish().unwrap()
+    }
+
+    /// Issue 16, finding 4: bytes after the end record name the first extra byte.
+    #[test]
+    fn bytes_after_the_end_record_are_an_error() {
+        let bytes = sample();
+        let mut twice = bytes.clone();
+        twice.extend_from_slice(&bytes);
+        assert_eq!(read_trace(&twice), Err(TraceError::TrailingBytes(bytes.len())));
+        let mut one = bytes.clone();
+        one.push(0);
+        assert_eq!(read_trace(&one), Err(TraceError::TrailingBytes(bytes.len())));
+    }
+
+    /// Issue 16, also mend: a damaged header is reported as corrupt, never as truncated.
+    #[test]
+    fn a_damaged_header_is_corrupt_not_truncated() {
+        let bytes = sample();
+        for at in 6..HEADER_LEN {
+            for bit in 0..8 {
+                let mut bad = bytes.clone();
+                bad[at] ^= 1 << bit;
+                let e = read_trace(&bad).unwrap_err();
+                assert_ne!(e, TraceError::Truncated, "byte {at} bit {bit}");
+                let text = e.to_string();
+                assert!(text.contains("corrupt") || text.contains("unknown record"), "{text}");
+            }
+        }
+        // A file cut short is still truncated.
+        assert_eq!(read_trace(&bytes[..bytes.len() - 20]), Err(TraceError::Truncated));
     }
 }

@@ -26,7 +26,7 @@ use rollover_core::fisher::FisherWorkspace;
 use rollover_core::primitive::select_muscles;
 use rollover_core::states::label_char;
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `rollover primitives`.
 #[derive(clap::Args, Debug)]
@@ -84,6 +84,13 @@ struct TransitionOut {
 #[derive(Serialize)]
 struct Summary {
     run: String,
+    /// Whether the run finished: its trace has an end marker and its summary.json says
+    /// `"complete": true`. False for an interrupted run, whose primitives come from the
+    /// ticks it recorded.
+    complete: bool,
+    /// Why the run is not complete (absent when it is).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    incomplete_reason: Option<String>,
     memory: &'static str,
     stable_states: Vec<String>,
     contribution: f32,
@@ -152,9 +159,33 @@ pub fn consolidate(
     Ok((consolidation, timing))
 }
 
+/// Why the explore run in `dir` did not finish, or `None` when it did: the trace has no end
+/// marker (the run was killed), summary.json is missing or unreadable, or it says
+/// `"complete": false` (stopped by Ctrl-C, SIGTERM or a plant failure).
+pub fn incomplete_reason(dir: &Path, trace_complete: bool) -> Option<String> {
+    if !trace_complete {
+        return Some("run.trace has no end marker (the run was killed)".into());
+    }
+    match output::read_json(&dir.join("summary.json")) {
+        Err(_) => Some("summary.json is missing or unreadable (the run did not finish)".into()),
+        Ok(v) if v.get("complete").and_then(serde_json::Value::as_bool) == Some(true) => None,
+        Ok(v) => Some(format!(
+            "summary.json says the run is incomplete ({})",
+            v.get("error").and_then(serde_json::Value::as_str).unwrap_or("no reason given")
+        )),
+    }
+}
+
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let run = run_memory::load(&args.dir, args.memory)?;
+    let incomplete = incomplete_reason(&args.dir, run.trace_complete);
+    if let Some(why) = &incomplete {
+        eprintln!(
+            "rollover: warning: {} is an interrupted run: {why}; primitives.json records \"complete\": false",
+            args.dir.display()
+        );
+    }
     let (consolidation, timing) = consolidate(&run, args.contribution)?;
     let wall = timing.total_s;
     let config = *consolidation.config();
@@ -229,6 +260,8 @@ pub fn run(args: &Args) -> Result<()> {
     let stats = consolidation.stats();
     let summary = Summary {
         run: args.dir.display().to_string(),
+        complete: incomplete.is_none(),
+        incomplete_reason: incomplete,
         memory: args.memory.name(),
         stable_states: run_memory::describe(run.states()),
         contribution: args.contribution,

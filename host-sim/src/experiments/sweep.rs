@@ -369,9 +369,13 @@ fn by_age(rows: &[Row], value: impl Fn(&RunFacts) -> Option<f64>) -> Vec<(f64, f
 }
 
 fn plot(path: &Path, rows: &[Row]) -> Result<()> {
+    figures::atomic_png(path, |out| plot_into(path, out, rows))
+}
+
+fn plot_into(path: &Path, out: &Path, rows: &[Row]) -> Result<()> {
     figures::init_fonts();
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
-    let root = BitMapBackend::new(path, (1100, 480)).into_drawing_area();
+    let root = BitMapBackend::new(out, (1100, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let seeds = {
         let mut s: Vec<u64> = rows.iter().map(|r| r.cell.seed).collect();
@@ -483,7 +487,7 @@ fn plot(path: &Path, rows: &[Row]) -> Result<()> {
             .draw()
             .map_err(|e| err(&e))?;
     }
-    root.present().map_err(|e| err(&e))?;
+    root.present().map_err(|e| figures::present_error(path, e))?;
     Ok(())
 }
 
