@@ -63,6 +63,19 @@ int main(void) {
     CHECK(counts[0] == 1 && counts[5] == 1 && counts[1] == 0 && counts[3] == 0 && counts[6] == 0,
           "counter values");
     CHECK(rollover_ticks() == 1000, "ticks");
+    /* Issue 16: gravity along the head axis with a subnormal magnitude is axis-aligned
+     * (status 3), not a made-up theta (1e-3 * |g_z| used to underflow to 0). */
+    const float subnormal_z[3] = { 9.9e-44f, -1.4e-45f, 1e-40f };
+    for (int k = 0; k < 3; k++) {
+        frame.seq = 1000u + (uint32_t)k;
+        frame.time_us = (uint64_t)frame.seq * 20000u;
+        frame.gravity_head[0] = (k == 1) ? -0.0f : 0.0f;
+        frame.gravity_head[1] = 0.0f;
+        frame.gravity_head[2] = subnormal_z[k];
+        CHECK(rollover_tick(&frame, &out) == ROLLOVER_STATUS_FAULT_AXIS_ALIGNED,
+              "subnormal axial gravity is axis-aligned");
+        CHECK(out.theta_rad == -1.0f, "subnormal axial gravity has no theta");
+    }
     printf("failures %d\nfold %08x\n", failures, fold);
     return failures == 0 ? 0 : 1;
 }
