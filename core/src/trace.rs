@@ -556,8 +556,7 @@ impl<'a> TraceReader<'a> {
         if version != VERSION {
             return Err(TraceError::UnknownVersion { version });
         }
-        let body =
-            bytes.get(..HEADER_BYTES - 4).ok_or(TraceError::CutShort { offset: 0 })?;
+        let body = bytes.get(..HEADER_BYTES - 4).ok_or(TraceError::CutShort { offset: 0 })?;
         let stored = bytes
             .get(HEADER_BYTES - 4..HEADER_BYTES)
             .and_then(|b| b.try_into().ok())
@@ -1106,13 +1105,20 @@ mod tests {
         // Mode records: one that changes nothing, one for a later tick, two in a row, and
         // one whose tick is in another mode.
         let explore = Record::Mode { tick: 11, mode: Mode::Explore };
-        assert!(inconsistent(&encode_records(&ticks_then_end(20, &[(10, explore)]))).contains("nothing"));
+        assert!(
+            inconsistent(&encode_records(&ticks_then_end(20, &[(10, explore)])))
+                .contains("nothing")
+        );
         let later = Record::Mode { tick: 15, mode: Mode::Rest };
-        assert!(inconsistent(&encode_records(&ticks_then_end(20, &[(10, later)]))).contains("next"));
+        assert!(
+            inconsistent(&encode_records(&ticks_then_end(20, &[(10, later)]))).contains("next")
+        );
         let rest = Record::Mode { tick: 11, mode: Mode::Rest };
         let v = ticks_then_end(20, &[(10, rest), (10, rest)]);
         assert!(inconsistent(&encode_records(&v)).contains("two mode records"));
-        assert!(inconsistent(&encode_records(&ticks_then_end(20, &[(10, rest)]))).contains("announced"));
+        assert!(
+            inconsistent(&encode_records(&ticks_then_end(20, &[(10, rest)]))).contains("announced")
+        );
 
         // Requests: for another tick, or repeated.
         let request = Record::Request { tick: 10, request: Request::Rest };

@@ -143,7 +143,10 @@ pub fn sequence(s: &str) -> Result<String, String> {
     let last = (b'A' + MAX_STATES as u8 - 1) as char;
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() < 2 || parts.len() > MAX_CHAIN_STEPS + 1 {
-        return Err(format!("a chain needs 2 to {} state labels, or `longest`", MAX_CHAIN_STEPS + 1));
+        return Err(format!(
+            "a chain needs 2 to {} state labels, or `longest`",
+            MAX_CHAIN_STEPS + 1
+        ));
     }
     for part in parts {
         let mut chars = part.chars();

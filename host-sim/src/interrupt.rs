@@ -20,7 +20,9 @@ pub fn install() -> Result<(), String> {
                 eprintln!("rollover: interrupted twice, stopping now");
                 std::process::exit(130);
             }
-            eprintln!("rollover: interrupted (SIGINT or SIGTERM): stopping at the next tick boundary");
+            eprintln!(
+                "rollover: interrupted (SIGINT or SIGTERM): stopping at the next tick boundary"
+            );
         })
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"));
     });

@@ -72,8 +72,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         f.write_all(bytes).with_context(|| format!("cannot write {}", path.display()))?;
         f.sync_all().with_context(|| format!("cannot write {}", path.display()))?;
         drop(f);
-        fs::rename(&tmp, path)
-            .with_context(|| format!("cannot move {} into place", path.display()))
+        fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", path.display()))
     })();
     if result.is_err() {
         let _ = fs::remove_file(&tmp);

@@ -115,7 +115,8 @@ fn f02_a_huge_raw_series_is_refused_up_front_and_a_small_one_streamed() {
 #[test]
 fn f03_slurm_values_are_validated_and_shell_quoted() {
     let dir = tmp("f03");
-    let o = rollover(&dir, &["sweep", "--slurm", "--slurm-time", "1:00:00\nrm -rf x", "--out", "s5"]);
+    let o =
+        rollover(&dir, &["sweep", "--slurm", "--slurm-time", "1:00:00\nrm -rf x", "--out", "s5"]);
     let e = fails_with(&o, 2, "a newline in --slurm-time");
     assert!(e.contains("Slurm time"), "{e}");
     assert!(!dir.join("s5").exists());
@@ -143,7 +144,10 @@ fn f03_slurm_values_are_validated_and_shell_quoted() {
         .unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(out.contains("demo --out ") && out.contains("/age5_seed2 --age-months 5 --seed 2"), "{out}");
+    assert!(
+        out.contains("demo --out ") && out.contains("/age5_seed2 --age-months 5 --seed 2"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -349,7 +353,10 @@ fn f12_a_full_disk_leaves_no_truncated_figure_and_one_readable_line() {
         eprintln!("f12: cannot mount a small tmpfs (not root?), skipped");
         return;
     }
-    let o = rollover(&dir, &["explore", "--seconds", "2", "--seed", "7", "--out", "mnt/run", "--quiet"]);
+    let o = rollover(
+        &dir,
+        &["explore", "--seconds", "2", "--seed", "7", "--out", "mnt/run", "--quiet"],
+    );
     let listing: Vec<(String, Vec<u8>)> = std::fs::read_dir(mnt.join("run"))
         .unwrap()
         .filter_map(|e| e.ok())

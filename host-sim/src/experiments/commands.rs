@@ -141,8 +141,9 @@ pub fn run(args: &Args) -> Result<()> {
             }
             if let Err(e) = w.write_all(&row) {
                 let _ = std::fs::remove_file(&*tmp);
-                return Err(anyhow::Error::new(e)
-                    .context(format!("cannot write {}", raw_path.display())));
+                return Err(
+                    anyhow::Error::new(e).context(format!("cannot write {}", raw_path.display()))
+                );
             }
         }
         for &a in m.iter() {

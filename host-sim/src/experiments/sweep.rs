@@ -193,7 +193,8 @@ pub fn slurm_script(args: &Args, dir: &Path, exe: &Path) -> Result<String> {
         ))
         .into());
     }
-    let time = slurm_time(&args.slurm_time).map_err(|e| UsageError(format!("--slurm-time: {e}")))?;
+    let time =
+        slurm_time(&args.slurm_time).map_err(|e| UsageError(format!("--slurm-time: {e}")))?;
     let exe = exe.to_str().ok_or_else(|| anyhow!("this executable's path is not UTF-8"))?;
     let n = args.age_months.len() * args.seeds.0.len();
     let words = |v: Vec<String>| v.iter().map(|w| shell_quote(w)).collect::<Vec<_>>().join(" ");
