@@ -177,8 +177,14 @@ pub fn slurm_time(s: &str) -> Result<String, String> {
     if ok { Ok(s.to_string()) } else { Err(bad()) }
 }
 
-/// `s` as one word for a POSIX shell: single-quoted, with `'` written as `'\''`.
+/// `s` as one word for a POSIX shell: as it is when it only holds characters no shell
+/// treats specially (letters, digits and `_ . / : = , + @ % -`), else single-quoted with `'`
+/// written as `'\''`.
 pub fn shell_quote(s: &str) -> String {
+    let plain = |b: u8| b.is_ascii_alphanumeric() || b"_./:=,+@%-".contains(&b);
+    if !s.is_empty() && s.bytes().all(plain) {
+        return s.to_string();
+    }
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
@@ -201,6 +207,9 @@ mod tests {
     #[test]
     fn quoting() {
         assert_eq!(shell_quote("a b"), "'a b'");
+        assert_eq!(shell_quote("/x/age5_seed1"), "/x/age5_seed1");
+        assert_eq!(shell_quote(""), "''");
+        assert_eq!(shell_quote("a\nb"), "'a\nb'");
         assert_eq!(shell_quote("it's"), r"'it'\''s'");
         assert_eq!(shell_quote("$(id)"), "'$(id)'");
     }

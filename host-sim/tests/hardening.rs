@@ -132,7 +132,8 @@ fn f03_slurm_values_are_validated_and_shell_quoted() {
     let script = dir.join("runs/sweep/sweep.slurm");
     let text = std::fs::read_to_string(&script).unwrap();
     assert!(text.contains("#SBATCH --time=1-12:00\n"), "{text}");
-    assert!(text.contains("SEEDS=('1' '2')"), "{text}");
+    assert!(text.contains("SEEDS=(1 2)\n"), "{text}");
+    assert!(text.contains("DIR=/"), "{text}");
     assert!(Command::new("bash").arg("-n").arg(&script).status().unwrap().success());
     // Task 1 runs (here: echoes) the demo of age 5, seed 2 into the quoted directory.
     let o = Command::new("bash")
