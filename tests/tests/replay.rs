@@ -64,8 +64,19 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         }
         other => panic!("expected corruption, got {other:?}"),
     }
-    // A killed run (cut mid-file) replays up to its last complete record.
-    let cut = replay_bytes(&bytes[..bytes.len() * 3 / 4]).unwrap();
+    // A record cut in half is damage (the writer only writes whole records).
+    match replay_bytes(&bytes[..bytes.len() * 3 / 4]) {
+        Err(ReplayError::Trace(TraceError::CutShort { offset })) => {
+            assert!(offset < bytes.len() * 3 / 4, "{offset}")
+        }
+        other => panic!("expected a cut-short record, got {other:?}"),
+    }
+    // A killed run (its trace ends after a whole record) replays up to that record.
+    let (_, mut reader) = TraceReader::new(&bytes).unwrap();
+    while reader.offset() < bytes.len() * 3 / 4 {
+        reader.next().unwrap().unwrap();
+    }
+    let cut = replay_bytes(&bytes[..reader.offset()]).unwrap();
     assert!(!cut.complete && cut.ticks > 2000 && cut.ticks < 2300, "{cut:?}");
     // Another seed is another run: the first tick differs in its commands.
     let (mut header, reader) = TraceReader::new(&bytes).unwrap();
