@@ -104,6 +104,17 @@ fn f02_a_huge_raw_series_is_refused_up_front_and_a_small_one_streamed() {
     assert!(start.elapsed() < Duration::from_secs(10));
     assert!(!dir.join("c6").exists(), "work was done before the refusal");
 
+    // The same for the shuffled control, whose series is held in memory.
+    for args in [
+        &["explore", "--commands", "shuffled", "--seconds", "1e7", "--out", "x6"][..],
+        &["demo", "--shuffled-seconds", "1e7", "--out", "x7"],
+    ] {
+        let start = Instant::now();
+        fails_with(&rollover(&dir, args), 2, &args.join(" "));
+        assert!(start.elapsed() < Duration::from_secs(10));
+    }
+    assert!(!dir.join("x6").exists() && !dir.join("x7").exists());
+
     let o = rollover(&dir, &["commands", "--seconds", "1", "--raw", "--out", "c1"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let raw = std::fs::read(dir.join("c1/commands.f32")).unwrap();

@@ -397,6 +397,15 @@ fn write_record(
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(s) = Config::of(args).shuffled_seconds
+        && s > explore::MAX_SHUFFLED_SECONDS
+    {
+        return Err(crate::cli::UsageError(format!(
+            "--shuffled-seconds at most {:e} (the shuffled series is held in memory), got {s}",
+            explore::MAX_SHUFFLED_SECONDS
+        ))
+        .into());
+    }
     let dir = output::prepare_dir(&args.out)?;
     if args.resume && is_finished(&dir) {
         println!(

@@ -141,7 +141,10 @@ impl ShuffledSeries {
         let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, seed)
             .map_err(|e| anyhow!("random walk: {e}"))?;
         let n = usize::try_from(ticks).context("too many ticks")?;
-        let mut frames = Vec::with_capacity(n);
+        let mut frames = Vec::new();
+        frames.try_reserve_exact(n).map_err(|_| {
+            anyhow!("cannot allocate the shuffled series ({:.1} GB)", n as f64 * 584.0 / 1e9)
+        })?;
         for _ in 0..n {
             frames.push(*g.step());
         }
@@ -500,8 +503,19 @@ pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
 /// Peak labels, in theta order like the paper's A, B, C, D.
 const LABELS: [&str; 12] = ["A", "B", "C", "D", "E", "F", "G", "H", "I", "J", "K", "L"];
 
+/// Most simulated seconds of a shuffled control: its series is held in memory (584 bytes
+/// per tick: 2.9 GB at 1e5 s).
+pub const MAX_SHUFFLED_SECONDS: f64 = 1e5;
+
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    if args.commands == CommandKind::Shuffled && args.seconds > MAX_SHUFFLED_SECONDS {
+        return Err(crate::cli::UsageError(format!(
+            "--commands shuffled holds its series in memory: --seconds at most {MAX_SHUFFLED_SECONDS:e}, got {}",
+            args.seconds
+        ))
+        .into());
+    }
     let body =
         Body::new(BodyParams { strength: args.strength, ..BodyParams::at_age(args.age_months) })
             .map_err(|e| anyhow!("{e}"))?;
@@ -545,7 +559,10 @@ pub fn run(args: &Args) -> Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let mut thetas: Vec<f32> = Vec::with_capacity(ticks as usize);
+    let mut thetas: Vec<f32> = Vec::new();
+    thetas.try_reserve_exact(ticks as usize).map_err(|_| {
+        anyhow!("cannot allocate the theta record of {ticks} ticks ({:.1} GB)", ticks as f64 * 4e-9)
+    })?;
     let mut keyframes: Vec<(u32, Vec<LinkPose>)> = Vec::new();
     let mut max_sep = 0f32;
     let mut max_speed = 0f32;

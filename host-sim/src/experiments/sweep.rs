@@ -527,11 +527,12 @@ pub fn run(args: &Args) -> Result<()> {
         return Ok(());
     }
     if args.age_months.is_empty() || args.seeds.0.is_empty() {
-        bail!("the grid is empty");
+        return Err(crate::cli::UsageError("the grid is empty".into()).into());
     }
     let cells = grid(&args.age_months, &args.seeds.0);
     if cells.len() > MAX_CELLS {
-        bail!("{} cells; at most {MAX_CELLS}", cells.len());
+        let e = format!("{} cells; at most {MAX_CELLS}", cells.len());
+        return Err(crate::cli::UsageError(e).into());
     }
     if args.slurm {
         // Refuse a directory the script cannot name before creating anything.
