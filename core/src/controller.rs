@@ -116,7 +116,7 @@ impl core::fmt::Display for ConfigError {
             Self::Learning(e) => write!(f, "invalid learning parameters: {e}"),
             Self::FrozenAfterTicks => write!(f, "frozen_after_ticks must be 0 (off) or >= 2"),
             Self::ConsolidationBudget => write!(f, "consolidation_ops_per_tick must be > 0"),
-            Self::Consolidation(e) => write!(f, "invalid consolidation parameters: {e:?}"),
+            Self::Consolidation(e) => write!(f, "invalid consolidation parameters: {e}"),
         }
     }
 }
@@ -233,7 +233,7 @@ impl core::fmt::Display for RequestError {
         match self {
             Self::NotConsolidated => write!(f, "no primitives yet: consolidate first"),
             Self::Chain(e) => write!(f, "cannot play the chain: {e}"),
-            Self::Consolidation(e) => write!(f, "cannot consolidate: {e:?}"),
+            Self::Consolidation(e) => write!(f, "cannot consolidate: {e}"),
         }
     }
 }
@@ -519,7 +519,7 @@ impl<const M: usize> Controller<M> {
             }
             Ok(_) => {}
             Err(e) => {
-                log::warn!("tick {}: consolidation failed: {:?}", self.ticks, e);
+                log::warn!("tick {}: consolidation failed: {}", self.ticks, e);
                 self.set_mode(Mode::Rest);
             }
         }
@@ -692,6 +692,24 @@ mod tests {
     use super::*;
 
     const FACE_UP: [f32; 3] = [-9.81, 0.0, 0.0];
+
+    /// Issue 16, also mend: errors read as text, not as Rust type names.
+    #[test]
+    fn errors_are_human_text() {
+        use crate::fisher::FisherError;
+        use std::string::ToString;
+        let texts = [
+            ConfigError::Consolidation(ConsolidationError::Config).to_string(),
+            ConfigError::Consolidation(ConsolidationError::Fisher(FisherError::BadConfig))
+                .to_string(),
+            RequestError::Consolidation(ConsolidationError::Relabelled).to_string(),
+        ];
+        for t in &texts {
+            // A Debug-printed variant shows as `Config` or `Fisher(BadConfig)`.
+            assert!(!t.contains('(') && !t.ends_with("Config"), "{t}");
+        }
+        assert!(texts[1].contains("shrinkage"), "{}", texts[1]);
+    }
 
     /// Frame `seq` on its 20 ms slot, with sensor-like noise in the axial component (theta
     /// is unaffected) so that consecutive frames are never bit-identical.

@@ -15,8 +15,15 @@ pub fn prepare_dir(dir: &Path) -> Result<PathBuf> {
     }
     fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+    // A fresh probe file: a stale one (or a link of that name) is removed, never written.
     let probe = dir.join(".rollover-write-test");
-    fs::write(&probe, b"")
+    if fs::symlink_metadata(&probe).is_ok_and(|m| !m.is_dir()) {
+        let _ = fs::remove_file(&probe);
+    }
+    fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
         .with_context(|| format!("output directory {} is not writable", dir.display()))?;
     let _ = fs::remove_file(&probe);
     Ok(dir.to_path_buf())
