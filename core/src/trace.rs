@@ -22,7 +22,11 @@
 //! `status` is 0 for a normal tick or 1 + the [`Fault`] code; theta is `u32::MAX` when the
 //! frame was rejected. The CRC is CRC-32/ISO-HDLC. After a bad record the reader reports
 //! the byte offset and skips to the next sync marker, so one damaged byte costs at most
-//! [`SYNC_EVERY`] records. A trace without its end marker is reported as truncated.
+//! [`SYNC_EVERY`] records. A trace that ends after a whole record without its end marker is
+//! incomplete (an interrupted run, [`TraceError::Incomplete`]); one that ends inside a record
+//! is damaged ([`TraceError::CutShort`]), as are bytes after the end marker
+//! ([`TraceError::TrailingBytes`]) and records whose checksums hold but which contradict what
+//! came before them ([`TraceError::Inconsistent`]: see [`TraceReader`]).
 
 use crate::command::DriftParams;
 use crate::config::MAX_CHAIN_STEPS;

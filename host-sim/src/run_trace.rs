@@ -3,7 +3,8 @@
 //!
 //! The writer streams records through a buffer and ends the file with the end marker; a run
 //! that dies before [`RunTraceWriter::finish`] leaves a file whose reader stops at the last
-//! complete record and reports the truncation.
+//! complete record and reports it incomplete (`rollover replay` exits 3). A target that is
+//! not a regular file (a FIFO, a device, a link) is refused.
 
 use anyhow::{Context, Result};
 use rollover_core::trace::{

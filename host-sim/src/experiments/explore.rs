@@ -13,7 +13,7 @@
 //!   detected peaks' regions shaded (like the paper's Fig. 5);
 //! - `postures.png`: the body at a moment in each of the most visited regions (Fig. 6);
 //! - `summary.json`, written last and atomically: a run without it did not finish. A run
-//!   stopped by a plant failure or by Ctrl-C (at the next tick boundary) writes
+//!   stopped by a plant failure or by Ctrl-C or SIGTERM (at the next tick boundary) writes
 //!   `summary.json` with `"complete": false` and the reason, removes the partial trace and
 //!   exits non-zero.
 //!
