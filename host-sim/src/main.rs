@@ -116,6 +116,24 @@ fn argument_error(e: clap::Error) -> ExitCode {
             );
             ExitCode::from(2)
         }
+        ErrorKind::InvalidValue => {
+            use clap::error::{ContextKind, ContextValue};
+            let text = |kind| match e.get(kind) {
+                Some(ContextValue::String(v)) => Some(v.clone()),
+                Some(ContextValue::Strings(v)) => Some(v.join(", ")),
+                _ => None,
+            };
+            let arg = text(ContextKind::InvalidArg).unwrap_or_else(|| "an argument".into());
+            let value = text(ContextKind::InvalidValue).unwrap_or_default();
+            let valid = text(ContextKind::ValidValue)
+                .map(|v| format!(" (one of: {})", excerpt(&v, 200)))
+                .unwrap_or_default();
+            eprintln!(
+                "rollover: invalid value '{}' for '{arg}'{valid} (see rollover --help)",
+                excerpt(&value, 40).escape_debug()
+            );
+            ExitCode::from(2)
+        }
         _ => {
             let text = e.to_string();
             let first = text.lines().next().unwrap_or("invalid arguments");

@@ -413,6 +413,10 @@ fn also_a_missing_required_argument_is_named() {
     assert!(e.contains("--out"), "{e}");
     let e = fails_with(&rollover(&dir, &["replay"]), 2, "replay without FILE");
     assert!(e.contains("FILE"), "{e}");
+    // A value outside a list names the list.
+    let o = rollover(&dir, &["explore", "--commands", "foo", "--out", "x"]);
+    let e = fails_with(&o, 2, "explore --commands foo");
+    assert!(e.contains("random-walk, shuffled"), "{e}");
 }
 
 #[test]
