@@ -87,6 +87,32 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result
 }
 
+/// Removes a temporary file when dropped, unless [`RemoveOnDrop::disarm`]ed (the file was
+/// moved into place).
+pub struct RemoveOnDrop {
+    path: Option<PathBuf>,
+}
+
+impl RemoveOnDrop {
+    /// Guards `path`.
+    pub fn new(path: &Path) -> Self {
+        Self { path: Some(path.to_path_buf()) }
+    }
+
+    /// Keeps the file.
+    pub fn disarm(mut self) {
+        self.path = None;
+    }
+}
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        if let Some(p) = &self.path {
+            let _ = fs::remove_file(p);
+        }
+    }
+}
+
 /// Name of the checksum field [`write_json`] adds to every result object.
 pub const CHECKSUM_FIELD: &str = "checksum";
 

@@ -532,6 +532,8 @@ pub fn run(args: &Args) -> Result<()> {
     let trace_path = dir.join("theta_trace.bin");
     output::check_target(&trace_path)?;
     let (partial_trace, file) = output::create_partial(&trace_path, None)?;
+    // Whatever stops the run early (a full disk included) leaves no partial trace behind.
+    let partial_guard = output::RemoveOnDrop::new(&partial_trace);
     let header = TraceHeader {
         links: body.links.len() as u16,
         keyframe_interval: KEYFRAME_INTERVAL as u16,
@@ -647,6 +649,7 @@ pub fn run(args: &Args) -> Result<()> {
     let file = writer.into_inner().map_err(|e| anyhow!("writing the trace: {}", e.error()))?;
     file.sync_all().context("syncing the trace")?;
     std::fs::rename(&partial_trace, &trace_path).context("moving the trace into place")?;
+    partial_guard.disarm();
 
     let mut csv = String::from("bin_center_deg,count\n");
     for (i, c) in hist.iter().enumerate() {
