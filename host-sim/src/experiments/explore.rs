@@ -13,7 +13,7 @@
 //!   detected peaks' regions shaded (like the paper's Fig. 5);
 //! - `postures.png`: the body at a moment in each of the most visited regions (Fig. 6);
 //! - `summary.json`, written last and atomically: a run without it did not finish. A run
-//!   stopped by a plant failure or by Ctrl-C (at the next tick boundary) writes
+//!   stopped by a plant failure or by Ctrl-C or SIGTERM (at the next tick boundary) writes
 //!   `summary.json` with `"complete": false` and the reason, removes the partial trace and
 //!   exits non-zero.
 //!
@@ -87,8 +87,8 @@ pub struct Args {
     /// Output directory (created if missing).
     #[arg(long)]
     pub out: PathBuf,
-    /// Factor on every muscle's maximum force (1 = the body's table).
-    #[arg(long, default_value_t = 1.0)]
+    /// Factor on every muscle's maximum force (1 = the body's table), in (0, 10].
+    #[arg(long, default_value_t = 1.0, value_parser = crate::cli::strength)]
     pub strength: f32,
     /// Do not draw a progress bar.
     #[arg(long)]
@@ -142,7 +142,10 @@ impl ShuffledSeries {
         let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, seed)
             .map_err(|e| anyhow!("random walk: {e}"))?;
         let n = usize::try_from(ticks).context("too many ticks")?;
-        let mut frames = Vec::with_capacity(n);
+        let mut frames = Vec::new();
+        frames.try_reserve_exact(n).map_err(|_| {
+            anyhow!("cannot allocate the shuffled series ({:.1} GB)", n as f64 * 584.0 / 1e9)
+        })?;
         for _ in 0..n {
             frames.push(*g.step());
         }
@@ -501,8 +504,19 @@ pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
 /// Peak labels, in theta order like the paper's A, B, C, D.
 const LABELS: [&str; 12] = ["A", "B", "C", "D", "E", "F", "G", "H", "I", "J", "K", "L"];
 
+/// Most simulated seconds of a shuffled control: its series is held in memory (584 bytes
+/// per tick: 2.9 GB at 1e5 s).
+pub const MAX_SHUFFLED_SECONDS: f64 = 1e5;
+
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    if args.commands == CommandKind::Shuffled && args.seconds > MAX_SHUFFLED_SECONDS {
+        return Err(crate::cli::UsageError(format!(
+            "--commands shuffled holds its series in memory: --seconds at most {MAX_SHUFFLED_SECONDS:e}, got {}",
+            args.seconds
+        ))
+        .into());
+    }
     let body =
         Body::new(BodyParams { strength: args.strength, ..BodyParams::at_age(args.age_months) })
             .map_err(|e| anyhow!("{e}"))?;
@@ -517,9 +531,10 @@ pub fn run(args: &Args) -> Result<()> {
     let config = PlantConfig::default();
     let mut explorer = Explorer::new(&body, config, args.seed, args.commands, ticks)?;
     let trace_path = dir.join("theta_trace.bin");
-    let partial_trace = dir.join(".theta_trace.bin.partial");
-    let file = std::fs::File::create(&partial_trace)
-        .with_context(|| format!("cannot write {}", partial_trace.display()))?;
+    output::check_target(&trace_path)?;
+    let (partial_trace, file) = output::create_partial(&trace_path, None)?;
+    // Whatever stops the run early (a full disk included) leaves no partial trace behind.
+    let partial_guard = output::RemoveOnDrop::new(&partial_trace);
     let header = TraceHeader {
         links: body.links.len() as u16,
         keyframe_interval: KEYFRAME_INTERVAL as u16,
@@ -547,7 +562,10 @@ pub fn run(args: &Args) -> Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let mut thetas: Vec<f32> = Vec::with_capacity(ticks as usize);
+    let mut thetas: Vec<f32> = Vec::new();
+    thetas.try_reserve_exact(ticks as usize).map_err(|_| {
+        anyhow!("cannot allocate the theta record of {ticks} ticks ({:.1} GB)", ticks as f64 * 4e-9)
+    })?;
     let mut keyframes: Vec<(u32, Vec<LinkPose>)> = Vec::new();
     let mut max_sep = 0f32;
     let mut max_speed = 0f32;
@@ -632,6 +650,7 @@ pub fn run(args: &Args) -> Result<()> {
     let file = writer.into_inner().map_err(|e| anyhow!("writing the trace: {}", e.error()))?;
     file.sync_all().context("syncing the trace")?;
     std::fs::rename(&partial_trace, &trace_path).context("moving the trace into place")?;
+    partial_guard.disarm();
 
     let mut csv = String::from("bin_center_deg,count\n");
     for (i, c) in hist.iter().enumerate() {
