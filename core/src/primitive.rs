@@ -1213,7 +1213,7 @@ mod tests {
             let mut pl = p.player_with(after).unwrap();
             let mut out = [0.0f32; 16];
             while pl.next(&mut out) {}
-            for k in 0..2 {
+            for (k, next_k) in next.iter().enumerate() {
                 // The call that returned false already wrote the first column after.
                 if k == 1 {
                     assert!(!pl.next(&mut out));
@@ -1223,7 +1223,7 @@ mod tests {
                         _ if !kept(i) => 0.25,
                         AfterWindow::Rest => 0.25,
                         AfterWindow::HoldLast => last[i],
-                        AfterWindow::Continue => next[k][i],
+                        AfterWindow::Continue => next_k[i],
                     };
                     assert_eq!(out[i].to_bits(), want.to_bits(), "{after:?} column {k} muscle {i}");
                 }

@@ -231,9 +231,12 @@ fn sixty_seconds() {
     let mut e =
         Explorer::new(&b, PlantConfig::default(), 11, CommandKind::RandomWalk, 3000).unwrap();
     // Rapier's limits are solver constraints that act once a limit is passed, so a fast limb
-    // overshoots briefly by up to a step's travel plus the correction: allow 0.15 rad
-    // (8.6 deg; the worst seen is printed).
-    let tolerance = 0.15;
+    // overshoots briefly by up to a step's travel plus the correction, and an arm pinned under
+    // the rolling trunk is pressed past its limit by the contact until the solver balances the
+    // two: allow 0.25 rad (14 deg; this seed's worst, 0.18 rad at a shoulder during a roll
+    // onto that arm, is printed; it was 0.15 before the stiffer joints of issue 13 made the
+    // body roll over its arms).
+    let tolerance = 0.25;
     let mut worst = 0.0f32;
     for t in 0..3000 {
         let theta = e.step().unwrap_or_else(|err| panic!("{err}"));
