@@ -447,7 +447,7 @@ impl<const M: usize> Primitive<M> {
             remaining: self.length,
             mask: self.mask,
             rest: self.rest_command,
-            after,
+            after: after as u8,
         })
     }
 }
@@ -489,7 +489,10 @@ pub struct PrimitivePlayer<const M: usize> {
     remaining: u16,
     mask: MuscleMask,
     rest: f32,
-    after: AfterWindow,
+    /// The [`AfterWindow`] policy as its byte: an enum field here would give
+    /// `Option<PrimitivePlayer>` a niche whose `None` is not all zeros, and the parked
+    /// controller (all bytes 0, in `.bss`) would become a 325 KB constant in flash.
+    after: u8,
 }
 
 impl<const M: usize> PrimitivePlayer<M> {
@@ -498,7 +501,8 @@ impl<const M: usize> PrimitivePlayer<M> {
     /// policy gives and returns false.
     pub fn next(&mut self, out: &mut [f32; M]) -> bool {
         let playing = self.remaining > 0;
-        let commands = match (playing, self.after) {
+        let after = AfterWindow::from_u8(self.after).unwrap_or(AfterWindow::Rest);
+        let commands = match (playing, after) {
             (false, AfterWindow::Rest) => {
                 *out = [self.rest; M];
                 return false;

@@ -88,7 +88,7 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
     }
 
     // The primitives command rebuilds the memory from the trace and writes a library that
-    // the core's decoder reads back (this short run has too few trials for a primitive).
+    // the core's decoder reads back.
     let args = rollover_host_sim::experiments::primitives::Args {
         dir: dir.clone(),
         contribution: 0.9,
@@ -137,7 +137,8 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         }
     }
     assert!(stored > 0, "the 60 s run stored no trial to check");
-    // realize needs a primitive: a clear error, not a panic.
+    // realize needs a primitive and the chain's states (this 60 s run has two states): a clear
+    // one-line error, not a panic.
     let err = realize::run(&realize::Args {
         dir: dir.clone(),
         contribution: vec![0.9],
@@ -150,6 +151,8 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         after_window: None,
     })
     .unwrap_err();
-    assert!(err.to_string().contains("no primitive"), "{err}");
+    let msg = err.to_string();
+    assert!(msg.contains("no primitive") || msg.contains("has no state C"), "{msg}");
+    assert!(!msg.contains('\n'), "{msg}");
     let _ = std::fs::remove_dir_all(&dir);
 }
