@@ -136,94 +136,80 @@ fn banded_chart(
     along_x: bool,
 ) -> Result<()> {
     atomic_png(path, |out| {
-        banded_chart_into(
-            path, out, title, x_label, y_label, x_range, y_range, series, bands, along_x,
-        )
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn banded_chart_into(
-    path: &Path,
-    out: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    x_range: (f64, f64),
-    y_range: (f64, f64),
-    series: &[Series<'_>],
-    bands: &[Band<'_>],
-    along_x: bool,
-) -> Result<()> {
-    init_fonts();
-    let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-        .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    let yellow = RGBColor(255, 236, 110).mix(0.55);
-    let range = if along_x { x_range } else { y_range };
-    for band in bands {
-        let pieces: Vec<(f64, f64)> = if band.x.0 <= band.x.1 {
-            vec![band.x]
-        } else {
-            vec![(band.x.0, range.1), (range.0, band.x.1)]
-        };
-        for (a, b) in &pieces {
-            let corners = if along_x {
-                [(*a, y_range.0), (*b, y_range.1)]
-            } else {
-                [(x_range.0, *a), (x_range.1, *b)]
-            };
-            chart
-                .draw_series(std::iter::once(Rectangle::new(corners, yellow.filled())))
-                .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-        }
-        let (a, b) = pieces[0];
-        let at = if along_x {
-            ((a + b) / 2.0, y_range.1 - (y_range.1 - y_range.0) * 0.04)
-        } else {
-            (x_range.1 - (x_range.1 - x_range.0) * 0.03, (a + b) / 2.0)
-        };
-        chart
-            .draw_series(std::iter::once(Text::new(band.label.to_string(), at, ("sans-serif", 18))))
+        init_fonts();
+        let root = BitMapBackend::new(out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(64)
+            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    }
-    let mut any_label = false;
-    for s in series {
-        let color = s.color;
-        let drawn = chart
-            .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-        if !s.label.is_empty() {
-            any_label = true;
-            drawn.label(s.label).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
-        }
-    }
-    if any_label {
         chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    }
-    root.present().map_err(|e| present_error(path, e))?;
-    Ok(())
+        let yellow = RGBColor(255, 236, 110).mix(0.55);
+        let range = if along_x { x_range } else { y_range };
+        for band in bands {
+            let pieces: Vec<(f64, f64)> = if band.x.0 <= band.x.1 {
+                vec![band.x]
+            } else {
+                vec![(band.x.0, range.1), (range.0, band.x.1)]
+            };
+            for (a, b) in &pieces {
+                let corners = if along_x {
+                    [(*a, y_range.0), (*b, y_range.1)]
+                } else {
+                    [(x_range.0, *a), (x_range.1, *b)]
+                };
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(corners, yellow.filled())))
+                    .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+            }
+            let (a, b) = pieces[0];
+            let at = if along_x {
+                ((a + b) / 2.0, y_range.1 - (y_range.1 - y_range.0) * 0.04)
+            } else {
+                (x_range.1 - (x_range.1 - x_range.0) * 0.03, (a + b) / 2.0)
+            };
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    band.label.to_string(),
+                    at,
+                    ("sans-serif", 18),
+                )))
+                .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        }
+        let mut any_label = false;
+        for s in series {
+            let color = s.color;
+            let drawn = chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
+                .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+            if !s.label.is_empty() {
+                any_label = true;
+                drawn.label(s.label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            }
+        }
+        if any_label {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        }
+        root.present().map_err(|e| present_error(path, e))?;
+        Ok(())
+    })
 }
 
 /// A bar histogram of pre-binned values: `bins[i]` is the height of [x0 + i w, x0 + (i+1) w).
@@ -236,47 +222,35 @@ pub fn bar_chart(
     width: f64,
     bins: &[f64],
 ) -> Result<()> {
-    atomic_png(path, |out| bar_chart_into(path, out, title, x_label, y_label, x0, width, bins))
-}
-
-#[allow(clippy::too_many_arguments)]
-fn bar_chart_into(
-    path: &Path,
-    out: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    x0: f64,
-    width: f64,
-    bins: &[f64],
-) -> Result<()> {
-    init_fonts();
-    let top = bins.iter().copied().fold(0.0f64, f64::max).max(1e-12) * 1.08;
-    let x1 = x0 + width * bins.len() as f64;
-    let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x0..x1, 0.0..top)
-        .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    chart
-        .draw_series(bins.iter().enumerate().map(|(i, &h)| {
-            let a = x0 + width * i as f64;
-            Rectangle::new([(a, 0.0), (a + width, h)], BLUE.mix(0.7).filled())
-        }))
-        .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-    root.present().map_err(|e| present_error(path, e))?;
-    Ok(())
+    atomic_png(path, |out| {
+        init_fonts();
+        let top = bins.iter().copied().fold(0.0f64, f64::max).max(1e-12) * 1.08;
+        let x1 = x0 + width * bins.len() as f64;
+        let root = BitMapBackend::new(out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(64)
+            .build_cartesian_2d(x0..x1, 0.0..top)
+            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        chart
+            .draw_series(bins.iter().enumerate().map(|(i, &h)| {
+                let a = x0 + width * i as f64;
+                Rectangle::new([(a, 0.0), (a + width, h)], BLUE.mix(0.7).filled())
+            }))
+            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        root.present().map_err(|e| present_error(path, e))?;
+        Ok(())
+    })
 }
 
 /// Distinct colours for several series.
@@ -330,127 +304,120 @@ const POSTURE_PX_PER_M: f64 = 450.0;
 /// world +x, right = +z) and from the feet (image up = +y, right = +z, the floor drawn as a
 /// line). Solids are painted back to front. Each view is centred on the solids' mean.
 pub fn posture_panels(path: &Path, title: &str, postures: &[Posture<'_>]) -> Result<()> {
-    atomic_png(path, |out| posture_panels_into(path, out, title, postures))
-}
-
-fn posture_panels_into(
-    path: &Path,
-    out: &Path,
-    title: &str,
-    postures: &[Posture<'_>],
-) -> Result<()> {
-    init_fonts();
-    let n = postures.len().max(1) as u32;
-    let panel_w = 300u32;
-    let (w, h) = ((panel_w * n).max(720), 760u32);
-    let root = BitMapBackend::new(out, (w, h)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| err(&e))?;
-    let panels = root.split_evenly((1, n as usize));
-    for (area, posture) in panels.iter().zip(postures) {
-        let (aw, ah) = area.dim_in_pixel();
-        let top_h = ah / 2;
-        area.draw(&Text::new(posture.label.to_string(), (8, 4), ("sans-serif", 18)))
-            .map_err(|e| err(&e))?;
-        area.draw(&Text::new("from above".to_string(), (8, 26), ("sans-serif", 13)))
-            .map_err(|e| err(&e))?;
-        area.draw(&Text::new(
-            "from the feet".to_string(),
-            (8, top_h as i32 + 4),
-            ("sans-serif", 13),
-        ))
-        .map_err(|e| err(&e))?;
-        let count = posture.solids.len().max(1) as f32;
-        let mut mean = [0f32; 3];
-        for s in posture.solids {
-            let c = match *s {
-                Solid::Ball { center, .. } => center,
-                Solid::Capsule { a, b, .. } => {
-                    [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
-                }
-            };
-            for k in 0..3 {
-                mean[k] += c[k] / count;
-            }
-        }
-        // View 0: from above, (right, up) = (z, x), depth = y (higher drawn later).
-        // View 1: from the feet, (right, up) = (z, y), depth = -x (nearer the feet later).
-        for view in 0..2 {
-            let (cx, cy) = (
-                aw as f64 / 2.0,
-                if view == 0 { top_h as f64 / 2.0 + 10.0 } else { top_h as f64 * 1.5 },
-            );
-            let project = |p: [f32; 3]| -> (i32, i32) {
-                let (u, v) = if view == 0 {
-                    (p[2] - mean[2], p[0] - mean[0])
-                } else {
-                    (p[2] - mean[2], p[1] - mean[1])
-                };
-                (
-                    (cx + u as f64 * POSTURE_PX_PER_M) as i32,
-                    (cy - v as f64 * POSTURE_PX_PER_M) as i32,
-                )
-            };
-            let depth = |p: [f32; 3]| if view == 0 { p[1] } else { -p[0] };
-            let mut order: Vec<(f32, &Solid)> = posture
-                .solids
-                .iter()
-                .map(|s| {
-                    let d = match *s {
-                        Solid::Ball { center, .. } => depth(center),
-                        Solid::Capsule { a, b, .. } => 0.5 * (depth(a) + depth(b)),
-                    };
-                    (d, s)
-                })
-                .collect();
-            order.sort_by(|x, y| x.0.total_cmp(&y.0));
-            if view == 1 {
-                let (_, fy) = project([0.0, 0.0, 0.0]);
-                area.draw(&PathElement::new(
-                    vec![(10, fy), (aw as i32 - 10, fy)],
-                    BLACK.stroke_width(2),
-                ))
+    atomic_png(path, |out| {
+        init_fonts();
+        let n = postures.len().max(1) as u32;
+        let panel_w = 300u32;
+        let (w, h) = ((panel_w * n).max(720), 760u32);
+        let root = BitMapBackend::new(out, (w, h)).into_drawing_area();
+        let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let root = root.titled(title, ("sans-serif", 22)).map_err(|e| err(&e))?;
+        let panels = root.split_evenly((1, n as usize));
+        for (area, posture) in panels.iter().zip(postures) {
+            let (aw, ah) = area.dim_in_pixel();
+            let top_h = ah / 2;
+            area.draw(&Text::new(posture.label.to_string(), (8, 4), ("sans-serif", 18)))
                 .map_err(|e| err(&e))?;
-            }
-            for (_, s) in order {
-                match *s {
-                    Solid::Ball { center, radius, color } => {
-                        let r = (radius as f64 * POSTURE_PX_PER_M) as i32;
-                        area.draw(&Circle::new(project(center), r, color.filled()))
-                            .map_err(|e| err(&e))?;
-                        area.draw(&Circle::new(project(center), r, BLACK.stroke_width(1)))
-                            .map_err(|e| err(&e))?;
+            area.draw(&Text::new("from above".to_string(), (8, 26), ("sans-serif", 13)))
+                .map_err(|e| err(&e))?;
+            area.draw(&Text::new(
+                "from the feet".to_string(),
+                (8, top_h as i32 + 4),
+                ("sans-serif", 13),
+            ))
+            .map_err(|e| err(&e))?;
+            let count = posture.solids.len().max(1) as f32;
+            let mut mean = [0f32; 3];
+            for s in posture.solids {
+                let c = match *s {
+                    Solid::Ball { center, .. } => center,
+                    Solid::Capsule { a, b, .. } => {
+                        [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
                     }
-                    Solid::Capsule { a, b, radius, color } => {
-                        let r = (radius as f64 * POSTURE_PX_PER_M).max(1.0);
-                        let (pa, pb) = (project(a), project(b));
-                        let (dx, dy) = ((pb.0 - pa.0) as f64, (pb.1 - pa.1) as f64);
-                        let len = (dx * dx + dy * dy).sqrt().max(1e-9);
-                        let (nx, ny) = (-dy / len * r, dx / len * r);
-                        let quad = vec![
-                            (pa.0 + nx as i32, pa.1 + ny as i32),
-                            (pb.0 + nx as i32, pb.1 + ny as i32),
-                            (pb.0 - nx as i32, pb.1 - ny as i32),
-                            (pa.0 - nx as i32, pa.1 - ny as i32),
-                        ];
-                        area.draw(&Polygon::new(quad.clone(), color.filled()))
-                            .map_err(|e| err(&e))?;
-                        for p in [pa, pb] {
-                            area.draw(&Circle::new(p, r as i32, color.filled()))
+                };
+                for k in 0..3 {
+                    mean[k] += c[k] / count;
+                }
+            }
+            // View 0: from above, (right, up) = (z, x), depth = y (higher drawn later).
+            // View 1: from the feet, (right, up) = (z, y), depth = -x (nearer the feet later).
+            for view in 0..2 {
+                let (cx, cy) = (
+                    aw as f64 / 2.0,
+                    if view == 0 { top_h as f64 / 2.0 + 10.0 } else { top_h as f64 * 1.5 },
+                );
+                let project = |p: [f32; 3]| -> (i32, i32) {
+                    let (u, v) = if view == 0 {
+                        (p[2] - mean[2], p[0] - mean[0])
+                    } else {
+                        (p[2] - mean[2], p[1] - mean[1])
+                    };
+                    (
+                        (cx + u as f64 * POSTURE_PX_PER_M) as i32,
+                        (cy - v as f64 * POSTURE_PX_PER_M) as i32,
+                    )
+                };
+                let depth = |p: [f32; 3]| if view == 0 { p[1] } else { -p[0] };
+                let mut order: Vec<(f32, &Solid)> = posture
+                    .solids
+                    .iter()
+                    .map(|s| {
+                        let d = match *s {
+                            Solid::Ball { center, .. } => depth(center),
+                            Solid::Capsule { a, b, .. } => 0.5 * (depth(a) + depth(b)),
+                        };
+                        (d, s)
+                    })
+                    .collect();
+                order.sort_by(|x, y| x.0.total_cmp(&y.0));
+                if view == 1 {
+                    let (_, fy) = project([0.0, 0.0, 0.0]);
+                    area.draw(&PathElement::new(
+                        vec![(10, fy), (aw as i32 - 10, fy)],
+                        BLACK.stroke_width(2),
+                    ))
+                    .map_err(|e| err(&e))?;
+                }
+                for (_, s) in order {
+                    match *s {
+                        Solid::Ball { center, radius, color } => {
+                            let r = (radius as f64 * POSTURE_PX_PER_M) as i32;
+                            area.draw(&Circle::new(project(center), r, color.filled()))
+                                .map_err(|e| err(&e))?;
+                            area.draw(&Circle::new(project(center), r, BLACK.stroke_width(1)))
                                 .map_err(|e| err(&e))?;
                         }
-                        let mut outline = quad;
-                        outline.push(outline[0]);
-                        area.draw(&PathElement::new(outline, BLACK.mix(0.35).stroke_width(1)))
-                            .map_err(|e| err(&e))?;
+                        Solid::Capsule { a, b, radius, color } => {
+                            let r = (radius as f64 * POSTURE_PX_PER_M).max(1.0);
+                            let (pa, pb) = (project(a), project(b));
+                            let (dx, dy) = ((pb.0 - pa.0) as f64, (pb.1 - pa.1) as f64);
+                            let len = (dx * dx + dy * dy).sqrt().max(1e-9);
+                            let (nx, ny) = (-dy / len * r, dx / len * r);
+                            let quad = vec![
+                                (pa.0 + nx as i32, pa.1 + ny as i32),
+                                (pb.0 + nx as i32, pb.1 + ny as i32),
+                                (pb.0 - nx as i32, pb.1 - ny as i32),
+                                (pa.0 - nx as i32, pa.1 - ny as i32),
+                            ];
+                            area.draw(&Polygon::new(quad.clone(), color.filled()))
+                                .map_err(|e| err(&e))?;
+                            for p in [pa, pb] {
+                                area.draw(&Circle::new(p, r as i32, color.filled()))
+                                    .map_err(|e| err(&e))?;
+                            }
+                            let mut outline = quad;
+                            outline.push(outline[0]);
+                            area.draw(&PathElement::new(outline, BLACK.mix(0.35).stroke_width(1)))
+                                .map_err(|e| err(&e))?;
+                        }
                     }
                 }
             }
         }
-    }
-    root.present().map_err(|e| present_error(path, e))?;
-    Ok(())
+        root.present().map_err(|e| present_error(path, e))?;
+        Ok(())
+    })
 }
 
 /// One labelled set of points of a [`scatter_chart`].
@@ -474,53 +441,39 @@ pub fn scatter_chart(
     sets: &[PointSet<'_>],
 ) -> Result<()> {
     atomic_png(path, |out| {
-        scatter_chart_into(path, out, title, x_label, y_label, x_range, y_range, sets)
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn scatter_chart_into(
-    path: &Path,
-    out: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    x_range: (f64, f64),
-    y_range: (f64, f64),
-    sets: &[PointSet<'_>],
-) -> Result<()> {
-    init_fonts();
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
-    let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| err(&e))?;
-    for &PointSet { label, points, color } in sets {
+        init_fonts();
+        let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+        let root = BitMapBackend::new(out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(64)
+            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+            .map_err(|e| err(&e))?;
         chart
-            .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
-            .map_err(|e| err(&e))?
-            .label(label)
-            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| present_error(path, e))?;
-    Ok(())
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for &PointSet { label, points, color } in sets {
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(|e| err(&e))?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| present_error(path, e))?;
+        Ok(())
+    })
 }

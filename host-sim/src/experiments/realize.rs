@@ -275,15 +275,11 @@ struct Summary {
 struct Job {
     start: usize,
     chain: Vec<Primitive<MUSCLES>>,
-    /// For the control: the target label, and ticks to hold the stationary mean.
-    control: Option<(u8, u32)>,
     record_theta: bool,
     /// Keep the body's link poses every [`POSE_EVERY_TICKS`] (for the animation).
     record_poses: bool,
-    /// The own-trial check: the tick index of the window's plant state, the target, and
-    /// ticks to go on after the window (with the executor's after-window policy).
-    own: Option<(usize, u8, u32)>,
-    /// What the result counts for.
+    /// What the result counts for (and, for the control and the own-trial check, how it
+    /// runs).
     kind: JobKind,
 }
 
@@ -295,10 +291,11 @@ enum JobKind {
     Level { transition: usize, level: usize },
     /// A random mask of the same size as that level's.
     Random { transition: usize, level: usize },
-    /// Every muscle at the rest command.
-    Control { transition: usize },
-    /// The representative from its own start.
-    Own { transition: usize },
+    /// Every muscle at the stationary mean for `ticks`, until the target label `to`.
+    Control { transition: usize, to: u8, ticks: u32 },
+    /// The representative from its own start: the tick index of the window's plant state, the
+    /// target, and ticks to go on after the window (with the executor's after-window policy).
+    Own { transition: usize, index: usize, to: u8, ticks: u32 },
     /// A chain.
     Chain { chain: usize },
 }
@@ -497,10 +494,8 @@ pub fn run(args: &Args) -> Result<()> {
                 jobs.push(Job {
                     start: posture_of(t),
                     chain: vec![*p],
-                    control: None,
                     record_theta: animate,
                     record_poses: animate,
-                    own: None,
                     kind: JobKind::Level { transition: bi, level: li },
                 });
                 for r in 0..args.random_masks {
@@ -513,10 +508,8 @@ pub fn run(args: &Args) -> Result<()> {
                     jobs.push(Job {
                         start: posture_of(t),
                         chain: vec![random_mask_of(p, seed)],
-                        control: None,
                         record_theta: false,
                         record_poses: false,
-                        own: None,
                         kind: JobKind::Random { transition: bi, level: li },
                     });
                 }
@@ -524,11 +517,9 @@ pub fn run(args: &Args) -> Result<()> {
             jobs.push(Job {
                 start: posture_of(t),
                 chain: Vec::new(),
-                control: Some((b.to, control_ticks)),
                 record_theta: false,
                 record_poses: false,
-                own: None,
-                kind: JobKind::Control { transition: bi },
+                kind: JobKind::Control { transition: bi, to: b.to, ticks: control_ticks },
             });
         }
     }
@@ -537,11 +528,9 @@ pub fn run(args: &Args) -> Result<()> {
             jobs.push(Job {
                 start: posture_of(w),
                 chain: vec![b.full],
-                control: None,
                 record_theta: false,
                 record_poses: false,
-                own: Some((w, b.to, control_ticks)),
-                kind: JobKind::Own { transition: bi },
+                kind: JobKind::Own { transition: bi, index: w, to: b.to, ticks: control_ticks },
             });
         }
     }
@@ -550,10 +539,8 @@ pub fn run(args: &Args) -> Result<()> {
             jobs.push(Job {
                 start: posture_of(t),
                 chain: chain.clone(),
-                control: None,
                 record_theta: k < 3,
                 record_poses: k == 0,
-                own: None,
                 kind: JobKind::Chain { chain: ci },
             });
         }
@@ -588,12 +575,9 @@ pub fn run(args: &Args) -> Result<()> {
                 JobKind::Random { transition, level } if transition == bi => {
                     random[level].add(outcome)
                 }
-                JobKind::Control { transition } if transition == bi => control.add(if r.reached {
-                    StepOutcome::Reached
-                } else {
-                    StepOutcome::TimedOut
-                }),
-                JobKind::Own { transition } if transition == bi => {
+                JobKind::Control { transition, .. } if transition == bi => control
+                    .add(if r.reached { StepOutcome::Reached } else { StepOutcome::TimedOut }),
+                JobKind::Own { transition, .. } if transition == bi => {
                     own_replay = Some(OwnOut {
                         theta_equal_ticks: r.own_equal_ticks,
                         window_ticks: b.full.length,
@@ -940,16 +924,16 @@ fn run_jobs(
                         let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                         let Some(job) = jobs.get(i) else { return Ok(()) };
                         plant.restore(&postures[job.start]);
-                        let r = match job.own {
-                            Some(own) => own_replay(
+                        let r = match job.kind {
+                            JobKind::Own { index, to, ticks, .. } => own_replay(
                                 &mut plant,
                                 states,
                                 recorded,
                                 job,
-                                own,
+                                (index, to, ticks),
                                 exec.after_window,
                             )?,
-                            None => realise(&mut plant, &mut executor, states, job)?,
+                            _ => realise(&mut plant, &mut executor, states, job)?,
                         };
                         if let Ok(mut v) = results.lock() {
                             v[i] = Some(r);
@@ -970,8 +954,8 @@ fn run_jobs(
 }
 
 /// The own-trial check: the representative's commands from the plant state its window
-/// started in, column by column (no waiting), compared with the recorded theta; then every
-/// muscle at the rest command until the target is reached or the step would time out.
+/// started in, column by column (no waiting), compared with the recorded theta; then the
+/// after-window policy's commands until the target is reached or the step would time out.
 fn own_replay(
     plant: &mut InfantPlant,
     states: &StableStates,
@@ -1086,7 +1070,7 @@ fn realise(
         head_direction(plant.gravity_head()).map_or(f32::NAN, |t| t.to_degrees())
     };
     let mut thetas = Vec::new();
-    if let Some((to, ticks)) = job.control {
+    if let JobKind::Control { to, ticks, .. } = job.kind {
         let mut arrival = Arrival { states, to, dwell: 0 };
         return Ok(JobResult::held(arrival.hold(plant, STATIONARY_MEAN_COMMAND, ticks)?));
     }
@@ -1352,11 +1336,9 @@ mod tests {
         let job = Job {
             start: 0,
             chain: vec![p],
-            control: None,
             record_theta: false,
             record_poses: false,
-            own: None,
-            kind: JobKind::Own { transition: 0 },
+            kind: JobKind::Own { transition: 0, index, to: trial.departure.to, ticks: 0 },
         };
         let r = own_replay(
             &mut plant,

@@ -370,126 +370,125 @@ fn by_age(rows: &[Row], value: impl Fn(&RunFacts) -> Option<f64>) -> Vec<(f64, f
 }
 
 fn plot(path: &Path, rows: &[Row]) -> Result<()> {
-    figures::atomic_png(path, |out| plot_into(path, out, rows))
-}
-
-fn plot_into(path: &Path, out: &Path, rows: &[Row]) -> Result<()> {
-    figures::init_fonts();
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
-    let root = BitMapBackend::new(out, (1100, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let seeds = {
-        let mut s: Vec<u64> = rows.iter().map(|r| r.cell.seed).collect();
-        s.sort_unstable();
-        s.dedup();
-        s.len()
-    };
-    let root = root
-        .titled(
-            &format!("Sweep over age: mean over {seeds} seed(s), points = seeds"),
-            ("sans-serif", 22),
-        )
-        .map_err(|e| err(&e))?;
-    let panels = root.split_evenly((1, 2));
-    let (amin, amax) = rows.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
-        (lo.min(f64::from(r.cell.age_months)), hi.max(f64::from(r.cell.age_months)))
-    });
-    let (amin, amax) =
-        if amin < amax { (amin - 0.5, amax + 0.5) } else { (amin - 1.0, amin + 1.0) };
-    type Value = Box<dyn Fn(&RunFacts) -> Option<f64>>;
-    type Panel = (&'static str, &'static str, Vec<(&'static str, Value, RGBColor)>);
-    let specs: [Panel; 2] = [
-        (
-            "Stable states (batch EM + MDL) and primitives",
-            "count",
-            vec![
-                (
-                    "stable states",
-                    Box::new(|f: &RunFacts| f.stable_state_count().map(|n| n as f64)),
-                    figures::PALETTE[0],
-                ),
-                (
-                    "primitives",
-                    Box::new(|f: &RunFacts| f.primitives.map(|n| n as f64)),
-                    figures::PALETTE[1],
-                ),
-            ],
-        ),
-        (
-            "Primitive success (target reached / starts)",
-            "success rate",
-            vec![
-                (
-                    "90 % contribution",
-                    Box::new(|f: &RunFacts| f.success_at(0.9)),
-                    figures::PALETTE[2],
-                ),
-                (
-                    "85 % contribution",
-                    Box::new(|f: &RunFacts| f.success_at(0.85)),
-                    figures::PALETTE[3],
-                ),
-                (
-                    "control (all at 0.18)",
-                    Box::new(|f: &RunFacts| {
-                        f.realize_control.and_then(|(a, b)| (b > 0).then(|| a as f64 / b as f64))
-                    }),
-                    figures::PALETTE[4],
-                ),
-            ],
-        ),
-    ];
-    for (area, (title, ylabel, series)) in panels.iter().zip(specs) {
-        let data: Vec<_> = series.iter().map(|(_, f, _)| by_age(rows, f)).collect();
-        let ymax = if ylabel == "count" {
-            data.iter().flatten().flat_map(|(_, _, v)| v.iter().copied()).fold(1.0f64, f64::max)
-                + 1.0
-        } else {
-            1.05
+    figures::atomic_png(path, |out| {
+        figures::init_fonts();
+        let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+        let root = BitMapBackend::new(out, (1100, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let seeds = {
+            let mut s: Vec<u64> = rows.iter().map(|r| r.cell.seed).collect();
+            s.sort_unstable();
+            s.dedup();
+            s.len()
         };
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, ("sans-serif", 17))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(52)
-            .build_cartesian_2d(amin..amax, 0.0..ymax)
+        let root = root
+            .titled(
+                &format!("Sweep over age: mean over {seeds} seed(s), points = seeds"),
+                ("sans-serif", 22),
+            )
             .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("age [months]")
-            .y_desc(ylabel)
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|e| err(&e))?;
-        for ((label, _, color), d) in series.iter().zip(&data) {
-            let color = *color;
-            let mean: Vec<(f64, f64)> = d.iter().map(|(a, m, _)| (*a, *m)).collect();
-            chart
-                .draw_series(LineSeries::new(mean.clone(), color.stroke_width(2)))
-                .map_err(|e| err(&e))?
-                .label(*label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                });
-            chart
-                .draw_series(d.iter().flat_map(|(a, _, v)| {
-                    v.iter().map(move |y| Circle::new((*a, *y), 3, color.mix(0.5).filled()))
-                }))
+        let panels = root.split_evenly((1, 2));
+        let (amin, amax) = rows.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
+            (lo.min(f64::from(r.cell.age_months)), hi.max(f64::from(r.cell.age_months)))
+        });
+        let (amin, amax) =
+            if amin < amax { (amin - 0.5, amax + 0.5) } else { (amin - 1.0, amin + 1.0) };
+        type Value = Box<dyn Fn(&RunFacts) -> Option<f64>>;
+        type Panel = (&'static str, &'static str, Vec<(&'static str, Value, RGBColor)>);
+        let specs: [Panel; 2] = [
+            (
+                "Stable states (batch EM + MDL) and primitives",
+                "count",
+                vec![
+                    (
+                        "stable states",
+                        Box::new(|f: &RunFacts| f.stable_state_count().map(|n| n as f64)),
+                        figures::PALETTE[0],
+                    ),
+                    (
+                        "primitives",
+                        Box::new(|f: &RunFacts| f.primitives.map(|n| n as f64)),
+                        figures::PALETTE[1],
+                    ),
+                ],
+            ),
+            (
+                "Primitive success (target reached / starts)",
+                "success rate",
+                vec![
+                    (
+                        "90 % contribution",
+                        Box::new(|f: &RunFacts| f.success_at(0.9)),
+                        figures::PALETTE[2],
+                    ),
+                    (
+                        "85 % contribution",
+                        Box::new(|f: &RunFacts| f.success_at(0.85)),
+                        figures::PALETTE[3],
+                    ),
+                    (
+                        "control (all at 0.18)",
+                        Box::new(|f: &RunFacts| {
+                            f.realize_control
+                                .and_then(|(a, b)| (b > 0).then(|| a as f64 / b as f64))
+                        }),
+                        figures::PALETTE[4],
+                    ),
+                ],
+            ),
+        ];
+        for (area, (title, ylabel, series)) in panels.iter().zip(specs) {
+            let data: Vec<_> = series.iter().map(|(_, f, _)| by_age(rows, f)).collect();
+            let ymax = if ylabel == "count" {
+                data.iter().flatten().flat_map(|(_, _, v)| v.iter().copied()).fold(1.0f64, f64::max)
+                    + 1.0
+            } else {
+                1.05
+            };
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, ("sans-serif", 17))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(52)
+                .build_cartesian_2d(amin..amax, 0.0..ymax)
                 .map_err(|e| err(&e))?;
             chart
-                .draw_series(mean.iter().map(|p| Circle::new(*p, 5, color.filled())))
+                .configure_mesh()
+                .x_desc("age [months]")
+                .y_desc(ylabel)
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(|e| err(&e))?;
+            for ((label, _, color), d) in series.iter().zip(&data) {
+                let color = *color;
+                let mean: Vec<(f64, f64)> = d.iter().map(|(a, m, _)| (*a, *m)).collect();
+                chart
+                    .draw_series(LineSeries::new(mean.clone(), color.stroke_width(2)))
+                    .map_err(|e| err(&e))?
+                    .label(*label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+                chart
+                    .draw_series(d.iter().flat_map(|(a, _, v)| {
+                        v.iter().map(move |y| Circle::new((*a, *y), 3, color.mix(0.5).filled()))
+                    }))
+                    .map_err(|e| err(&e))?;
+                chart
+                    .draw_series(mean.iter().map(|p| Circle::new(*p, 5, color.filled())))
+                    .map_err(|e| err(&e))?;
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()
                 .map_err(|e| err(&e))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| err(&e))?;
-    }
-    root.present().map_err(|e| figures::present_error(path, e))?;
-    Ok(())
+        root.present().map_err(|e| figures::present_error(path, e))?;
+        Ok(())
+    })
 }
 
 fn print_table(rows: &[Row]) {
