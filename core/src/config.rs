@@ -71,6 +71,15 @@ pub const TRIAL_LEN: usize = TRIAL_BEFORE + TRIAL_AFTER + 1;
 /// refined density) and the overwrite is counted.
 pub const TRIALS_PER_OUTCOME: usize = 8;
 
+/// Transitions that hold stored trials at once (banks of [`TRIALS_PER_OUTCOME`] successes and
+/// as many failures, given to a transition when its first trial is stored). 8 is every
+/// transition of the paper's four states (Table 1); [`TRANSITIONS`] = 12 would reserve room
+/// for six states that the body does not show (at most 7 transitions with stored trials at the
+/// end of 3000 s on seeds 1-5, BENCHMARKS.md "Issue 14"), at 10 KB per bank at M = 146. When a
+/// ninth transition stores a trial, the bank stored into least recently is given to it and its
+/// trials are counted as evicted.
+pub const TRIAL_BANKS: usize = 8;
+
 /// Ticks between the generator snapshots of the memory's ring. A trial is stored as the last
 /// ring snapshot at or before its window start plus a replay offset (< this), so the ring costs
 /// [`SNAPSHOT_RING`] snapshots instead of one per tick; 10 trades 6 KB of ring against at most
@@ -96,6 +105,7 @@ const _: () = assert!(MAX_STATES >= 1 && MAX_STATES <= 26, "states are labelled 
 const _: () =
     assert!(SNAPSHOT_RING as u64 * SNAPSHOT_STRIDE > TRIAL_BEFORE as u64 + SNAPSHOT_STRIDE);
 const _: () = assert!(SNAPSHOT_STRIDE >= 1 && SNAPSHOT_STRIDE <= 255);
+const _: () = assert!(TRIAL_BANKS >= 1 && TRIAL_BANKS <= TRANSITIONS && TRANSITIONS < 255);
 
 // ---- Motor primitives (Fisher weight maps, primitives, executor, consolidation) ----
 

@@ -28,27 +28,39 @@
 //! and a window containing a fault is never stored, so regenerated columns equal the commands
 //! the controller sent.
 //!
-//! Capacity: [`TRIALS_PER_OUTCOME`] successes and as many failures per transition
-//! ([`TRANSITIONS`] = 2 per state); when full, the oldest of that kind is overwritten and
-//! counted ([`MemoryCounters::overwritten`]). Lifetime success/failure counts are kept apart
-//! from the stored trials. When the states are relabelled (their set changed, see
-//! [`StableStates::epoch`]), transitions change meaning: stored trials and counts are cleared
-//! and counted ([`MemoryCounters::cleared_on_relabel`]).
+//! Capacity: [`TRIALS_PER_OUTCOME`] successes and as many failures per transition, in one of
+//! [`TRIAL_BANKS`] banks given to a transition when it stores its first trial (a ninth
+//! transition takes the bank stored into least recently, counted as
+//! [`MemoryCounters::evicted`]); when a bank is full, the oldest of that kind is overwritten
+//! and counted ([`MemoryCounters::overwritten`]). Lifetime success/failure counts are kept
+//! apart from the stored trials.
 //!
-//! RAM at M = 146: a [`Trial`] is 632 bytes (its snapshot 604), the store 12 x 16 trials =
-//! 121 KB, the ring 7 snapshots and the in-flight slots [`TRIALS_IN_FLIGHT`] trials (about
+//! ## Relabelling
+//! When the states are relabelled (their set changed, see [`StableStates::epoch`]), labels
+//! change meaning but the trials do not: the memory keeps the states of the epoch it last saw
+//! and maps each transition to the new labels when its start and its target are still states
+//! (each old peak in a new region and that region's peak in the old region) and still
+//! neighbours on the same side. Its bank, counts and resolved trials in flight follow the new
+//! label (a rewrite of labels, no trial is copied); a transition with no counterpart (a state
+//! vanished, or a new one now lies between them) loses its trials. Each relabelling's kept and
+//! lost trials are reported ([`TransitionMemory::last_relabel`], and summed in
+//! [`MemoryCounters::kept_on_relabel`] and [`MemoryCounters::lost_on_relabel`]).
+//!
+//! RAM at M = 146: a [`Trial`] is 632 bytes (its snapshot 604), the store 8 x 16 trials =
+//! 81 KB, the ring 7 snapshots and the in-flight slots [`TRIALS_IN_FLIGHT`] trials (about
 //! 11 KB together); `size_of::<TransitionMemory<146>>()` is pinned by a test.
 //!
 //! Work per tick: O(1) plus one M-word snapshot copy every [`SNAPSHOT_STRIDE`] ticks, one
-//! when a departure is recorded and one when a trial is stored.
+//! when a departure is recorded and one when a trial is stored; at a relabelling, at most
+//! 12 x 6 region tests and 128 label rewrites.
 
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
 use crate::config::{
-    MAX_STATES, SNAPSHOT_RING, SNAPSHOT_STRIDE, TRANSITIONS, TRIAL_BEFORE, TRIAL_LEN,
+    MAX_STATES, SNAPSHOT_RING, SNAPSHOT_STRIDE, TRANSITIONS, TRIAL_BANKS, TRIAL_BEFORE, TRIAL_LEN,
     TRIALS_IN_FLIGHT, TRIALS_PER_OUTCOME,
 };
 use crate::density::{LearningConfig, wrapped_residual};
-use crate::states::StableStates;
+use crate::states::{StableState, StableStates};
 
 /// The result of a trial (paper, Fig. 10).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -360,8 +372,14 @@ pub struct MemoryCounters {
     pub dropped_in_flight_full: u32,
     /// Stored trials overwritten by newer ones (capacity reached).
     pub overwritten: u32,
-    /// Stored trials cleared by a relabelling.
-    pub cleared_on_relabel: u32,
+    /// Stored trials re-assigned to their transition's new labels at a relabelling.
+    pub kept_on_relabel: u32,
+    /// Stored trials lost at a relabelling: their start or target state vanished, or the two
+    /// are no longer neighbours.
+    pub lost_on_relabel: u32,
+    /// Stored trials lost because their transition's bank was given to another transition
+    /// (more than [`TRIAL_BANKS`] transitions seen).
+    pub evicted: u32,
 }
 
 impl MemoryCounters {
@@ -374,7 +392,9 @@ impl MemoryCounters {
         dropped_too_early: 0,
         dropped_in_flight_full: 0,
         overwritten: 0,
-        cleared_on_relabel: 0,
+        kept_on_relabel: 0,
+        lost_on_relabel: 0,
+        evicted: 0,
     };
 }
 
@@ -414,23 +434,106 @@ struct RingSlot<const M: usize> {
     snapshot: GeneratorSnapshot<M>,
 }
 
+/// What the last relabelling did to the stored trials (all 0 before the first).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RelabelReport {
+    /// Relabellings seen so far, the first labelling (from no states) included (0: none
+    /// yet, the other fields are 0).
+    pub count: u32,
+    /// Controller tick of the last relabelling.
+    pub tick: u64,
+    /// [`StableStates::epoch`] after it.
+    pub epoch: u32,
+    /// States before and after it.
+    pub states_before: u8,
+    /// States after it.
+    pub states_after: u8,
+    /// Stored trials (and resolved trials in flight) re-assigned to the new labels.
+    pub kept: u32,
+    /// Stored trials (and resolved trials in flight) lost: their transition has no
+    /// counterpart among the new states.
+    pub lost: u32,
+}
+
+impl RelabelReport {
+    const ZERO: Self =
+        Self { count: 0, tick: 0, epoch: 0, states_before: 0, states_after: 0, kept: 0, lost: 0 };
+}
+
 /// The online transition memory for `M` muscles.
 #[derive(Clone, Debug)]
 pub struct TransitionMemory<const M: usize> {
     segmenter: Segmenter,
     ring: [RingSlot<M>; SNAPSHOT_RING],
     in_flight: [InFlight<M>; TRIALS_IN_FLIGHT],
-    store: [[Bank<M>; 2]; TRANSITIONS],
+    /// Success and failure banks, given to transitions as they store trials.
+    banks: [[Bank<M>; 2]; TRIAL_BANKS],
+    /// Per bank: the transition slot it holds + 1 (0 = free; all-zero parked bytes).
+    bank_slot: [u8; TRIAL_BANKS],
+    /// Per bank: generator step of its last store (the eviction order).
+    bank_used: [u64; TRIAL_BANKS],
     counts: [[u32; 2]; TRANSITIONS],
     counters: MemoryCounters,
     steps: u64,
     last_fault_step: Option<u64>,
     epoch: u32,
+    /// The states of the current epoch as last seen (their peaks map trials at a relabelling).
+    known: [StableState; MAX_STATES],
+    known_n: u8,
+    known_generation: u32,
+    last_relabel: RelabelReport,
 }
 
 /// The store slot of a transition: start label x 2 + direction.
 fn slot(from: u8, direction: Direction) -> usize {
     from as usize * 2 + direction as usize
+}
+
+/// A state whose bytes are all 0 (placeholder of [`TransitionMemory::known`]).
+const KNOWN_ZERO: StableState =
+    StableState { label: 0, peak_rad: 0.0, lower_rad: 0.0, upper_rad: 0.0, weight: 0.0 };
+
+/// For each transition slot of the `old` states (sorted by peak, as [`StableStates`] keeps
+/// them), its slot among the `new` states + 1, or 0 when it has none. An old state is a new
+/// one when each one's peak lies in the other's region (mutual: a wide new region swallowing
+/// two old peaks is neither; measured on seeds 1-5 it keeps fewer trials than containment of
+/// the old peak alone, and more of them agree with the offline segmentation, BENCHMARKS.md
+/// "Issue 14"); a transition maps when its start and its target are two new states that are
+/// neighbours on the same side.
+fn relabel_map(old: &[StableState], new: &StableStates) -> [u8; TRANSITIONS] {
+    let mut out = [0u8; TRANSITIONS];
+    let n = old.len();
+    if n < 2 || new.len() < 2 {
+        return out;
+    }
+    // The same state: each peak inside the other's region.
+    let find = |o: &StableState| -> Option<usize> {
+        new.states().iter().position(|s| s.contains(o.peak_rad) && o.contains(s.peak_rad))
+    };
+    for (i, s) in old.iter().enumerate() {
+        for direction in [Direction::Next, Direction::Prev] {
+            let t = match direction {
+                Direction::Next => (i + 1) % n,
+                Direction::Prev => (i + n - 1) % n,
+            };
+            let (Some(j), Some(target)) = (find(s), old.get(t).and_then(find)) else {
+                continue;
+            };
+            let neighbour = match direction {
+                Direction::Next => new.next(j),
+                Direction::Prev => new.prev(j),
+            };
+            if j == target || neighbour != target {
+                continue;
+            }
+            if let (Some(o), Some(label)) =
+                (out.get_mut(slot(s.label, direction)), new.get(j).map(|x| x.label))
+            {
+                *o = slot(label, direction) as u8 + 1;
+            }
+        }
+    }
+    out
 }
 
 impl<const M: usize> TransitionMemory<M> {
@@ -448,18 +551,24 @@ impl<const M: usize> TransitionMemory<M> {
         ring: [RingSlot { step: 0, valid: false, snapshot: Trial::EMPTY.snapshot }; SNAPSHOT_RING],
         in_flight: [InFlight { trial: Trial::EMPTY, resolved: false, active: false };
             TRIALS_IN_FLIGHT],
-        store: [[Bank::EMPTY; 2]; TRANSITIONS],
+        banks: [[Bank::EMPTY; 2]; TRIAL_BANKS],
+        bank_slot: [0; TRIAL_BANKS],
+        bank_used: [0; TRIAL_BANKS],
         counts: [[0; 2]; TRANSITIONS],
         counters: MemoryCounters::ZERO,
         steps: 0,
         last_fault_step: None,
         epoch: 0,
+        known: [KNOWN_ZERO; MAX_STATES],
+        known_n: 0,
+        known_generation: 0,
+        last_relabel: RelabelReport::ZERO,
     };
 
     /// Forgets every trial and counter in place and segments with `config` from now on.
     /// Only the bookkeeping is cleared (lengths, flags, counters; about 100 words): the
-    /// 130 KB of stored snapshots are never read before they are written again, and
-    /// clearing them would cost ~100,000 instructions.
+    /// 80 KB of stored snapshots are never read before they are written again, and
+    /// clearing them would cost ~70,000 instructions.
     pub fn reset(&mut self, config: &LearningConfig) {
         self.segmenter = Segmenter::new(config);
         for r in self.ring.iter_mut() {
@@ -470,15 +579,21 @@ impl<const M: usize> TransitionMemory<M> {
             f.resolved = false;
             f.active = false;
         }
-        for b in self.store.iter_mut().flatten() {
+        for b in self.banks.iter_mut().flatten() {
             b.len = 0;
             b.next = 0;
         }
+        self.bank_slot = [0; TRIAL_BANKS];
+        self.bank_used = [0; TRIAL_BANKS];
         self.counts = [[0; 2]; TRANSITIONS];
         self.counters = MemoryCounters::ZERO;
         self.steps = 0;
         self.last_fault_step = None;
         self.epoch = 0;
+        self.known = [KNOWN_ZERO; MAX_STATES];
+        self.known_n = 0;
+        self.known_generation = 0;
+        self.last_relabel = RelabelReport::ZERO;
     }
 
     /// A good tick, called **before** the generator steps for it: theta of the tick, the
@@ -497,7 +612,7 @@ impl<const M: usize> TransitionMemory<M> {
                 *s = RingSlot { step, valid: true, snapshot: generator.snapshot() };
             }
         }
-        self.check_epoch(states);
+        self.check_epoch(tick, states);
         let events = self.segmenter.step(tick, Some(theta), states);
         for e in events.into_iter().flatten() {
             self.apply(e, step);
@@ -508,7 +623,7 @@ impl<const M: usize> TransitionMemory<M> {
 
     /// A fault tick (the generator does not step): drops what is in flight.
     pub fn fault(&mut self, tick: u64, states: &StableStates) {
-        self.check_epoch(states);
+        self.check_epoch(tick, states);
         let events = self.segmenter.step(tick, None, states);
         for e in events.into_iter().flatten() {
             self.apply(e, self.steps);
@@ -520,27 +635,94 @@ impl<const M: usize> TransitionMemory<M> {
         self.last_fault_step = Some(self.steps);
     }
 
-    fn check_epoch(&mut self, states: &StableStates) {
+    /// Keeps the known states current; at a relabelling re-assigns every stored trial (and
+    /// every resolved trial in flight) to its transition's new slot, or loses it. O(states^2
+    /// + stored trials): at most 12 x 6 map lookups and 128 label rewrites, in one tick.
+    fn check_epoch(&mut self, tick: u64, states: &StableStates) {
         if states.epoch() == self.epoch {
+            if states.generation() != self.known_generation {
+                self.remember(states);
+            }
             return;
         }
         self.epoch = states.epoch();
-        let mut cleared = 0u32;
-        for banks in self.store.iter_mut() {
-            for b in banks.iter_mut() {
-                cleared = cleared.saturating_add(b.len as u32);
-                // Only the length and cursor: the stale trials are never read again, and
-                // overwriting 121 KB would cost ~100,000 instructions in one tick.
-                b.len = 0;
-                b.next = 0;
+        let old = self.known.get(..self.known_n as usize).unwrap_or(&[]);
+        let map = relabel_map(old, states);
+        let new_slot = |s: usize| map.get(s).copied().unwrap_or(0).checked_sub(1);
+        let (mut kept, mut lost) = (0u32, 0u32);
+        let mut taken = [false; TRANSITIONS];
+        for (b, owner) in self.bank_slot.iter_mut().enumerate() {
+            let Some(s) = owner.checked_sub(1) else { continue };
+            let Some(banks) = self.banks.get_mut(b) else { continue };
+            let n = banks.iter().map(|k| k.len as u32).sum::<u32>();
+            match new_slot(s as usize).filter(|&t| !taken.get(t as usize).copied().unwrap_or(true))
+            {
+                Some(t) => {
+                    if let Some(x) = taken.get_mut(t as usize) {
+                        *x = true;
+                    }
+                    *owner = t + 1;
+                    let (from, to) = slot_labels(t as usize, states);
+                    for trial in banks.iter_mut().flat_map(|k| k.trials.iter_mut().take(k.len)) {
+                        trial.departure.from = from;
+                        trial.departure.to = to;
+                    }
+                    kept = kept.saturating_add(n);
+                }
+                None => {
+                    // Only the lengths: stale trials are never read before being written.
+                    for k in banks.iter_mut() {
+                        k.len = 0;
+                        k.next = 0;
+                    }
+                    *owner = 0;
+                    lost = lost.saturating_add(n);
+                }
             }
         }
-        self.counts = [[0; 2]; TRANSITIONS];
-        for f in self.in_flight.iter_mut().filter(|f| f.active && f.resolved) {
-            f.active = false;
-            self.counters.dropped_relabel = self.counters.dropped_relabel.saturating_add(1);
+        let mut counts = [[0u32; 2]; TRANSITIONS];
+        for (s, c) in self.counts.iter().enumerate() {
+            if let Some(t) = new_slot(s)
+                && let Some(d) = counts.get_mut(t as usize)
+            {
+                *d = *c;
+            }
         }
-        self.counters.cleared_on_relabel = self.counters.cleared_on_relabel.saturating_add(cleared);
+        self.counts = counts;
+        for f in self.in_flight.iter_mut().filter(|f| f.active && f.resolved) {
+            let d = &mut f.trial.departure;
+            match new_slot(slot(d.from, d.direction)) {
+                Some(t) => {
+                    (d.from, d.to) = slot_labels(t as usize, states);
+                    kept = kept.saturating_add(1);
+                }
+                None => {
+                    f.active = false;
+                    self.counters.dropped_relabel = self.counters.dropped_relabel.saturating_add(1);
+                    lost = lost.saturating_add(1);
+                }
+            }
+        }
+        self.counters.kept_on_relabel = self.counters.kept_on_relabel.saturating_add(kept);
+        self.counters.lost_on_relabel = self.counters.lost_on_relabel.saturating_add(lost);
+        self.last_relabel = RelabelReport {
+            count: self.last_relabel.count.saturating_add(1),
+            tick,
+            epoch: self.epoch,
+            states_before: self.known_n,
+            states_after: states.len() as u8,
+            kept,
+            lost,
+        };
+        self.remember(states);
+    }
+
+    fn remember(&mut self, states: &StableStates) {
+        self.known_generation = states.generation();
+        self.known_n = states.len() as u8;
+        for (k, s) in self.known.iter_mut().zip(states.states()) {
+            *k = *s;
+        }
     }
 
     fn apply(&mut self, e: SegmentEvent, step: u64) {
@@ -635,7 +817,40 @@ impl<const M: usize> TransitionMemory<M> {
             if let Some(n) = self.counts.get_mut(s).and_then(|c| c.get_mut(o)) {
                 *n = n.saturating_add(1);
             }
-            if let Some(bank) = self.store.get_mut(s).and_then(|b| b.get_mut(o))
+            let b = match self.bank_slot.iter().position(|&x| x as usize == s + 1) {
+                Some(b) => b,
+                None => {
+                    let b = match self.bank_slot.iter().position(|&x| x == 0) {
+                        Some(b) => b,
+                        None => {
+                            // Least recently stored into (the first of equals).
+                            let mut lru = 0;
+                            for (j, u) in self.bank_used.iter().enumerate() {
+                                if self.bank_used.get(lru).is_some_and(|l| u < l) {
+                                    lru = j;
+                                }
+                            }
+                            lru
+                        }
+                    };
+                    if let Some(banks) = self.banks.get_mut(b) {
+                        for k in banks.iter_mut() {
+                            self.counters.evicted =
+                                self.counters.evicted.saturating_add(k.len as u32);
+                            k.len = 0;
+                            k.next = 0;
+                        }
+                    }
+                    if let Some(x) = self.bank_slot.get_mut(b) {
+                        *x = s as u8 + 1;
+                    }
+                    b
+                }
+            };
+            if let Some(u) = self.bank_used.get_mut(b) {
+                *u = step;
+            }
+            if let Some(bank) = self.banks.get_mut(b).and_then(|k| k.get_mut(o))
                 && bank.push(t)
             {
                 self.counters.overwritten = self.counters.overwritten.saturating_add(1);
@@ -646,15 +861,18 @@ impl<const M: usize> TransitionMemory<M> {
     /// Trials stored for the transition leaving state `from` (label) by `direction`, of one
     /// outcome, in storage order (a ring: not necessarily oldest first).
     pub fn trials(&self, from: u8, direction: Direction, outcome: Outcome) -> &[Trial<M>] {
-        self.store
-            .get(slot(from, direction))
+        let s = slot(from, direction) + 1;
+        self.bank_slot
+            .iter()
+            .position(|&x| x as usize == s)
+            .and_then(|b| self.banks.get(b))
             .and_then(|b| b.get(outcome as usize))
             .and_then(|b| b.trials.get(..b.len))
             .unwrap_or(&[])
     }
 
-    /// Lifetime (since the last relabelling) (success, failure) counts of the transition
-    /// leaving `from` by `direction`.
+    /// Lifetime (success, failure) counts of the transition leaving `from` by `direction`
+    /// (carried over relabellings with its trials; reset when the transition vanishes).
     pub fn counts(&self, from: u8, direction: Direction) -> (u32, u32) {
         self.counts
             .get(slot(from, direction))
@@ -666,6 +884,12 @@ impl<const M: usize> TransitionMemory<M> {
         &self.counters
     }
 
+    /// What the last relabelling kept and lost ([`RelabelReport::count`] = 0 before the
+    /// first). A host that polls it every tick sees every relabelling.
+    pub fn last_relabel(&self) -> &RelabelReport {
+        &self.last_relabel
+    }
+
     /// The segmentation state (the unresolved trial, the current state).
     pub fn segmenter(&self) -> &Segmenter {
         &self.segmenter
@@ -675,6 +899,21 @@ impl<const M: usize> TransitionMemory<M> {
     pub fn steps(&self) -> u64 {
         self.steps
     }
+}
+
+/// The (from, to) labels of a transition slot among `states`.
+fn slot_labels(s: usize, states: &StableStates) -> (u8, u8) {
+    let from = (s / 2) as u8;
+    let direction = if s % 2 == 0 { Direction::Next } else { Direction::Prev };
+    let to = states
+        .index_of(from)
+        .map(|i| match direction {
+            Direction::Next => states.next(i),
+            Direction::Prev => states.prev(i),
+        })
+        .and_then(|j| states.get(j))
+        .map_or(from, |t| t.label);
+    (from, to)
 }
 
 const _: () = assert!(MAX_STATES * 2 == TRANSITIONS);
@@ -924,12 +1163,120 @@ mod tests {
         }
     }
 
+    /// Feeds a theta path (degrees) to a memory and its generator from tick `t0`; returns the
+    /// next tick.
+    fn feed(
+        mem: &mut TransitionMemory<4>,
+        generator: &mut RandomWalkDrift<4>,
+        st: &StableStates,
+        path: &[f32],
+        t0: u64,
+    ) -> u64 {
+        let mut t = t0;
+        for &p in path {
+            mem.observe(t, crate::sense::wrap_angle(deg(p)), st, generator);
+            generator.step();
+            t += 1;
+        }
+        t
+    }
+
+    fn columns(trial: &Trial<4>) -> Vec<[u32; 4]> {
+        let mut r = trial.replay(DriftParams::PAPER).unwrap();
+        let mut out = Vec::new();
+        while let Some(c) = r.next_column() {
+            out.push(c.map(f32::to_bits));
+        }
+        out
+    }
+
+    #[test]
+    fn relabelling_keeps_the_trials_of_transitions_that_persist() {
+        let cfg = LearningConfig::default();
+        let mut st = four();
+        let mut mem = TransitionMemory::<4>::new(&cfg);
+        let mut generator = RandomWalkDrift::<4>::new(DriftParams::PAPER, 7).unwrap();
+        // AtoB, BtoA, AtoD (down across 0), DtoC: one success each, windows complete.
+        let p = path(&[0.0, 40.0, 80.0, 40.0, 0.0, 320.0, 280.0, 230.0, 180.0], 120);
+        let t = feed(&mut mem, &mut generator, &st, &p, 0);
+        let before =
+            |m: &TransitionMemory<4>, from, d| m.trials(from, d, Outcome::Success).to_vec();
+        let (ab, ba, ad, dc) = (
+            before(&mem, 0, Direction::Next),
+            before(&mem, 1, Direction::Prev),
+            before(&mem, 0, Direction::Prev),
+            before(&mem, 3, Direction::Prev),
+        );
+        assert_eq!([ab.len(), ba.len(), ad.len(), dc.len()], [1, 1, 1, 1]);
+        // The first labelling counts as one (from no states).
+        assert_eq!((mem.last_relabel().count, mem.last_relabel().states_before), (1, 0));
+        // A fifth state appears at 230 deg: labels restart in theta order (A 2, B 80, C 180,
+        // D 230, E 280). A, B, C keep their labels, the old D becomes E; DtoC has no
+        // counterpart (C and E are no longer neighbours).
+        let r = |p: f32, l: f32, u: f32| Region {
+            peak_rad: deg(p),
+            lower_rad: deg(l),
+            upper_rad: deg(u),
+            weight: 0.2,
+        };
+        st.set_regions(&[
+            r(2.0, 352.0, 12.0),
+            r(80.0, 70.0, 90.0),
+            r(180.0, 165.0, 195.0),
+            r(230.0, 220.0, 240.0),
+            r(280.0, 270.0, 290.0),
+        ])
+        .unwrap();
+        feed(&mut mem, &mut generator, &st, &[180.0], t);
+        let rep = *mem.last_relabel();
+        assert_eq!((rep.count, rep.states_before, rep.states_after), (2, 4, 5));
+        assert_eq!((rep.kept, rep.lost), (3, 1));
+        assert_eq!(mem.counters().kept_on_relabel, 3);
+        assert_eq!(mem.counters().lost_on_relabel, 1);
+        let s = |from, d| mem.trials(from, d, Outcome::Success);
+        assert_eq!(columns(&s(0, Direction::Next)[0]), columns(&ab[0]));
+        assert_eq!(columns(&s(1, Direction::Prev)[0]), columns(&ba[0]));
+        // AtoD is now AtoE: the same trial, relabelled.
+        let ae = s(0, Direction::Prev);
+        assert_eq!(columns(&ae[0]), columns(&ad[0]));
+        assert_eq!((ae[0].departure.from, ae[0].departure.to), (0, 4));
+        assert!(s(3, Direction::Prev).is_empty() && s(4, Direction::Prev).is_empty());
+        assert_eq!(mem.counts(0, Direction::Prev), (1, 0));
+        assert_eq!(mem.counts(4, Direction::Prev), (0, 0));
+    }
+
+    #[test]
+    fn a_transition_beyond_the_banks_takes_the_least_recently_used() {
+        let cfg = LearningConfig::default();
+        let six: Vec<(f32, f32, f32)> = (0..6)
+            .map(|i| (i as f32 * 60.0 + 30.0, i as f32 * 60.0 + 20.0, i as f32 * 60.0 + 40.0))
+            .collect();
+        let st = states(&six);
+        let mut mem = TransitionMemory::<4>::new(&cfg);
+        let mut generator = RandomWalkDrift::<4>::new(DriftParams::PAPER, 3).unwrap();
+        // Up around the circle (6 Next transitions), then down (6 Prev): 12 transitions.
+        let mut pts: Vec<f32> = (0..=6).map(|i| i as f32 * 60.0 + 30.0).collect();
+        pts.extend((0..6).rev().map(|i| i as f32 * 60.0 + 30.0));
+        feed(&mut mem, &mut generator, &st, &path(&pts, 120), 0);
+        let stored: Vec<usize> = (0..6u8)
+            .flat_map(|f| [(f, Direction::Next), (f, Direction::Prev)])
+            .map(|(f, d)| mem.trials(f, d, Outcome::Success).len())
+            .collect();
+        assert_eq!(stored.iter().sum::<usize>(), TRIAL_BANKS);
+        assert_eq!(mem.counters().evicted as usize, 12 - TRIAL_BANKS);
+        // The first four (AtoB .. DtoE) were stored into least recently.
+        for f in 0..4u8 {
+            assert!(mem.trials(f, Direction::Next, Outcome::Success).is_empty(), "{f}");
+        }
+        assert_eq!(mem.counts(0, Direction::Next), (1, 0), "counts survive the eviction");
+    }
+
     #[test]
     fn memory_size_at_146_muscles() {
         let size = core::mem::size_of::<TransitionMemory<{ crate::config::MUSCLES }>>();
         let trial = core::mem::size_of::<Trial<{ crate::config::MUSCLES }>>();
         std::println!("TransitionMemory<146>: {size} bytes, Trial<146>: {trial} bytes");
         assert!(trial <= 640, "{trial}");
-        assert!(size < 140_000, "{size}");
+        assert!(size < 95_000, "{size}");
     }
 }

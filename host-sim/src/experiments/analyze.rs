@@ -7,14 +7,20 @@
 //! - `mixture`: the batch fit `{k, components, mdl_by_k}` (and `streaming_mixture`);
 //! - `transitions`: per name ("AtoB", ...) `{online: {success, failure}, offline: {...}}`;
 //! - `label_agreement`: the fraction of online trials that the offline segmentation labels
-//!   the same (see below).
+//!   the same (see below);
+//! - `relabelings`: every relabelling of the online states `{tick, states_before,
+//!   states_after, kept, lost}` (stored trials the memory re-assigned or lost);
+//! - `stored_trials`, `stored_agreement`: the trials the memory holds at the end (what a
+//!   consolidation uses, kept across relabellings) and how many the offline segmentation
+//!   labels the same.
 //!
 //! **Online** is the core's streaming learning replayed over the recorded theta, in tick
 //! order, with exactly the calls `Controller::tick` makes (memory, then histogram, then one
 //! bounded work slice; an undefined theta is a fault). Learning does not depend on the
 //! commands, so this reproduces what the controller learned during the run. Online trials are
-//! those of the final labelling epoch (the memory clears on relabelling), labelled with the
-//! online states. **Offline** segments the whole trace with the same rule
+//! those resolved in the final labelling epoch, labelled with the online states (a measure
+//! of the states); the stored trials are also those of earlier epochs the memory kept.
+//! **Offline** segments the whole trace with the same rule
 //! ([`rollover_core::memory::Segmenter`]) against the batch states. An online trial agrees
 //! when an offline trial departs within 25 ticks of it with the same start, target and
 //! outcome (online labels mapped to the batch state with the nearest peak).
@@ -103,6 +109,11 @@ struct Analysis {
     label_agreement: Option<f64>,
     agreement_breakdown: Agreement,
     peak_differences_deg: Option<Vec<f64>>,
+    /// The trials the online memory holds at the end, against the offline segmentation.
+    stored_trials: usize,
+    stored_agreement: Agreement,
+    /// Every relabelling and what the memory kept and lost.
+    relabelings: Vec<RelabelOut>,
 }
 
 /// One resolved trial: departure tick, from and to labels, outcome.
@@ -131,6 +142,26 @@ pub struct Online {
     pub trials: Vec<TrialRecord>,
     /// Stored-trial counts of the memory (per start label and direction).
     pub memory_counts: Vec<(u8, Direction, u32, u32)>,
+    /// Every relabelling of the run: what the memory kept and lost.
+    pub relabelings: Vec<RelabelOut>,
+    /// The trials the memory holds at the end (what a consolidation would use), labelled
+    /// with the final states (`transit_ticks` 0: the memory does not keep it).
+    pub stored: Vec<TrialRecord>,
+}
+
+/// One relabelling in analysis.json (`TransitionMemory::last_relabel`).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct RelabelOut {
+    /// Tick of the relabelling.
+    pub tick: u64,
+    /// States before and after.
+    pub states_before: u8,
+    /// States after.
+    pub states_after: u8,
+    /// Stored trials re-assigned to the new labels.
+    pub kept: u32,
+    /// Stored trials lost.
+    pub lost: u32,
 }
 
 /// Replays the core's learning over a theta record (NaN = fault), exactly as the controller
@@ -145,6 +176,8 @@ pub fn replay_online(thetas: &[f32]) -> Result<Online> {
     let mut generator = RandomWalkDrift::<1>::new(DriftParams::PAPER, 1)
         .map_err(|e| anyhow::anyhow!("random walk: {e}"))?;
     let mut trials: Vec<(u32, TrialRecord)> = Vec::new();
+    let mut relabelings = Vec::new();
+    let mut relabel_count = 0usize;
     for (i, &t) in thetas.iter().enumerate() {
         let tick = i as u64 + 1;
         let theta = if t.is_finite() { Some(t) } else { None };
@@ -178,17 +211,39 @@ pub fn replay_online(thetas: &[f32]) -> Result<Online> {
             }
             None => memory.fault(tick, &states),
         }
+        let r = memory.last_relabel();
+        if r.count as usize > relabel_count {
+            relabel_count = r.count as usize;
+            relabelings.push(RelabelOut {
+                tick: r.tick,
+                states_before: r.states_before,
+                states_after: r.states_after,
+                kept: r.kept,
+                lost: r.lost,
+            });
+        }
     }
     let epoch = states.epoch();
     let trials = trials.into_iter().filter(|(e, _)| *e == epoch).map(|(_, t)| t).collect();
     let mut memory_counts = Vec::new();
+    let mut stored = Vec::new();
     for s in states.states() {
         for d in [Direction::Next, Direction::Prev] {
             let (a, b) = memory.counts(s.label, d);
             memory_counts.push((s.label, d, a, b));
+            for o in [Outcome::Success, Outcome::Failure] {
+                stored.extend(memory.trials(s.label, d, o).iter().map(|t| TrialRecord {
+                    tick: t.departure.tick,
+                    from: t.departure.from,
+                    to: t.departure.to,
+                    success: o == Outcome::Success,
+                    transit_ticks: 0,
+                }));
+            }
         }
     }
-    Ok(Online { density, states, trials, memory_counts })
+    stored.sort_by_key(|t| t.tick);
+    Ok(Online { density, states, trials, memory_counts, relabelings, stored })
 }
 
 /// Segments a theta record against fixed (batch) states with the core's rule.
@@ -329,6 +384,7 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
     };
     let agreement_breakdown = agreement(&online.trials, &offline, &map);
     let label_agreement = agreement_breakdown.fraction;
+    let stored_agreement = agreement(&online.stored, &offline, &map);
     let mut transitions: BTreeMap<String, TransitionOut> = BTreeMap::new();
     let name = |f: u8, t: u8| format!("{}to{}", label_char(f), label_char(t));
     for t in &offline {
@@ -409,6 +465,9 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
         label_agreement,
         agreement_breakdown,
         peak_differences_deg,
+        stored_trials: online.stored.len(),
+        stored_agreement,
+        relabelings: online.relabelings.clone(),
     };
     Ok((analysis, b, online))
 }
@@ -512,6 +571,15 @@ pub fn run(args: &Args) -> Result<()> {
         Some(a) => println!("label agreement {a:.3} over {} online trials", analysis.online_trials),
         None => println!("label agreement: no online trials"),
     }
+    let (kept, lost) =
+        analysis.relabelings.iter().fold((0, 0), |(k, l), r| (k + r.kept, l + r.lost));
+    println!(
+        "{} relabelings: {kept} stored trials kept, {lost} lost; memory holds {} trials, \
+         label agreement {}",
+        analysis.relabelings.len(),
+        analysis.stored_trials,
+        analysis.stored_agreement.fraction.map_or("-".into(), |f| format!("{f:.3}"))
+    );
     println!("wrote {}", dir.join("analysis.json").display());
     Ok(())
 }
