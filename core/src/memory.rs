@@ -904,7 +904,7 @@ impl<const M: usize> TransitionMemory<M> {
 /// The (from, to) labels of a transition slot among `states`.
 fn slot_labels(s: usize, states: &StableStates) -> (u8, u8) {
     let from = (s / 2) as u8;
-    let direction = if s % 2 == 0 { Direction::Next } else { Direction::Prev };
+    let direction = if s.is_multiple_of(2) { Direction::Next } else { Direction::Prev };
     let to = states
         .index_of(from)
         .map(|i| match direction {
