@@ -7,6 +7,7 @@
 //! not a regular file (a FIFO, a device, a link) is refused.
 
 use anyhow::{Context, Result};
+use rollover_core::controller::Request;
 use rollover_core::trace::{
     FrameDigest, HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder,
     TraceHeader,
@@ -76,6 +77,12 @@ impl RunTraceWriter {
         }
         self.digest.absorb(out, theta);
         self.record(&Record::Tick(TickRecord::new(frame, out, theta, mode)))
+    }
+
+    /// Records a request the controller accepted after the ticks recorded so far (it
+    /// applies from the next tick).
+    pub fn request(&mut self, request: Request) -> Result<()> {
+        self.record(&Record::Request { tick: self.ticks, request })
     }
 
     /// Ticks recorded so far.

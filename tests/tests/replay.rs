@@ -43,6 +43,8 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         out: dir.clone(),
         strength: 1.0,
         quiet: true,
+        explore_seconds: None,
+        then_execute: None,
     };
     explore::run(&args).unwrap();
     let bytes = std::fs::read(dir.join("run.trace")).unwrap();

@@ -17,6 +17,19 @@
 //!   `summary.json` with `"complete": false` and the reason, removes the partial trace and
 //!   exits non-zero.
 //!
+//! **One run, the whole scenario.** With `--explore-seconds S` the controller explores for S
+//! seconds, then consolidates by itself (Fisher maps and primitives from its own online
+//! memory, a bounded slice per tick: at the default 4,000 ops per tick about 5,000 ticks per
+//! transition with trials, during which the body gets the safe command) and rests; with
+//! `--then-execute CHAIN` the host then asks it to play CHAIN, preceded by the shortest route
+//! of its own primitives from the state the body rests in (the request is recorded in
+//! `run.trace`, so `rollover replay` checks the whole run). summary.json's `execution` has the
+//! consolidation tick, the primitives made, the chain played and each step's outcome.
+//! `rollover primitives DIR --memory online` and `rollover realize DIR --memory online`
+//! rebuild the same primitives from the trace (the controller's memory does not change after
+//! exploring). theta_trace.bin holds every tick, so the figures here and `rollover analyze`
+//! also see the consolidation and execution ticks.
+//!
 //! Peaks here are a plain, documented detector on the 3600-bin histogram (circular Gaussian
 //! smoothing of [`SMOOTHING_DEG`], local maxima with prominence at least
 //! [`MIN_PROMINENCE_FRACTION`] of their height, at least [`MIN_PEAK_SEPARATION_DEG`] apart);
@@ -31,9 +44,14 @@ use crate::trace_file::{TraceHeader, TraceWriter};
 use anyhow::{Context, Result, anyhow};
 use plotters::style::RGBColor;
 use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
+use rollover_core::controller::{Chain, Request, RequestError};
+use rollover_core::executor::StepOutcome;
+use rollover_core::primitive::Primitive;
 use rollover_core::sense::head_direction;
+use rollover_core::states::label_char;
 use rollover_core::{
-    Controller, ControllerConfig, DriftParams, Fault, FaultCounters, RandomWalkDrift, SensorFrame,
+    Controller, ControllerConfig, DriftParams, Fault, FaultCounters, Mode, RandomWalkDrift,
+    SensorFrame,
 };
 use serde::Serialize;
 use std::io::BufWriter;
@@ -93,6 +111,17 @@ pub struct Args {
     /// Do not draw a progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Seconds of exploration after which the controller consolidates on its own (its Fisher
+    /// maps and primitives from its online memory, sliced across ticks), then rests; must be
+    /// below --seconds. Random walk only.
+    #[arg(long, value_parser = super::commands::parse_seconds)]
+    pub explore_seconds: Option<f64>,
+    /// After the consolidation, play this chain of state labels (e.g. C,B,C, or `longest`:
+    /// the longest chain through distinct primitives of the library the controller made) in
+    /// the same body run, preceded by the shortest route of its own primitives from the state
+    /// the body rests in. Needs --explore-seconds.
+    #[arg(long, value_parser = crate::cli::sequence)]
+    pub then_execute: Option<String>,
 }
 
 /// Ticks between posture keyframes in the trace: 25 (0.5 s), so that every stay in a stable
@@ -186,8 +215,25 @@ impl Explorer {
         kind: CommandKind,
         ticks: u64,
     ) -> Result<Self> {
-        let controller =
-            ControllerConfig { seed, drift: DriftParams::PAPER, ..ControllerConfig::default() };
+        Self::with_explore_ticks(body, config, seed, kind, ticks, 0)
+    }
+
+    /// [`new`](Self::new) with the controller consolidating after `explore_ticks` ticks of
+    /// exploration (0: never, [`ControllerConfig::explore_ticks`]).
+    pub fn with_explore_ticks(
+        body: &Body,
+        config: PlantConfig,
+        seed: u64,
+        kind: CommandKind,
+        ticks: u64,
+        explore_ticks: u64,
+    ) -> Result<Self> {
+        let controller = ControllerConfig {
+            seed,
+            drift: DriftParams::PAPER,
+            explore_ticks,
+            ..ControllerConfig::default()
+        };
         let shuffled = match kind {
             CommandKind::RandomWalk => None,
             CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
@@ -235,6 +281,11 @@ impl Explorer {
     /// The controller in the loop.
     pub fn controller(&self) -> &Controller<MUSCLES> {
         &self.controller
+    }
+
+    /// Passes a request to the controller (it applies from the next step).
+    pub fn request(&mut self, request: Request) -> Result<(), RequestError> {
+        self.controller.request(request)
     }
 
     /// The frame the controller answered on the last [`step`](Self::step).
@@ -458,6 +509,173 @@ struct Summary {
     max_joint_separation_m: f32,
     max_link_speed_m_s: f32,
     histogram_smoothing_deg: f64,
+    /// The controller's own consolidation and execution (`--explore-seconds`).
+    execution: Option<Execution>,
+}
+
+/// What the controller did after exploring, in the same body run (summary.json).
+#[derive(Clone, Debug, Default, Serialize)]
+struct Execution {
+    /// Ticks of exploration before the controller consolidated.
+    explore_ticks: u64,
+    /// Tick its consolidation finished (`None`: it did not within the run).
+    consolidated_at_tick: Option<u64>,
+    /// The primitives it made ("AtoB", ...).
+    primitives: Vec<String>,
+    /// The chain asked for (`--then-execute`), or `None`.
+    requested: Option<String>,
+    /// The chain played: the route from the resting state, then the requested chain.
+    played: Option<String>,
+    /// Tick the chain started.
+    started_at_tick: Option<u64>,
+    /// Why the chain could not be played.
+    refused: Option<String>,
+    /// Every step: transition, outcome, ticks waiting and playing.
+    steps: Vec<ExecutedStep>,
+    /// Steps that reached their target, and steps played.
+    reached: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+struct ExecutedStep {
+    transition: String,
+    outcome: &'static str,
+    wait_ticks: u32,
+    play_ticks: u32,
+}
+
+impl Execution {
+    /// Called after every tick: starts the chain once the consolidation is over, collects the
+    /// steps once it is played.
+    fn after_tick(
+        &mut self,
+        explorer: &mut Explorer,
+        recorder: &mut RunTraceWriter,
+        tick: u64,
+    ) -> Result<()> {
+        let c = explorer.controller();
+        if self.consolidated_at_tick.is_none() {
+            if c.mode() == Mode::Rest && c.consolidation().is_done() {
+                self.consolidated_at_tick = Some(tick);
+                let library = c.consolidation().library();
+                self.primitives = library
+                    .as_slice()
+                    .iter()
+                    .map(|p| format!("{}to{}", label_char(p.from), label_char(p.to)))
+                    .collect();
+                let Some(seq) = self.requested.clone() else { return Ok(()) };
+                let here = c
+                    .theta()
+                    .and_then(|t| c.states().classify(t))
+                    .and_then(|i| c.states().get(i).map(|s| s.label));
+                match chain_from(&seq, here, library.as_slice(), c.states()) {
+                    Ok(labels) => {
+                        self.played = Some(chain_name(&labels));
+                        let chain = Chain::new(&labels)
+                            .ok_or_else(|| anyhow!("a chain of {} states", labels.len()));
+                        match chain.and_then(|ch| {
+                            explorer.request(Request::Execute(ch)).map_err(|e| anyhow!("{e}"))?;
+                            Ok(ch)
+                        }) {
+                            Ok(ch) => {
+                                recorder.request(Request::Execute(ch))?;
+                                self.started_at_tick = Some(tick);
+                            }
+                            Err(e) => self.refused = Some(e.to_string()),
+                        }
+                    }
+                    Err(e) => self.refused = Some(e),
+                }
+                if let Some(r) = &self.refused {
+                    println!("tick {tick}: cannot play {seq}: {r}");
+                }
+            }
+        } else if self.started_at_tick.is_some()
+            && self.steps.is_empty()
+            && c.mode() != Mode::Execute
+        {
+            for r in c.executor().reports() {
+                self.steps.push(ExecutedStep {
+                    transition: format!("{}to{}", label_char(r.from), label_char(r.to)),
+                    outcome: outcome_name(r.outcome),
+                    wait_ticks: r.wait_ticks,
+                    play_ticks: r.play_ticks,
+                });
+            }
+            self.reached =
+                c.executor().reports().iter().filter(|r| r.outcome == StepOutcome::Reached).count();
+        }
+        Ok(())
+    }
+}
+
+/// A step outcome's name in summary.json.
+fn outcome_name(o: StepOutcome) -> &'static str {
+    match o {
+        StepOutcome::Reached => "reached",
+        StepOutcome::TimedOut => "timed-out",
+        StepOutcome::StartTimedOut => "start-timed-out",
+        StepOutcome::Faulted => "faulted",
+        StepOutcome::NotRun => "not-run",
+    }
+}
+
+fn chain_name(labels: &[u8]) -> String {
+    labels.iter().map(|&l| label_char(l).to_string()).collect::<Vec<_>>().join(",")
+}
+
+/// The labels to play for `seq` (`longest` or letters), preceded by the shortest route of
+/// the library's primitives from `here` (the state the body rests in) to the chain's start.
+fn chain_from(
+    seq: &str,
+    here: Option<u8>,
+    lib: &[Primitive<MUSCLES>],
+    states: &rollover_core::states::StableStates,
+) -> std::result::Result<Vec<u8>, String> {
+    let chain: Vec<u8> = if seq == "longest" {
+        super::realize::longest_chain(lib)
+    } else {
+        seq.split(',').map(|p| p.trim().bytes().next().unwrap_or(b'A') - b'A').collect()
+    };
+    if let Some(&l) = chain.iter().find(|&&l| states.index_of(l).is_none()) {
+        return Err(format!("the controller has no state {}", label_char(l)));
+    }
+    let Some(&first) = chain.first() else {
+        return Err("the library has no primitives".into());
+    };
+    // Breadth-first over the few states.
+    let mut route = Vec::new();
+    if let Some(h) = here.filter(|&h| h != first) {
+        let mut prev: Vec<Option<u8>> = vec![None; 256];
+        let mut queue = std::collections::VecDeque::from([h]);
+        let mut seen = [false; 256];
+        seen[h as usize] = true;
+        while let Some(a) = queue.pop_front() {
+            for p in lib.iter().filter(|p| p.from == a) {
+                if !seen[p.to as usize] {
+                    seen[p.to as usize] = true;
+                    prev[p.to as usize] = Some(a);
+                    queue.push_back(p.to);
+                }
+            }
+        }
+        if seen[first as usize] {
+            let mut at = first;
+            while let Some(b) = prev[at as usize] {
+                route.push(b);
+                at = b;
+            }
+            route.reverse();
+        }
+    }
+    route.extend(&chain);
+    if route.len() > rollover_core::config::MAX_CHAIN_STEPS + 1 {
+        return Err(format!(
+            "{} with its route is longer than the executor plays",
+            chain_name(&route)
+        ));
+    }
+    Ok(route)
 }
 
 /// The solids of a posture for drawing: trunk grey, head skin, left limbs blue, right red.
@@ -510,6 +728,21 @@ pub const MAX_SHUFFLED_SECONDS: f64 = 1e5;
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    let usage = |m: String| -> Result<()> { Err(crate::cli::UsageError(m).into()) };
+    if args.then_execute.is_some() && args.explore_seconds.is_none() {
+        return usage("--then-execute needs --explore-seconds (when to consolidate)".into());
+    }
+    if let Some(s) = args.explore_seconds {
+        if s >= args.seconds {
+            return usage(format!(
+                "--explore-seconds {s} must be below --seconds {} (consolidating and executing take the rest)",
+                args.seconds
+            ));
+        }
+        if args.commands != CommandKind::RandomWalk {
+            return usage("--explore-seconds needs --commands random-walk".into());
+        }
+    }
     if args.commands == CommandKind::Shuffled && args.seconds > MAX_SHUFFLED_SECONDS {
         return Err(crate::cli::UsageError(format!(
             "--commands shuffled holds its series in memory: --seconds at most {MAX_SHUFFLED_SECONDS:e}, got {}",
@@ -529,7 +762,21 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
     let config = PlantConfig::default();
-    let mut explorer = Explorer::new(&body, config, args.seed, args.commands, ticks)?;
+    let explore_ticks =
+        args.explore_seconds.map_or(0, |s| (s * TICKS_PER_SECOND as f64).round().max(1.0) as u64);
+    let mut explorer = Explorer::with_explore_ticks(
+        &body,
+        config,
+        args.seed,
+        args.commands,
+        ticks,
+        explore_ticks,
+    )?;
+    let mut execution = args.explore_seconds.map(|_| Execution {
+        explore_ticks,
+        requested: args.then_execute.clone(),
+        ..Execution::default()
+    });
     let trace_path = dir.join("theta_trace.bin");
     output::check_target(&trace_path)?;
     let (partial_trace, file) = output::create_partial(&trace_path, None)?;
@@ -586,6 +833,9 @@ pub fn run(args: &Args) -> Result<()> {
         };
         let c = explorer.controller();
         recorder.tick(explorer.last_sent(), c.output(), c.theta(), c.mode())?;
+        if let Some(ex) = execution.as_mut() {
+            ex.after_tick(&mut explorer, &mut recorder, t)?;
+        }
         thetas.push(theta);
         let tick = t as u32;
         trace.tick(tick, theta).context("writing the trace")?;
@@ -638,6 +888,7 @@ pub fn run(args: &Args) -> Result<()> {
         max_joint_separation_m: max_sep,
         max_link_speed_m_s: max_speed,
         histogram_smoothing_deg: SMOOTHING_DEG,
+        execution: execution.clone(),
     };
     recorder.finish()?;
     if let Some(e) = failure {
@@ -757,5 +1008,59 @@ pub fn run(args: &Args) -> Result<()> {
         transitions,
         dir.display()
     );
+    if let Some(ex) = &execution {
+        println!(
+            "consolidated at tick {}: {} primitives [{}]; played {}: {} of {} steps reached their target",
+            ex.consolidated_at_tick.map_or("-".into(), |t| t.to_string()),
+            ex.primitives.len(),
+            ex.primitives.join(", "),
+            ex.played.as_deref().unwrap_or("nothing"),
+            ex.reached,
+            ex.steps.len()
+        );
+    }
     Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use rollover_core::density::LearningConfig;
+    use rollover_core::memory::Direction;
+    use rollover_core::states::{Region, StableStates};
+
+    fn four() -> StableStates {
+        let r = |peak: f32| Region {
+            peak_rad: peak.to_radians(),
+            lower_rad: (peak - 5.0).to_radians(),
+            upper_rad: (peak + 5.0).to_radians(),
+            weight: 0.25,
+        };
+        let mut s = StableStates::new(&LearningConfig::default());
+        s.set_regions(&[r(80.0), r(125.0), r(180.0), r(240.0)]).unwrap();
+        s
+    }
+
+    fn p(from: u8, to: u8) -> Primitive<MUSCLES> {
+        Primitive { from, to, direction: Direction::Next, ..Primitive::EMPTY }
+    }
+
+    #[test]
+    fn the_chain_starts_with_the_shortest_route_from_where_the_body_rests() {
+        let st = four();
+        let lib = [p(0, 1), p(1, 2), p(2, 1), p(2, 3), p(3, 2)];
+        // Resting in A: A -> B -> C first, then C, B, C.
+        assert_eq!(chain_from("C,B,C", Some(0), &lib, &st).unwrap(), vec![0, 1, 2, 1, 2]);
+        // Already in C, or nowhere (between states): the chain as asked.
+        assert_eq!(chain_from("C,B,C", Some(2), &lib, &st).unwrap(), vec![2, 1, 2]);
+        assert_eq!(chain_from("C,B,C", None, &lib, &st).unwrap(), vec![2, 1, 2]);
+        // No route from D's side to A (no primitive leads into A): the executor waits.
+        assert_eq!(chain_from("A,B", Some(3), &lib, &st).unwrap(), vec![0, 1]);
+        assert!(chain_from("E,A", Some(0), &lib, &st).unwrap_err().contains("no state E"));
+        assert!(chain_from("longest", Some(0), &[], &st).is_err());
+        // The route counts towards the executor's chain length.
+        let long = "D,C,D,C,D,C,D,C";
+        assert!(chain_from(long, Some(0), &lib, &st).unwrap_err().contains("longer"));
+    }
 }

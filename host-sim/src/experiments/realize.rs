@@ -791,7 +791,7 @@ fn parse_sequence(seq: &str, states: &StableStates) -> Result<Vec<u8>> {
 
 /// The longest chain of labels through distinct primitives (depth-first over the few
 /// transitions; ties keep the first found in library order).
-fn longest_chain(library: &[Primitive<MUSCLES>]) -> Vec<u8> {
+pub(crate) fn longest_chain(library: &[Primitive<MUSCLES>]) -> Vec<u8> {
     fn dfs(
         at: u8,
         library: &[Primitive<MUSCLES>],
@@ -1307,6 +1307,8 @@ mod tests {
             out: dir.clone(),
             strength: 1.0,
             quiet: true,
+            explore_seconds: None,
+            then_execute: None,
         })
         .unwrap();
         let run = run_memory::load(&dir, MemorySource::BatchStates).unwrap();
