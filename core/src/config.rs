@@ -74,10 +74,10 @@ pub const TRIALS_PER_OUTCOME: usize = 8;
 /// Transitions that hold stored trials at once (banks of [`TRIALS_PER_OUTCOME`] successes and
 /// as many failures, given to a transition when its first trial is stored). 8 is every
 /// transition of the paper's four states (Table 1); [`TRANSITIONS`] = 12 would reserve room
-/// for six states that the body does not show (at most 7 transitions with stored trials at the
-/// end of 3000 s on seeds 1-5, BENCHMARKS.md "Issue 14"), at 10 KB per bank at M = 146. When a
-/// ninth transition stores a trial, the bank stored into least recently is given to it and its
-/// trials are counted as evicted.
+/// for six states, at 10 KB per bank at M = 146, that the body shows only for a while (on
+/// seeds 1-5 x 3000 s, 1 trial was evicted in all, on seed 4 while it had 5 states;
+/// BENCHMARKS.md "Issue 14"). When a ninth transition stores a trial, the bank stored into
+/// least recently is given to it and its trials are counted as evicted.
 pub const TRIAL_BANKS: usize = 8;
 
 /// Ticks between the generator snapshots of the memory's ring. A trial is stored as the last

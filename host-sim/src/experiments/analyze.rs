@@ -36,7 +36,9 @@ use anyhow::{Context, Result, bail};
 use plotters::style::RGBColor;
 use rollover_core::config::{HIST_BINS, MAX_COMPONENTS};
 use rollover_core::density::{DensityLearner, LearningConfig};
-use rollover_core::memory::{Direction, Outcome, SegmentEvent, Segmenter, TransitionMemory};
+use rollover_core::memory::{
+    Direction, MemoryCounters, Outcome, SegmentEvent, Segmenter, TransitionMemory,
+};
 use rollover_core::states::{Region, StableStates, label_char};
 use rollover_core::{DriftParams, RandomWalkDrift};
 use serde::Serialize;
@@ -114,6 +116,8 @@ struct Analysis {
     stored_agreement: Agreement,
     /// Every relabelling and what the memory kept and lost.
     relabelings: Vec<RelabelOut>,
+    /// The online memory's drop, overwrite, relabel and eviction counters.
+    memory_counters: BTreeMap<&'static str, u32>,
 }
 
 /// One resolved trial: departure tick, from and to labels, outcome.
@@ -147,6 +151,8 @@ pub struct Online {
     /// The trials the memory holds at the end (what a consolidation would use), labelled
     /// with the final states (`transit_ticks` 0: the memory does not keep it).
     pub stored: Vec<TrialRecord>,
+    /// The memory's counters at the end.
+    pub counters: MemoryCounters,
 }
 
 /// One relabelling in analysis.json (`TransitionMemory::last_relabel`).
@@ -243,7 +249,8 @@ pub fn replay_online(thetas: &[f32]) -> Result<Online> {
         }
     }
     stored.sort_by_key(|t| t.tick);
-    Ok(Online { density, states, trials, memory_counts, relabelings, stored })
+    let counters = *memory.counters();
+    Ok(Online { density, states, trials, memory_counts, relabelings, stored, counters })
 }
 
 /// Segments a theta record against fixed (batch) states with the core's rule.
@@ -468,6 +475,21 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
         stored_trials: online.stored.len(),
         stored_agreement,
         relabelings: online.relabelings.clone(),
+        memory_counters: {
+            let c = &online.counters;
+            BTreeMap::from([
+                ("dropped_fault", c.dropped_fault),
+                ("dropped_region_moved", c.dropped_region_moved),
+                ("dropped_relabel", c.dropped_relabel),
+                ("dropped_skipped", c.dropped_skipped),
+                ("dropped_too_early", c.dropped_too_early),
+                ("dropped_in_flight_full", c.dropped_in_flight_full),
+                ("overwritten", c.overwritten),
+                ("kept_on_relabel", c.kept_on_relabel),
+                ("lost_on_relabel", c.lost_on_relabel),
+                ("evicted", c.evicted),
+            ])
+        },
     };
     Ok((analysis, b, online))
 }

@@ -104,6 +104,11 @@ struct Summary {
     consolidation_wall_seconds: f64,
     consolidation_ops_per_call: u32,
     consolidation_timing: SliceTiming,
+    /// With `--memory online` on a run whose controller consolidated by itself
+    /// (`explore --explore-seconds`): whether its own library has the same bytes as this one
+    /// (`None`: it did not consolidate, or another contribution was asked for).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    same_as_controller_library: Option<bool>,
 }
 
 fn name(from: u8, to: u8) -> String {
@@ -257,6 +262,23 @@ pub fn run(args: &Args) -> Result<()> {
     discriminant_figure(&args.dir, &discriminant, &discriminant_fail, transitions.len())?;
     remaining_figure(&args.dir, &remaining)?;
 
+    // The controller of the replayed run, if it consolidated by itself: the same memory and
+    // the same core code, so the same bytes are expected.
+    let own = run.controller.consolidation();
+    let same_as_controller_library = (args.memory == MemorySource::Online
+        && own.is_done()
+        && own.config().contribution == args.contribution)
+        .then(|| {
+            let mut mine = vec![0u8; own.library().encoded_len()];
+            let m = own.library().encode(&mut mine).unwrap_or(0);
+            mine.get(..m) == buf.get(..)
+        });
+    if let Some(same) = same_as_controller_library {
+        println!(
+            "the controller's own library (consolidated in the run): {}",
+            if same { "the same bytes" } else { "DIFFERENT bytes" }
+        );
+    }
     let stats = consolidation.stats();
     let summary = Summary {
         run: args.dir.display().to_string(),
@@ -275,6 +297,7 @@ pub fn run(args: &Args) -> Result<()> {
         consolidation_wall_seconds: wall,
         consolidation_ops_per_call: OPS_PER_CALL,
         consolidation_timing: timing,
+        same_as_controller_library,
     };
     output::write_json(&args.dir.join("primitives.json"), &summary)?;
     println!(
