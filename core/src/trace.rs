@@ -67,6 +67,8 @@ pub const SYNC_MAGIC: [u8; 8] = *b"RLVRSYNC";
 pub const MAX_RECORD_BYTES: usize = 2 + TICK_PAYLOAD + 4;
 /// Payload bytes of a tick record.
 const TICK_PAYLOAD: usize = 38;
+/// Bytes of an encoded sync marker (tag, length, payload, CRC).
+const SYNC_RECORD_BYTES: usize = 2 + 12 + 4;
 /// Room a caller must offer [`TraceEncoder::record`]: a record plus a sync marker.
 pub const MAX_WRITE_BYTES: usize = MAX_RECORD_BYTES + 2 + 12 + 4;
 
@@ -225,7 +227,7 @@ impl TraceEncoder {
             Record::Request { .. } => (TAG_REQUEST, REQUEST_PAYLOAD),
             Record::End { .. } => (TAG_END, 20),
         };
-        let needed = if sync { 2 + 12 + 4 } else { 0 } + 2 + payload_len + 4;
+        let needed = if sync { SYNC_RECORD_BYTES } else { 0 } + 2 + payload_len + 4;
         let out = out.get_mut(..needed).ok_or(BufferTooSmall { needed })?;
         let mut w = Writer { buf: out, pos: 0 };
         if sync {
@@ -469,6 +471,21 @@ impl TraceError {
     pub const fn is_incomplete(&self) -> bool {
         matches!(self, Self::Incomplete { .. })
     }
+
+    /// The same error with its byte offset moved on by `by` (a window's offset in the trace).
+    const fn shifted(self, by: usize) -> Self {
+        match self {
+            Self::Corrupt { offset } => Self::Corrupt { offset: offset + by },
+            Self::CutShort { offset } => Self::CutShort { offset: offset + by },
+            Self::Incomplete { offset } => Self::Incomplete { offset: offset + by },
+            Self::TrailingBytes { offset } => Self::TrailingBytes { offset: offset + by },
+            Self::Inconsistent { offset, what } => Self::Inconsistent { offset: offset + by, what },
+            e @ (Self::NotATrace
+            | Self::UnknownVersion { .. }
+            | Self::HeaderChecksum
+            | Self::BadHeaderField { .. }) => e,
+        }
+    }
 }
 
 impl core::fmt::Display for TraceError {
@@ -532,6 +549,42 @@ impl Reader<'_> {
     }
 }
 
+/// Where a [`TraceReader`] stands in a trace, without its bytes: the offset of the next
+/// record and what the cross-checks remember. Taken by [`TraceReader::cursor`], given back to
+/// [`TraceReader::resume`] with the next window of the bytes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TraceCursor {
+    offset: usize,
+    resyncing: bool,
+    done: bool,
+    records: u32,
+    synced: bool,
+    ticks: u64,
+    mode: Mode,
+    pending_mode: Option<Mode>,
+    last_request: Option<(u64, Request)>,
+    lost: bool,
+    ticks_lost: bool,
+}
+
+impl TraceCursor {
+    /// Byte offset in the trace of the next byte to read: the next window starts here.
+    pub fn offset(&self) -> usize {
+        self.offset
+    }
+
+    /// Whether the reader has finished (after the end marker or an error that stops it): no
+    /// window will give another record.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// Tick records read so far.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+}
+
 /// Reads a trace from bytes: the header first ([`TraceReader::new`]), then records as an
 /// iterator of `Result<Record, TraceError>`. After a corrupt record the iterator resumes at
 /// the next sync marker; it ends after the end marker (or with [`TraceError::TrailingBytes`]
@@ -544,10 +597,24 @@ impl Reader<'_> {
 /// record must announce a change of mode for the next tick, which must then be in that
 /// mode; a request must be for the ticks read so far and not repeat the record before it.
 /// (The end marker's output digest needs the controller: [`crate::replay`] checks it.)
+///
+/// A trace too large for memory (a firmware reading a file through a small buffer) is read
+/// in pieces: [`cursor`](Self::cursor) keeps where a reader stands and
+/// [`resume`](Self::resume) goes on in the next piece of the bytes, with the same records,
+/// errors and byte offsets as a reader over the whole trace.
 #[derive(Clone, Debug)]
 pub struct TraceReader<'a> {
+    /// The bytes read: the whole trace, or (resumed) a window of it from byte `base` on.
     bytes: &'a [u8],
+    /// Offset in the trace of `bytes[0]`.
+    base: usize,
+    /// Whether `bytes` reach the end of the trace.
+    last: bool,
+    /// Offset in `bytes` of the next record.
     pos: usize,
+    /// A resynchronisation reached the end of a window that is not the last: it goes on
+    /// scanning at `pos` in the next window.
+    resyncing: bool,
     done: bool,
     /// Records read (sync markers excluded), as the encoder counts them.
     records: u32,
@@ -607,7 +674,10 @@ impl<'a> TraceReader<'a> {
             TraceHeader { muscles, source, config },
             Self {
                 bytes,
+                base: 0,
+                last: true,
                 pos: header_bytes,
+                resyncing: false,
                 done: false,
                 records: 0,
                 synced: false,
@@ -621,25 +691,77 @@ impl<'a> TraceReader<'a> {
         ))
     }
 
-    /// Byte offset of the next record.
+    /// Byte offset in the trace of the next record.
     pub fn offset(&self) -> usize {
-        self.pos
+        self.base + self.pos
     }
 
-    /// Moves to the next sync marker after `from` (or to the end).
-    fn resync(&mut self, from: usize) {
-        let mut i = from + 1;
-        while let Some(window) = self.bytes.get(i..i + 2 + 12 + 4) {
+    /// Where this reader stands (everything but the bytes), for [`resume`](Self::resume).
+    pub fn cursor(&self) -> TraceCursor {
+        TraceCursor {
+            offset: self.base + self.pos,
+            resyncing: self.resyncing,
+            done: self.done,
+            records: self.records,
+            synced: self.synced,
+            ticks: self.ticks,
+            mode: self.mode,
+            pending_mode: self.pending_mode,
+            last_request: self.last_request,
+            lost: self.lost,
+            ticks_lost: self.ticks_lost,
+        }
+    }
+
+    /// Goes on reading where `cursor` stood, in `window`: the bytes of the trace from byte
+    /// [`cursor.offset()`](TraceCursor::offset) on. `last` says whether `window` reaches the
+    /// end of the trace. A window that is not the last must hold at least
+    /// [`MAX_RECORD_BYTES`] bytes; the reader stops (its iterator returns `None` while
+    /// [`TraceCursor::is_done`] is false) when fewer than that are left in it, and the caller
+    /// resumes with a window from the new cursor's offset. Records, errors and their offsets
+    /// are those of a reader over the whole trace.
+    pub fn resume(cursor: &TraceCursor, window: &'a [u8], last: bool) -> Self {
+        Self {
+            bytes: window,
+            base: cursor.offset,
+            last,
+            pos: 0,
+            resyncing: cursor.resyncing,
+            done: cursor.done,
+            records: cursor.records,
+            synced: cursor.synced,
+            ticks: cursor.ticks,
+            mode: cursor.mode,
+            pending_mode: cursor.pending_mode,
+            last_request: cursor.last_request,
+            lost: cursor.lost,
+            ticks_lost: cursor.ticks_lost,
+        }
+    }
+
+    /// Moves to the first sync marker at or after `start` (or to the end). In a window that
+    /// is not the last, a marker may begin in its final bytes: the scan stops there and goes
+    /// on in the next window.
+    fn resync(&mut self, start: usize) {
+        let mut i = start;
+        while let Some(window) = self.bytes.get(i..i + SYNC_RECORD_BYTES) {
             if window.first() == Some(&TAG_SYNC)
                 && window.get(1) == Some(&12)
                 && window.get(2..10) == Some(&SYNC_MAGIC[..])
             {
                 self.pos = i;
+                self.resyncing = false;
                 return;
             }
             i += 1;
         }
-        self.pos = self.bytes.len();
+        if self.last {
+            self.pos = self.bytes.len();
+            self.resyncing = false;
+        } else {
+            self.pos = i.min(self.bytes.len());
+            self.resyncing = true;
+        }
     }
 
     /// Decodes the record at `pos`: Ok(Ok(record)), Ok(Err(count)) for a sync marker with its
@@ -822,9 +944,27 @@ impl Iterator for TraceReader<'_> {
     type Item = Result<Record, TraceError>;
 
     fn next(&mut self) -> Option<Self::Item> {
+        let base = self.base;
+        self.next_in_window().map(|r| r.map_err(|e| e.shifted(base)))
+    }
+}
+
+impl TraceReader<'_> {
+    /// The next record, with error offsets relative to the window.
+    fn next_in_window(&mut self) -> Option<Result<Record, TraceError>> {
         // Each pass either returns or moves `pos` forward, so this loop is bounded by the
         // length of the bytes.
         while !self.done {
+            if self.resyncing {
+                self.resync(self.pos);
+                if self.resyncing {
+                    return None;
+                }
+            }
+            if !self.last && self.bytes.len().saturating_sub(self.pos) < MAX_RECORD_BYTES {
+                // The rest of the window may hold only part of a record: wait for the next.
+                return None;
+            }
             if self.pos >= self.bytes.len() {
                 self.done = true;
                 return Some(Err(TraceError::Incomplete { offset: self.bytes.len() }));
@@ -846,7 +986,7 @@ impl Iterator for TraceReader<'_> {
                     self.pos = end;
                     if matches!(record, Record::End { .. }) {
                         self.done = true;
-                        if end < self.bytes.len() {
+                        if end < self.bytes.len() || !self.last {
                             return Some(Err(TraceError::TrailingBytes { offset: end }));
                         }
                     }
@@ -861,7 +1001,7 @@ impl Iterator for TraceReader<'_> {
                     self.ticks_lost = true;
                     self.pending_mode = None;
                     self.last_request = None;
-                    self.resync(pos);
+                    self.resync(pos + 1);
                     return Some(Err(e));
                 }
             }
@@ -1224,6 +1364,59 @@ mod tests {
         assert!(matches!(records.last(), Some(Ok(Record::End { .. }))));
     }
 
+    /// The records of `bytes` read the way a firmware reads a file: through a buffer of `cap`
+    /// bytes, refilled from the file as the reader consumes it.
+    fn read_in_pieces(bytes: &[u8], cap: usize) -> Vec<Result<Record, TraceError>> {
+        let (_, reader) = TraceReader::new(&bytes[..HEADER_BYTES.min(bytes.len())]).unwrap();
+        let mut cursor = reader.cursor();
+        let mut out = Vec::new();
+        loop {
+            let start = cursor.offset();
+            let end = (start + cap).min(bytes.len());
+            let last = end == bytes.len();
+            let mut reader = TraceReader::resume(&cursor, &bytes[start..end], last);
+            let before = out.len();
+            out.extend(reader.by_ref());
+            cursor = reader.cursor();
+            if cursor.is_done() || last {
+                assert!(cursor.is_done() || out.last().is_some_and(|r| r.is_err()));
+                return out;
+            }
+            // A window that is not the last always gives progress.
+            assert!(out.len() > before || cursor.offset() > start, "no progress at {start}");
+        }
+    }
+
+    fn whole(bytes: &[u8]) -> Vec<Result<Record, TraceError>> {
+        TraceReader::new(bytes).unwrap().1.collect()
+    }
+
+    /// Read in pieces of any size (a record and more), a trace gives the records and errors,
+    /// offsets included, that it gives read whole: intact, damaged, cut, incomplete, with
+    /// bytes after its end.
+    #[test]
+    fn a_trace_read_in_pieces_reads_as_a_whole() {
+        let intact = encode(700, true);
+        let record_300 = HEADER_BYTES + 2 * SYNC_RECORD_BYTES + 300 * MAX_RECORD_BYTES;
+        let mut corrupt = intact.clone();
+        corrupt[record_300 + 5] ^= 0x40;
+        // Damage right before a sync marker too, so that the resynchronisation scans across
+        // window boundaries.
+        let sync_512 = HEADER_BYTES + 2 * SYNC_RECORD_BYTES + 512 * MAX_RECORD_BYTES;
+        corrupt[sync_512 - 3] ^= 1;
+        let mut trailing = intact.clone();
+        trailing.extend_from_slice(&[0, 1, 2]);
+        let cut = &intact[..intact.len() - 7];
+        let incomplete = encode(400, false);
+        for bytes in [&intact[..], &corrupt, &trailing, cut, &incomplete] {
+            let expected = whole(bytes);
+            for cap in [MAX_RECORD_BYTES, MAX_RECORD_BYTES + 1, 61, 100, 257, 4096, 1 << 20] {
+                assert_eq!(read_in_pieces(bytes, cap), expected, "cap {cap}");
+            }
+        }
+        assert_eq!(whole(&intact).len(), 701);
+    }
+
     #[test]
     fn small_buffers_are_refused_without_writing() {
         let mut enc = TraceEncoder::new();
@@ -1243,6 +1436,14 @@ mod tests {
             let (_, reader) = TraceReader::new(&bytes).unwrap();
             let n = reader.take(10_000).count();
             proptest::prop_assert!(n <= 2001);
+        }
+
+        /// A trace with any byte flipped reads the same in pieces of any size as whole.
+        #[test]
+        fn pieces_read_as_the_whole(at in HEADER_BYTES..(HEADER_BYTES + 40 * MAX_RECORD_BYTES), bit in 0u8..8, cap in MAX_RECORD_BYTES..300) {
+            let mut bytes = encode(40, true);
+            bytes[at] ^= 1 << bit;
+            proptest::prop_assert_eq!(read_in_pieces(&bytes, cap), whole(&bytes));
         }
 
         /// Flipping any byte of a trace is detected (as a header or record error).
