@@ -19,7 +19,8 @@
 //! - [`density`]: theta enters a 3600-bin histogram; a wrapped-normal mixture is refitted by
 //!   EM with MDL model order, a bounded slice per tick;
 //! - [`states`]: the mixture's peaks, regions and labels (A, B, C, ...), scanned in slices;
-//! - [`trace`]: outputs can be digested for bit-exact comparisons.
+//! - [`trace`]: outputs can be digested for bit-exact comparisons ([`digest`]: the learned
+//!   state too).
 //!
 //! ## Guarantees
 //! - No heap, no `unsafe`, no panics on the tick path: every size is a constant in [`config`]
@@ -39,6 +40,7 @@ pub mod config;
 pub mod consolidate;
 pub mod controller;
 pub mod density;
+pub mod digest;
 pub mod executor;
 pub mod fisher;
 pub mod memory;

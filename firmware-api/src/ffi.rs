@@ -272,3 +272,19 @@ pub extern "C" fn rollover_muscles() -> u32 {
 pub extern "C" fn rollover_ticks() -> u64 {
     SLOT.with(|c| c.ticks()).unwrap_or(0)
 }
+
+/// The Rust side of the same static controller: (re)initialises it with a complete
+/// configuration (every field of [`ControllerConfig`], where `rollover_init` takes the C
+/// struct's few and defaults the rest), in place like `rollover_init`. Returns
+/// [`Status::Ok`], [`Status::ErrConfig`] (the previous controller, if any, is kept) or
+/// [`Status::ErrBusy`]. The Cortex-M4F image replays a recorded trace with the trace's own
+/// configuration through it.
+pub fn init_static(config: ControllerConfig) -> Status {
+    SLOT.init(config)
+}
+
+/// Runs `f` on the static controller (initialised by `rollover_init` or [`init_static`]);
+/// [`Status::ErrNotInitialized`] or [`Status::ErrBusy`] when it cannot.
+pub fn with_static<R>(f: impl FnOnce(&mut FirmwareController) -> R) -> Result<R, Status> {
+    SLOT.with(f)
+}

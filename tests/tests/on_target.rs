@@ -1,26 +1,42 @@
-//! The on-target check: the Cortex-M4F image runs the fixed scenario under QEMU
-//! (`qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, semihosting), and this host runs the
-//! same scenario on x86_64; every output bit of every tick must agree (CRC-64 digests, and a
-//! checkpoint every 2500 ticks to locate a divergence).
+//! The on-target checks: the Cortex-M4F image runs under QEMU
+//! (`qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, semihosting) and this host runs
+//! the same input on x86_64; every output bit must agree.
+//!
+//! - The fixed scenario (a toy plant, every fault kind): CRC-64 digests, a checkpoint every
+//!   2500 ticks to locate a divergence, and the trace the image records.
+//! - A recorded rapier body run (`rollover explore --seconds 720 --consolidate-after 600`:
+//!   600 s of exploration, then the consolidation and rest, the body in the loop), fed to
+//!   the image through semihosting file input: the image replays it, checking every output
+//!   bit against the recording, and prints the digest of its outputs and of what it learned
+//!   (stable states, transition memory, primitive library), which must be the host's.
 //!
 //! Needs the thumbv7em-none-eabihf target and qemu-system-arm; README's test command installs
-//! both. This test fails (it does not skip) when either is missing.
+//! both. These tests fail (they do not skip) when either is missing.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use rollover_core::digest::learning_digest;
 use rollover_core::replay::replay;
-use rollover_core::trace::{Source, TraceReader};
-use rollover_core::{Controller, MUSCLES};
+use rollover_core::trace::{HEADER_BYTES, MAX_RECORD_BYTES, Record, Source, TraceReader};
+use rollover_core::{Controller, MUSCLES, Mode};
 use rollover_firmware_api::scenario::{self, Report};
+use rollover_host_sim::experiments::explore::{self, CommandKind};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 const QEMU_TIMEOUT: Duration = Duration::from_secs(300);
 
 fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The image, built once for both tests.
+fn image() -> &'static Path {
+    static IMAGE: OnceLock<PathBuf> = OnceLock::new();
+    IMAGE.get_or_init(build_image)
 }
 
 /// Builds the image in its own target directory (the outer `cargo test` holds the main one).
@@ -41,10 +57,24 @@ fn build_image() -> PathBuf {
 /// Runs the image under QEMU in `cwd` (where it writes its trace) and returns (exit code,
 /// stdout).
 pub fn run_qemu(image: &Path, cwd: &Path) -> (i32, String) {
+    run_qemu_with(image, cwd, &[])
+}
+
+/// [`run_qemu`] with a semihosting command line: `rollover-m4f` and then `args`.
+fn run_qemu_with(image: &Path, cwd: &Path, args: &[&str]) -> (i32, String) {
+    let mut config = String::from("enable=on,target=native");
+    if !args.is_empty() {
+        config.push_str(",arg=rollover-m4f");
+        for a in args {
+            assert!(!a.contains([',', ' ']), "semihosting argument {a:?}");
+            config.push_str(",arg=");
+            config.push_str(a);
+        }
+    }
     let mut child = Command::new("qemu-system-arm")
         .current_dir(cwd)
         .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
-        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .args(["-semihosting-config", &config, "-kernel"])
         .arg(image)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -140,12 +170,12 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     // The host's own recording replays identically on a fresh controller.
     assert_eq!(replay_on_host(&host_trace), host.ticks as u64);
 
-    let image = build_image();
+    let image = image();
     let cwd = std::env::temp_dir().join(format!("rollover-qemu-{}", std::process::id()));
     std::fs::create_dir_all(&cwd).expect("temp dir");
-    let (code, stdout) = run_qemu(&image, &cwd);
+    let (code, stdout) = run_qemu(image, &cwd);
     assert_eq!(code, 0, "the image exited with {code}:\n{stdout}");
-    check_memory(&image, &stdout);
+    check_memory(image, &stdout);
     let host_text = host.to_string();
     let target = report_lines(&stdout);
     let expected = report_lines(&host_text);
@@ -163,4 +193,128 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     assert!(target_trace == host_trace, "the Cortex-M4F trace differs from the host's");
     let _ = std::fs::remove_dir_all(&cwd);
     println!("Cortex-M4F and host digest: {:016x} over {} ticks", host.digest, host.ticks);
+}
+
+/// Seconds of the recorded body run, and of its exploration: the controller consolidates
+/// after 600 s (30,000 ticks) by itself and then rests, the body still in the loop, until
+/// the run ends.
+const BODY_RUN_S: f64 = 720.0;
+const BODY_EXPLORE_S: f64 = 600.0;
+
+/// What the image prints for a replay (its report lines), computed on the host with the same
+/// core code: replays `bytes` on a fresh host controller. Ok(lines) for a complete identical
+/// replay, else Err(the image's error line).
+fn host_replay_lines(name: &str, bytes: &[u8]) -> (Result<Vec<String>, String>, [u64; 4]) {
+    let (header, reader) = match TraceReader::new(bytes) {
+        Ok(x) => x,
+        Err(e) => return (Err(format!("error: {name}: {e}")), [0; 4]),
+    };
+    let mut controller = Box::new(Controller::<MUSCLES>::new(header.config).expect("config"));
+    let (mut modes, mut requests) = ([0u64; 4], 0u64);
+    let records = reader.inspect(|r| match r {
+        Ok(Record::Tick(t)) => modes[t.mode as usize] += 1,
+        Ok(Record::Request { .. }) => requests += 1,
+        _ => {}
+    });
+    let report = match replay(&header, &mut controller, records) {
+        Ok(r) => r,
+        Err(e) => return (Err(format!("error: {name}: {e}")), modes),
+    };
+    let learned = learning_digest(&controller);
+    let lines = vec![
+        format!(
+            "replay ticks {} modes {}/{}/{}/{} requests {} faults {} output {:016x}",
+            report.ticks,
+            modes[Mode::Explore as usize],
+            modes[Mode::Consolidate as usize],
+            modes[Mode::Rest as usize],
+            modes[Mode::Execute as usize],
+            requests,
+            report.fault_ticks,
+            report.output_digest
+        ),
+        learned.to_string(),
+    ];
+    assert!(report.complete, "the recorded run has no end marker");
+    // Not vacuous: the controller learned states, stored trials and built primitives.
+    assert!(learned.states >= 2, "{learned}");
+    assert!(learned.trials > 0, "{learned}");
+    assert!(learned.primitives > 0, "{learned}");
+    (Ok(lines), modes)
+}
+
+#[test]
+fn cortex_m4f_replays_a_recorded_body_run_with_the_hosts_bits() {
+    let cwd = std::env::temp_dir().join(format!("rollover-qemu-body-{}", std::process::id()));
+    std::fs::create_dir_all(&cwd).expect("temp dir");
+
+    // The recorded run: the rapier infant in the loop with the controller.
+    let started = Instant::now();
+    explore::run(&explore::Args {
+        age_months: 5.0,
+        seconds: BODY_RUN_S,
+        seed: 1,
+        commands: CommandKind::RandomWalk,
+        out: cwd.join("run"),
+        strength: 1.0,
+        quiet: true,
+        consolidate_after: Some(BODY_EXPLORE_S),
+    })
+    .expect("the body run");
+    let recorded = started.elapsed();
+    let bytes = std::fs::read(cwd.join("run").join("run.trace")).expect("run.trace");
+    let (header, _) = TraceReader::new(&bytes).expect("trace header");
+    assert_eq!(header.source, Source::HostSim);
+
+    // The host replays it (every output bit checked against the recording).
+    let started = Instant::now();
+    let (expected, modes) = host_replay_lines("run/run.trace", &bytes);
+    let expected = expected.unwrap_or_else(|e| panic!("host replay: {e}"));
+    let host_replayed = started.elapsed();
+    let ticks = (BODY_RUN_S * 50.0) as u64;
+    assert_eq!(modes.iter().sum::<u64>(), ticks);
+    // The tick that completes the exploration is recorded in the mode it leads to.
+    assert_eq!(modes[Mode::Explore as usize], (BODY_EXPLORE_S * 50.0) as u64 - 1);
+    assert!(modes[Mode::Consolidate as usize] > 0 && modes[Mode::Rest as usize] > 0, "{modes:?}");
+
+    // The Cortex-M4F image reads the same file through semihosting and replays it.
+    let image = image();
+    let started = Instant::now();
+    let (code, stdout) = run_qemu_with(image, &cwd, &["replay", "run/run.trace"]);
+    let on_target = started.elapsed();
+    assert_eq!(code, 0, "the image exited with {code}:\n{}", report_lines(&stdout).join("\n"));
+    assert_eq!(report_lines(&stdout), expected, "the Cortex-M4F and the host differ");
+
+    // Bad input: a clear error line and exit code, the same error the host reports.
+    let bad = |name: &str, data: &[u8], want: i32| {
+        std::fs::write(cwd.join(name), data).expect("writing a damaged trace");
+        let (host, _) = host_replay_lines(name, data);
+        let host = host.expect_err("a damaged trace replayed");
+        let (code, stdout) = run_qemu_with(image, &cwd, &["replay", name]);
+        assert_eq!(code, want, "{name}: exit {code}:\n{stdout}");
+        assert_eq!(report_lines(&stdout), [host.as_str()], "{name}");
+    };
+    // Cut inside a record about 3,000 ticks in: damage, not an interrupted run.
+    let at = HEADER_BYTES + 3000 * MAX_RECORD_BYTES + 7;
+    bad("cut.trace", &bytes[..at], 3);
+    // One flipped bit a tenth of the way in: a corrupt record, located by its offset.
+    let mut flipped = bytes.clone();
+    flipped[bytes.len() / 10] ^= 0x04;
+    bad("flipped.trace", &flipped, 3);
+    bad("not-a-trace.trace", b"this is not a rollover trace, only some text", 3);
+    let (code, stdout) = run_qemu_with(image, &cwd, &["replay", "missing.trace"]);
+    assert_eq!((code, report_lines(&stdout)), (2, vec!["error: cannot open missing.trace"]));
+
+    let _ = std::fs::remove_dir_all(&cwd);
+    println!(
+        "body run of {ticks} ticks ({} B trace): recorded in {:.1} s, host replay {:.2} s, \
+         Cortex-M4F replay under QEMU {:.1} s",
+        bytes.len(),
+        recorded.as_secs_f64(),
+        host_replayed.as_secs_f64(),
+        on_target.as_secs_f64()
+    );
+    for line in &expected {
+        println!("{line}");
+    }
 }

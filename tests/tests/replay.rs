@@ -43,6 +43,7 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         out: dir.clone(),
         strength: 1.0,
         quiet: true,
+        consolidate_after: None,
     };
     explore::run(&args).unwrap();
     let bytes = std::fs::read(dir.join("run.trace")).unwrap();

@@ -2,6 +2,10 @@
 //! under `qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, prints its report over
 //! semihosting and exits with status 0 (or 1 if a call failed).
 //!
+//! With the semihosting command line `rollover-m4f replay FILE` it replays a recorded trace
+//! read from the host file FILE instead (module `recorded`: exit 0 when every output bit
+//! matches, else a documented code).
+//!
 //! Log records of the core (`log` facade) are forwarded over semihosting too.
 //!
 //! Run: `cargo build --release -p rollover-m4f --target thumbv7em-none-eabihf`, then
@@ -9,6 +13,9 @@
 //!  -semihosting-config enable=on,target=native -kernel target/thumbv7em-none-eabihf/release/rollover-m4f`.
 #![cfg_attr(target_os = "none", no_std)]
 #![cfg_attr(target_os = "none", no_main)]
+
+#[cfg(target_os = "none")]
+mod recorded;
 
 #[cfg(target_os = "none")]
 mod target {
@@ -149,6 +156,10 @@ mod target {
         paint_stack();
         if log::set_logger(&LOGGER).is_ok() {
             log::set_max_level(log::LevelFilter::Info);
+        }
+        let mut name = [0u8; 256];
+        if let Some(name) = crate::recorded::replay_argument(&mut name) {
+            crate::recorded::run(name);
         }
         // The run is recorded as a trace in QEMU's working directory, for the host to replay.
         let mut file = HostFile::create(TRACE_FILE);

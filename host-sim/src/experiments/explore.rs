@@ -93,6 +93,11 @@ pub struct Args {
     /// Do not draw a progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Simulated seconds of exploration after which the controller consolidates by itself
+    /// (its `explore_ticks`), then rests, while the body stays in the loop until `--seconds`;
+    /// must be below `--seconds`. Without it the controller explores the whole run.
+    #[arg(long, value_parser = super::commands::parse_seconds, allow_negative_numbers = true)]
+    pub consolidate_after: Option<f64>,
 }
 
 /// Ticks between posture keyframes in the trace: 25 (0.5 s), so that every stay in a stable
@@ -186,11 +191,31 @@ impl Explorer {
         kind: CommandKind,
         ticks: u64,
     ) -> Result<Self> {
-        let controller =
-            ControllerConfig { seed, drift: DriftParams::PAPER, ..ControllerConfig::default() };
+        Self::with_commands(body, config, Self::controller_config(seed, 0), kind, ticks)
+    }
+
+    /// The controller configuration of a run: the paper's random walk with `seed`, and
+    /// consolidation after `explore_ticks` (0: never).
+    pub fn controller_config(seed: u64, explore_ticks: u64) -> ControllerConfig {
+        ControllerConfig {
+            seed,
+            drift: DriftParams::PAPER,
+            explore_ticks,
+            ..ControllerConfig::default()
+        }
+    }
+
+    /// [`new`](Self::new) with a given controller configuration.
+    pub fn with_commands(
+        body: &Body,
+        config: PlantConfig,
+        controller: ControllerConfig,
+        kind: CommandKind,
+        ticks: u64,
+    ) -> Result<Self> {
         let shuffled = match kind {
             CommandKind::RandomWalk => None,
-            CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
+            CommandKind::Shuffled => Some(ShuffledSeries::new(controller.seed, ticks)?),
         };
         Self::build(body, config, controller, shuffled)
     }
@@ -458,6 +483,8 @@ struct Summary {
     max_joint_separation_m: f32,
     max_link_speed_m_s: f32,
     histogram_smoothing_deg: f64,
+    /// `--consolidate-after`: seconds of exploration before the controller consolidated.
+    consolidate_after_s: Option<f64>,
 }
 
 /// The solids of a posture for drawing: trunk grey, head skin, left limbs blue, right red.
@@ -510,6 +537,15 @@ pub const MAX_SHUFFLED_SECONDS: f64 = 1e5;
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(s) = args.consolidate_after
+        && s >= args.seconds
+    {
+        return Err(crate::cli::UsageError(format!(
+            "--consolidate-after must be below --seconds ({}), got {s}",
+            args.seconds
+        ))
+        .into());
+    }
     if args.commands == CommandKind::Shuffled && args.seconds > MAX_SHUFFLED_SECONDS {
         return Err(crate::cli::UsageError(format!(
             "--commands shuffled holds its series in memory: --seconds at most {MAX_SHUFFLED_SECONDS:e}, got {}",
@@ -528,8 +564,13 @@ pub fn run(args: &Args) -> Result<()> {
             .with_context(|| format!("cannot remove the old {}", summary_path.display()))?;
     }
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
+    let explore_ticks = match args.consolidate_after {
+        None => 0,
+        Some(s) => (s * TICKS_PER_SECOND as f64).round().max(1.0) as u64,
+    };
     let config = PlantConfig::default();
-    let mut explorer = Explorer::new(&body, config, args.seed, args.commands, ticks)?;
+    let controller = Explorer::controller_config(args.seed, explore_ticks);
+    let mut explorer = Explorer::with_commands(&body, config, controller, args.commands, ticks)?;
     let trace_path = dir.join("theta_trace.bin");
     output::check_target(&trace_path)?;
     let (partial_trace, file) = output::create_partial(&trace_path, None)?;
@@ -638,6 +679,7 @@ pub fn run(args: &Args) -> Result<()> {
         max_joint_separation_m: max_sep,
         max_link_speed_m_s: max_speed,
         histogram_smoothing_deg: SMOOTHING_DEG,
+        consolidate_after_s: args.consolidate_after,
     };
     recorder.finish()?;
     if let Some(e) = failure {

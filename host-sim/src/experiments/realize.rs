@@ -1307,6 +1307,7 @@ mod tests {
             out: dir.clone(),
             strength: 1.0,
             quiet: true,
+            consolidate_after: None,
         })
         .unwrap();
         let run = run_memory::load(&dir, MemorySource::BatchStates).unwrap();
