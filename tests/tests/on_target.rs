@@ -1,14 +1,16 @@
-//! The on-target checks: the Cortex-M4F image runs under QEMU
+//! The on-target checks: a Cortex-M4F image runs under QEMU
 //! (`qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, semihosting) and this host runs
 //! the same input on x86_64; every output bit must agree.
 //!
-//! - The fixed scenario (a toy plant, every fault kind): CRC-64 digests, a checkpoint every
-//!   2500 ticks to locate a divergence, and the trace the image records.
+//! - The fixed scenario (image `rollover-m4f`; a toy plant, every fault kind): CRC-64
+//!   digests, a checkpoint every 2500 ticks to locate a divergence, and the trace the image
+//!   records.
 //! - A recorded rapier body run (`rollover explore --seconds 720 --consolidate-after 600`:
 //!   600 s of exploration, then the consolidation and rest, the body in the loop), fed to
-//!   the image through semihosting file input: the image replays it, checking every output
-//!   bit against the recording, and prints the digest of its outputs and of what it learned
-//!   (stable states, transition memory, primitive library), which must be the host's.
+//!   image `rollover-m4f-replay` through semihosting file input: it replays the run, checking
+//!   every output bit against the recording, and prints the digests of its outputs and of
+//!   what it learned (stable states, transition memory, primitive library), which must be
+//!   the host's.
 //!
 //! Needs the thumbv7em-none-eabihf target and qemu-system-arm; README's test command installs
 //! both. These tests fail (they do not skip) when either is missing.
@@ -33,14 +35,16 @@ fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
-/// The image, built once for both tests.
-fn image() -> &'static Path {
-    static IMAGE: OnceLock<PathBuf> = OnceLock::new();
-    IMAGE.get_or_init(build_image)
+/// The image of the scenario (`rollover-m4f`) or of the replay (`rollover-m4f-replay`), both
+/// built once for both tests.
+fn image(name: &str) -> PathBuf {
+    static IMAGES: OnceLock<PathBuf> = OnceLock::new();
+    IMAGES.get_or_init(build_images).join(name)
 }
 
-/// Builds the image in its own target directory (the outer `cargo test` holds the main one).
-fn build_image() -> PathBuf {
+/// Builds the images in their own target directory (the outer `cargo test` holds the main
+/// one); returns the directory that holds them.
+fn build_images() -> PathBuf {
     let root = workspace_root();
     let target_dir = root.join("target").join("m4f");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -50,8 +54,8 @@ fn build_image() -> PathBuf {
         .env("CARGO_TARGET_DIR", &target_dir)
         .status()
         .expect("cannot run cargo to build the Cortex-M4F image");
-    assert!(status.success(), "building the Cortex-M4F image failed");
-    target_dir.join("thumbv7em-none-eabihf").join("release").join("rollover-m4f")
+    assert!(status.success(), "building the Cortex-M4F images failed");
+    target_dir.join("thumbv7em-none-eabihf").join("release")
 }
 
 /// Runs the image under QEMU in `cwd` (where it writes its trace) and returns (exit code,
@@ -60,11 +64,13 @@ pub fn run_qemu(image: &Path, cwd: &Path) -> (i32, String) {
     run_qemu_with(image, cwd, &[])
 }
 
-/// [`run_qemu`] with a semihosting command line: `rollover-m4f` and then `args`.
+/// [`run_qemu`] with a semihosting command line: the image's file name, then `args`.
 fn run_qemu_with(image: &Path, cwd: &Path, args: &[&str]) -> (i32, String) {
     let mut config = String::from("enable=on,target=native");
     if !args.is_empty() {
-        config.push_str(",arg=rollover-m4f");
+        let program = image.file_name().and_then(|n| n.to_str()).unwrap_or("image");
+        config.push_str(",arg=");
+        config.push_str(program);
         for a in args {
             assert!(!a.contains([',', ' ']), "semihosting argument {a:?}");
             config.push_str(",arg=");
@@ -170,12 +176,12 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     // The host's own recording replays identically on a fresh controller.
     assert_eq!(replay_on_host(&host_trace), host.ticks as u64);
 
-    let image = image();
+    let image = image("rollover-m4f");
     let cwd = std::env::temp_dir().join(format!("rollover-qemu-{}", std::process::id()));
     std::fs::create_dir_all(&cwd).expect("temp dir");
-    let (code, stdout) = run_qemu(image, &cwd);
+    let (code, stdout) = run_qemu(&image, &cwd);
     assert_eq!(code, 0, "the image exited with {code}:\n{stdout}");
-    check_memory(image, &stdout);
+    check_memory(&image, &stdout);
     let host_text = host.to_string();
     let target = report_lines(&stdout);
     let expected = report_lines(&host_text);
@@ -278,9 +284,9 @@ fn cortex_m4f_replays_a_recorded_body_run_with_the_hosts_bits() {
     assert!(modes[Mode::Consolidate as usize] > 0 && modes[Mode::Rest as usize] > 0, "{modes:?}");
 
     // The Cortex-M4F image reads the same file through semihosting and replays it.
-    let image = image();
+    let image = image("rollover-m4f-replay");
     let started = Instant::now();
-    let (code, stdout) = run_qemu_with(image, &cwd, &["replay", "run/run.trace"]);
+    let (code, stdout) = run_qemu_with(&image, &cwd, &["run/run.trace"]);
     let on_target = started.elapsed();
     assert_eq!(code, 0, "the image exited with {code}:\n{}", report_lines(&stdout).join("\n"));
     assert_eq!(report_lines(&stdout), expected, "the Cortex-M4F and the host differ");
@@ -290,7 +296,7 @@ fn cortex_m4f_replays_a_recorded_body_run_with_the_hosts_bits() {
         std::fs::write(cwd.join(name), data).expect("writing a damaged trace");
         let (host, _) = host_replay_lines(name, data);
         let host = host.expect_err("a damaged trace replayed");
-        let (code, stdout) = run_qemu_with(image, &cwd, &["replay", name]);
+        let (code, stdout) = run_qemu_with(&image, &cwd, &[name]);
         assert_eq!(code, want, "{name}: exit {code}:\n{stdout}");
         assert_eq!(report_lines(&stdout), [host.as_str()], "{name}");
     };
@@ -302,7 +308,7 @@ fn cortex_m4f_replays_a_recorded_body_run_with_the_hosts_bits() {
     flipped[bytes.len() / 10] ^= 0x04;
     bad("flipped.trace", &flipped, 3);
     bad("not-a-trace.trace", b"this is not a rollover trace, only some text", 3);
-    let (code, stdout) = run_qemu_with(image, &cwd, &["replay", "missing.trace"]);
+    let (code, stdout) = run_qemu_with(&image, &cwd, &["missing.trace"]);
     assert_eq!((code, report_lines(&stdout)), (2, vec!["error: cannot open missing.trace"]));
 
     let _ = std::fs::remove_dir_all(&cwd);

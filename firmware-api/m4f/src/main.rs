@@ -2,11 +2,9 @@
 //! under `qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, prints its report over
 //! semihosting and exits with status 0 (or 1 if a call failed).
 //!
-//! With the semihosting command line `rollover-m4f replay FILE` it replays a recorded trace
-//! read from the host file FILE instead (module `recorded`: exit 0 when every output bit
-//! matches, else a documented code).
-//!
-//! Log records of the core (`log` facade) are forwarded over semihosting too.
+//! Log records of the core (`log` facade) are forwarded over semihosting too. The second
+//! image of this crate, `rollover-m4f-replay` (`src/bin/`), replays a recorded trace read
+//! from a host file.
 //!
 //! Run: `cargo build --release -p rollover-m4f --target thumbv7em-none-eabihf`, then
 //! `qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic
@@ -15,30 +13,13 @@
 #![cfg_attr(target_os = "none", no_main)]
 
 #[cfg(target_os = "none")]
-mod recorded;
+mod semihosting;
 
 #[cfg(target_os = "none")]
 mod target {
     use cortex_m_rt::entry;
     use cortex_m_semihosting::{debug, hprint, hprintln};
     use rollover_firmware_api::scenario;
-
-    /// Forwards `log` records over semihosting, one line each.
-    struct SemihostingLogger;
-
-    impl log::Log for SemihostingLogger {
-        fn enabled(&self, metadata: &log::Metadata<'_>) -> bool {
-            metadata.level() <= log::Level::Info
-        }
-        fn log(&self, record: &log::Record<'_>) {
-            if self.enabled(record.metadata()) {
-                hprintln!("log {} {}: {}", record.level(), record.target(), record.args());
-            }
-        }
-        fn flush(&self) {}
-    }
-
-    static LOGGER: SemihostingLogger = SemihostingLogger;
 
     /// Name of the trace file the image writes in QEMU's working directory.
     const TRACE_FILE: &str = "m4f-trace.bin\0";
@@ -154,13 +135,7 @@ mod target {
     #[entry]
     fn main() -> ! {
         paint_stack();
-        if log::set_logger(&LOGGER).is_ok() {
-            log::set_max_level(log::LevelFilter::Info);
-        }
-        let mut name = [0u8; 256];
-        if let Some(name) = crate::recorded::replay_argument(&mut name) {
-            crate::recorded::run(name);
-        }
+        crate::semihosting::install_logger();
         // The run is recorded as a trace in QEMU's working directory, for the host to replay.
         let mut file = HostFile::create(TRACE_FILE);
         // The first bytes (the trace header) come right after `rollover_init`: the stack
@@ -192,33 +167,6 @@ mod target {
         } else {
             debug::exit(debug::EXIT_FAILURE);
         }
-        loop {
-            cortex_m::asm::wfi();
-        }
-    }
-
-    // Panic-freedom, proven at link time: this handler calls a function that exists nowhere,
-    // so the image links only if the optimiser removed every call to it, i.e. if no panic
-    // path is reachable from `main` (the scenario, the C ABI and every controller tick).
-    // A link error naming `rollover_panic_path_is_reachable` means some change introduced
-    // a reachable panic. To find it, build with `--features find-panics` (a halting handler)
-    // and look for the callers of `core::panicking::*` in
-    // `llvm-objdump -d --demangle` of the image.
-    #[cfg(not(feature = "find-panics"))]
-    #[panic_handler]
-    fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-        unsafe extern "C" {
-            fn rollover_panic_path_is_reachable() -> !;
-        }
-        // SAFETY: never executed: the symbol is undefined, so an image in which this call
-        // survives optimisation does not link.
-        unsafe { rollover_panic_path_is_reachable() }
-    }
-
-    #[cfg(feature = "find-panics")]
-    #[panic_handler]
-    fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-        debug::exit(debug::EXIT_FAILURE);
         loop {
             cortex_m::asm::wfi();
         }
