@@ -2179,6 +2179,53 @@ pub(crate) mod tests {
         compare("M=146, recorded AtoB", DriftParams::PAPER, FisherConfig::default(), s, f);
     }
 
+    /// FNV-1a over every bit of a map (weights, lambda, mask, counts, scores, means,
+    /// representative and its distance).
+    fn map_digest<const M: usize>(h: &mut u64, r: &FisherMap<M>) {
+        let mut eat = |x: u32| {
+            for b in x.to_le_bytes() {
+                *h = (*h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        r.weights.iter().for_each(|w| eat(w.to_bits()));
+        eat(r.eigenvalue.to_bits());
+        (0..M).for_each(|i| eat(r.active.contains(i) as u32));
+        eat(r.successes as u32 | (r.failures as u32) << 8 | (r.representative as u32) << 16);
+        r.scores.iter().for_each(|z| eat(z.to_bits()));
+        eat(r.failure_mean.to_bits());
+        eat(r.success_mean.to_bits());
+        eat(r.representative_distance.to_bits());
+    }
+
+    /// Issue 14 (the Fisher workspace's RAM): the maps are those of the workspace before it
+    /// (every buffer its own, B kept whole), bit for bit: a digest of the maps of the dense
+    /// solver tests, of unequal and tiny classes and of the recorded trials, at several
+    /// budgets per call, pinned from the code before the change.
+    #[test]
+    fn maps_are_bit_identical_to_the_full_workspace() {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let p = DriftParams { drift: 0.0, sigma: 0.3, ..DriftParams::PAPER };
+        let c = FisherConfig { shrinkage: MIN_SHRINKAGE, ..FisherConfig::default() };
+        let s: Vec<Trial<12>> = (0..16).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<12>> = (100..116).map(|k| random_trial(k, Outcome::Failure)).collect();
+        for budget in [1, 3_000, u32::MAX] {
+            map_digest(&mut h, &run(p, c, &s, &f, budget).0.unwrap());
+        }
+        map_digest(&mut h, &run(p, c, &s[..1], &f[..2], 7_000).0.unwrap());
+        let d = FisherConfig::default();
+        let s: Vec<Trial<146>> = (0..16).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<146>> = (100..116).map(|k| random_trial(k, Outcome::Failure)).collect();
+        map_digest(&mut h, &run(DriftParams::PAPER, d, &s, &f, 20_000).0.unwrap());
+        map_digest(&mut h, &run(DriftParams::PAPER, d, &s[..5], &f[..11], 2_000).0.unwrap());
+        map_digest(&mut h, &run(DriftParams::PAPER, d, &s[..2], &f[..1], u32::MAX).0.unwrap());
+        let (mem, _) = recorded_memory::<146>(3, 40);
+        let s = mem.trials(0, Direction::Next, Outcome::Success);
+        let f = mem.trials(0, Direction::Next, Outcome::Failure);
+        map_digest(&mut h, &run(DriftParams::PAPER, d, s, f, 4_000).0.unwrap());
+        std::println!("Fisher maps digest: {h:016x}");
+        assert_eq!(h, 0x42d6_3046_3330_c1ee);
+    }
+
     #[test]
     fn workspace_size_at_146_muscles() {
         let size = core::mem::size_of::<FisherWorkspace<146>>();
