@@ -281,52 +281,75 @@ const fn tri(i: usize) -> usize {
     i * (i + 1) / 2
 }
 
-/// Rows of G that share their storage with the lock-step generators (the first rows, as many
-/// as the generators of [`FISHER_MAX_MUSCLES`] muscles fill: 50 of 101). Only these are
-/// cleared when G takes the storage over (clearing all of G, 41 KB, was one unit of 15,600
-/// Cortex-M4F instructions; 20 KB take 7,600); every element of G is written before it is
-/// read.
-const GRAM_SHARED_ROWS: usize = {
+/// Columns of B held at once by a Gram pass at [`FISHER_MAX_MUSCLES`] muscles (module docs,
+/// step 3): G = B'B is built in ceil(T / 26) = 4 passes, each regenerating the trials in
+/// lock-step and keeping 26 columns of B (15 KB at M = 146) beside the lower triangle of G.
+/// Smaller M fit more columns in the same storage ([`gram_block`]: one pass at M <= 37).
+pub const GRAM_BLOCK: usize = 26;
+
+/// Floats of the lower triangle of G (T x T) packed row by row, at the start of the flat
+/// storage during the Gram passes.
+const GRAM_LOWER: usize = tri(T);
+
+/// Rows of T floats of the workspace's flat storage: the lower triangle of G and
+/// [`GRAM_BLOCK`] columns of B of [`FISHER_MAX_MUSCLES`] floats (Gram passes), then the first
+/// `FLAT_ROWS` rows of G / its eigenvectors (89 of 101 at M = 146).
+const FLAT_ROWS: usize = {
+    let rows = (GRAM_LOWER + GRAM_BLOCK * FISHER_MAX_MUSCLES).div_ceil(T);
+    if rows < T { rows } else { T }
+};
+
+/// Rows of G / its eigenvectors that do not fit the flat storage: they share their storage
+/// with the lock-step generators (12 at M = 146), which are dead between the Gram passes and
+/// the projection pass.
+const TAIL_ROWS: usize = {
+    let rows = T - FLAT_ROWS;
     let gens =
         core::mem::size_of::<[Option<RandomWalkDrift<FISHER_MAX_MUSCLES>>; FISHER_MAX_TRIALS]>();
-    let rows = gens.div_ceil(core::mem::size_of::<[f32; T]>());
-    assert!(rows <= T);
+    // The shared rows must not make the shared storage larger than the generators.
+    assert!(rows * core::mem::size_of::<[f32; T]>() <= gens);
     rows
 };
 
-/// The lock-step generators (first and second pass) and the first rows of G = B'B with its
-/// eigenvectors (between the passes) are never live at once: they share this storage.
+/// Columns of B a Gram pass holds at M muscles: as many as the flat storage takes beside the
+/// lower triangle of G ([`GRAM_BLOCK`] at [`FISHER_MAX_MUSCLES`]), at most T.
+pub const fn gram_block<const M: usize>() -> usize {
+    let k = (FLAT_ROWS * T - GRAM_LOWER) / M;
+    if k < T { k } else { T }
+}
+
+/// Gram passes at M muscles: ceil(T / [`gram_block`]).
+pub const fn gram_passes<const M: usize>() -> usize {
+    T.div_ceil(gram_block::<M>())
+}
+
+/// The lock-step generators (every regeneration pass) and the last [`TAIL_ROWS`] rows of G =
+/// B'B with its eigenvectors (from the end of the Gram passes to the top eigenvector) are
+/// never live at once: they share this storage.
 #[derive(Clone, Debug)]
 #[allow(clippy::large_enum_variant)]
-enum Shared<const M: usize> {
+enum Tail<const M: usize> {
     Gens([Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS]),
-    Rows([[f32; T]; GRAM_SHARED_ROWS]),
+    Rows([[f32; T]; TAIL_ROWS]),
 }
 
-/// The generators, or G: its first [`GRAM_SHARED_ROWS`] rows in `shared`, the others in
-/// `rest`.
-#[derive(Clone, Debug)]
-struct Scratch<const M: usize> {
-    shared: Shared<M>,
-    rest: [[f32; T]; T - GRAM_SHARED_ROWS],
-}
-
-/// G (T x T, then its eigenvectors), row by row over its two parts.
+/// G (T x T, then its eigenvectors), row by row over its two parts: the first [`FLAT_ROWS`]
+/// in the flat storage, the others in the tail.
 struct Gram<'a> {
-    head: &'a mut [[f32; T]; GRAM_SHARED_ROWS],
-    rest: &'a mut [[f32; T]; T - GRAM_SHARED_ROWS],
+    head: &'a mut [[f32; T]; FLAT_ROWS],
+    rest: &'a mut [[f32; T]; TAIL_ROWS],
 }
 
 impl Gram<'_> {
     fn row(&self, k: usize) -> Option<&[f32; T]> {
-        match k.checked_sub(GRAM_SHARED_ROWS) {
+        match k.checked_sub(FLAT_ROWS) {
             None => self.head.get(k),
             Some(r) => self.rest.get(r),
         }
     }
 
     fn row_mut(&mut self, k: usize) -> Option<&mut [f32; T]> {
-        match k.checked_sub(GRAM_SHARED_ROWS) {
+        match k.checked_sub(FLAT_ROWS) {
             None => self.head.get_mut(k),
             Some(r) => self.rest.get_mut(r),
         }
@@ -345,7 +368,7 @@ impl Gram<'_> {
 
     /// `f(k, row k)` for k in `a..b`, in increasing k (one loop per part).
     fn for_rows(&mut self, a: usize, b: usize, mut f: impl FnMut(usize, &mut [f32; T])) {
-        let h = GRAM_SHARED_ROWS;
+        let h = FLAT_ROWS;
         if let Some(rows) = self.head.get_mut(a.min(h)..b.min(h)) {
             for (k, row) in (a.min(h)..).zip(rows.iter_mut()) {
                 f(k, row);
@@ -359,22 +382,27 @@ impl Gram<'_> {
     }
 }
 
-/// The large buffers of a Fisher computation (module docs: about 147 KB at M = 146). Keep it
+/// The large buffers of a Fisher computation (module docs: about 103 KB at M = 146). Keep it
 /// in a `static` or a `Box`; [`new`](Self::new) is `const` so that a `static` needs no stack.
 #[derive(Clone, Debug)]
 pub struct FisherWorkspace<const M: usize> {
     /// S_W, then L (packed lower triangle); later S_x and its Cholesky, and x = H' w.
     packed: [f32; PACKED_FLOATS],
-    /// Column t of D, then of B.
-    d: [[f32; M]; T],
-    /// The generators, or G, then its eigenvectors (columns).
-    scratch: Scratch<M>,
+    /// Gram passes: the lower triangle of G (packed, [`GRAM_LOWER`] floats) and a block of
+    /// [`gram_block`] columns of B (M floats each) after it; then the first rows of G and of
+    /// its eigenvectors.
+    flat: [[f32; T]; FLAT_ROWS],
+    /// The generators, or the last rows of G and of its eigenvectors.
+    tail: Tail<M>,
     mean_s: [f32; M],
     mean_f: [f32; M],
+    /// The centred column (scatter pass), or the column of D, then of B, being regenerated
+    /// (Gram passes outside the block, projection pass).
     cen: [f32; M],
-    /// y, then w.
+    /// y (accumulated over the projection pass), then w.
     y: [f32; M],
     ed: [f32; T],
+    /// tql2's off-diagonal, then u (the top eigenvector), then the discriminant's solution.
     ee: [f32; T],
     /// xbar_s - xbar_f, then the forward solution, then a.
     dx: [f32; T],
@@ -388,11 +416,8 @@ impl<const M: usize> FisherWorkspace<M> {
     pub const fn new() -> Self {
         Self {
             packed: [0.0; PACKED_FLOATS],
-            d: [[0.0; M]; T],
-            scratch: Scratch {
-                shared: Shared::Gens([const { None }; FISHER_MAX_TRIALS]),
-                rest: [[0.0; T]; T - GRAM_SHARED_ROWS],
-            },
+            flat: [[0.0; T]; FLAT_ROWS],
+            tail: Tail::Gens([const { None }; FISHER_MAX_TRIALS]),
             mean_s: [0.0; M],
             mean_f: [0.0; M],
             cen: [0.0; M],
@@ -417,26 +442,49 @@ impl<const M: usize> Default for FisherWorkspace<M> {
         Self::new()
     }
 }
+
 /// The generators (switching the shared storage to them, all `None`, if it held G's rows).
 fn gens_of<const M: usize>(
-    scratch: &mut Scratch<M>,
+    tail: &mut Tail<M>,
 ) -> &mut [Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS] {
     loop {
-        match scratch.shared {
-            Shared::Gens(ref mut g) => return g,
-            Shared::Rows(_) => scratch.shared = Shared::Gens([const { None }; FISHER_MAX_TRIALS]),
+        match tail {
+            Tail::Gens(g) => return g,
+            Tail::Rows(_) => *tail = Tail::Gens([const { None }; FISHER_MAX_TRIALS]),
         }
     }
 }
 
-/// G (switching the shared storage to its rows, zeroed, if it held the generators).
-fn gram_of<const M: usize>(scratch: &mut Scratch<M>) -> Gram<'_> {
+/// G's last rows (switching the shared storage to them, zeroed, if it held the generators).
+fn tail_rows<const M: usize>(tail: &mut Tail<M>) -> &mut [[f32; T]; TAIL_ROWS] {
     loop {
-        match scratch.shared {
-            Shared::Rows(ref mut head) => return Gram { head, rest: &mut scratch.rest },
-            Shared::Gens(_) => scratch.shared = Shared::Rows([[0.0; T]; GRAM_SHARED_ROWS]),
+        match tail {
+            Tail::Rows(r) => return r,
+            Tail::Gens(_) => *tail = Tail::Rows([[0.0; T]; TAIL_ROWS]),
         }
     }
+}
+
+/// G over the flat storage and the tail (switched to rows if it held the generators).
+fn gram_of<'a, const M: usize>(
+    flat: &'a mut [[f32; T]; FLAT_ROWS],
+    tail: &'a mut Tail<M>,
+) -> Gram<'a> {
+    Gram { head: flat, rest: tail_rows(tail) }
+}
+
+/// The column of D, then of B, being regenerated: slot k of the block of B in the flat
+/// storage (a Gram pass, t in its block), or `cen`.
+fn column<'a, const M: usize>(
+    flat: &'a mut [[f32; T]; FLAT_ROWS],
+    cen: &'a mut [f32; M],
+    slot: Option<usize>,
+) -> &'a mut [f32] {
+    match slot {
+        Some(k) => flat.as_flattened_mut().get_mut(GRAM_LOWER + k * M..GRAM_LOWER + (k + 1) * M),
+        None => Some(&mut cen[..]),
+    }
+    .unwrap_or(&mut [])
 }
 
 /// Cortex-M4F instructions that one op stands for, at most: each unit is charged an upper
@@ -483,14 +531,21 @@ const fn gens_switch_ops(m: usize) -> u32 {
     ops(150 + 55 * m)
 }
 
-/// The shared storage switched from the generators to G's rows, cleared (7,600).
+/// The shared storage switched from the generators to G's last rows, cleared (7,600
+/// instructions measured for 50 rows; the same rate per float for [`TAIL_ROWS`]).
 const fn rows_switch_ops() -> u32 {
-    ops(300 + 8 * GRAM_SHARED_ROWS * T / 5)
+    ops(300 + 8 * TAIL_ROWS * T / 5)
 }
 
-/// Row i (i + 1 floats) of a packed triangle cleared, or (`i` = M..) a column of D.
+/// Row i (i + 1 floats) of a packed triangle cleared.
 const fn clear_ops(m: usize, i: usize) -> u32 {
     ops(130 + 2 * if i < m { i + 1 } else { m })
+}
+
+/// Row i of G's packed lower triangle moved to its row of the T x T matrix (i + 1 floats, a
+/// `memmove`); `last`: then the trace and the copy of the last row (tred2's start).
+const fn expand_ops(i: usize, last: bool) -> u32 {
+    ops(200 + 4 * (i + 1) + if last { 12 * T } else { 0 })
 }
 
 /// The class means of one muscle over n trials (strided reads of the generators), or
@@ -528,9 +583,9 @@ const fn scale_ops(i: usize, x: bool) -> u32 {
     ops(145 + if x { 18 } else { 25 } * i)
 }
 
-/// One element of G (a dot of M); `last`: the trace and the copy of the last row follow.
-const fn gram_ops(m: usize, last: bool) -> u32 {
-    ops(180 + 5 * m + if last { 8 * T } else { 0 })
+/// One element of G (a dot of M, with its store).
+const fn gram_ops(m: usize) -> u32 {
+    ops(180 + 5 * m)
 }
 
 /// tred2's head at step i (the scale, or the zero step with its 3 i accesses of G).
@@ -584,17 +639,22 @@ const fn ql_rot_ops(l: usize) -> u32 {
 /// The charge of the units whose size depends only on M and the trial count n.
 const fn fixed_ops(phase: Phase, m: usize, n: usize) -> u32 {
     match phase {
-        Phase::Fetch => step_ops(m),
+        Phase::Fetch | Phase::RFetch => step_ops(m),
         // With the dot of x = H' w.
         Phase::XFetch => step_ops(m) + ops(5 * m),
-        Phase::Means => means_ops(n, false),
+        Phase::Means | Phase::RMeans => means_ops(n, false),
         Phase::XMeans => means_ops(n, true),
         Phase::Trace => ops(150 + 11 * m),
         Phase::Active => ops(150 + 23 * m),
-        Phase::ZeroD => ops(150 + 10 * m),
+        Phase::RZero => ops(150 + 10 * m),
+        Phase::GDot => gram_ops(m),
+        // y += b_t u_t (M multiply-adds).
+        Phase::PAccum => ops(150 + 8 * m),
         Phase::TredFinish | Phase::QlStart => ops(150 + 5 * T),
-        Phase::Project => ops(150 + 14 * T),
-        Phase::Normalize => ops(300 + 6 * T + 6 * m),
+        // u copied from the eigenvectors' column (T strided reads), y cleared.
+        Phase::TopVector => ops(200 + 10 * T + 3 * m),
+        // |y|^2 (M multiply-adds), the sign (T additions), y scaled.
+        Phase::Normalize => ops(300 + 6 * T + 11 * m),
         Phase::XScatter => ops(150 + 44 * n),
         Phase::XActive => ops(200 + 36 * T),
         Phase::XNormalize => ops(200 + 10 * T),
@@ -606,16 +666,18 @@ const fn fixed_ops(phase: Phase, m: usize, n: usize) -> u32 {
 }
 
 /// The phases charged by [`fixed_ops`].
-const FIXED_PHASES: [Phase; 15] = [
+const FIXED_PHASES: [Phase; 17] = [
     Phase::Fetch,
     Phase::XFetch,
     Phase::Means,
     Phase::XMeans,
     Phase::Trace,
     Phase::Active,
-    Phase::ZeroD,
+    Phase::RZero,
+    Phase::GDot,
+    Phase::PAccum,
     Phase::TredFinish,
-    Phase::Project,
+    Phase::TopVector,
     Phase::Normalize,
     Phase::XScatter,
     Phase::XActive,
@@ -632,7 +694,9 @@ pub const fn max_unit_ops<const M: usize>() -> u32 {
         restore_ops(M),
         gens_switch_ops(M),
         rows_switch_ops(),
-        clear_ops(M, M),
+        clear_ops(M, M - 1),
+        expand_ops(T - 1, false),
+        expand_ops(0, true),
         outer_ops(M, 0),
         outer_ops(M, M - 1),
         chol_ops(M - 1, M - 1, false),
@@ -645,7 +709,6 @@ pub const fn max_unit_ops<const M: usize>() -> u32 {
         back_ops(M, T - 1, false),
         scale_ops(M - 1, false),
         scale_ops(T - 1, true),
-        gram_ops(M, true),
         tred_head_ops(T - 1),
         tred_norm_ops(T - 1),
         tred_chunk_ops(T - 1, 0, false),
@@ -686,17 +749,22 @@ enum Phase {
     Trace,
     Active,
     Scale,
-    ZeroD,
     Chol,
-    Forward,
-    Gram,
+    RInit,
+    RFetch,
+    RMeans,
+    RZero,
+    RForward,
+    GDot,
+    Expand,
     Tred,
     TredAccum,
     TredFinish,
     QlStart,
     QlFind,
     QlIter,
-    Project,
+    TopVector,
+    PAccum,
     Normalize,
     Back,
     XInit,
@@ -728,7 +796,11 @@ pub struct FisherWeightMap<const M: usize> {
     i: usize,
     j: usize,
     t: usize,
-    second: bool,
+    /// The regeneration pass after the Gram passes (B's columns projected on u) rather than a
+    /// Gram pass.
+    project: bool,
+    /// First column of B held by the current Gram pass (a multiple of [`gram_block`]).
+    block: usize,
     trace: f32,
     floor: f32,
     // QL state.
@@ -900,7 +972,8 @@ impl<const M: usize> FisherWeightMap<M> {
             i: 0,
             j: 0,
             t: 0,
-            second: false,
+            project: false,
+            block: 0,
             trace: 0.0,
             floor: 0.0,
             ql_l: 0,
@@ -991,27 +1064,34 @@ impl<const M: usize> FisherWeightMap<M> {
         self.ns + self.nf
     }
 
+    /// Column t's slot in the block of B of the current Gram pass, if t is in the block.
+    fn slot(&self) -> Option<usize> {
+        let k = self.t.checked_sub(self.block)?;
+        (!self.project && k < gram_block::<M>()).then_some(k)
+    }
+
     /// The charge of the next unit in ops: an upper bound of the Cortex-M4F instructions it
     /// takes (with its share of the loop of [`work`](Self::work)), known before it runs.
     fn unit_ops(&self, ws: &FisherWorkspace<M>) -> u32 {
         let (i, j) = (self.i, self.j);
-        let holds_rows = matches!(ws.scratch.shared, Shared::Rows(_));
+        let holds_rows = matches!(ws.tail, Tail::Rows(_));
         match self.phase {
             Phase::Clear => clear_ops(M, i),
-            Phase::InitGens | Phase::XInit if holds_rows => gens_switch_ops(M),
-            Phase::InitGens | Phase::XInit if i == 0 => restore_ops(M),
-            Phase::InitGens | Phase::XInit => step_ops(M),
+            Phase::InitGens | Phase::RInit | Phase::XInit if holds_rows => gens_switch_ops(M),
+            Phase::InitGens | Phase::RInit | Phase::XInit if i == 0 => restore_ops(M),
+            Phase::InitGens | Phase::RInit | Phase::XInit => step_ops(M),
             Phase::Outer => outer_ops(M, i),
             Phase::Scale => scale_ops(i, false),
             Phase::XScale => scale_ops(i, true),
             Phase::Chol => chol_ops(i, j, false),
             Phase::XChol => chol_ops(i, j, i == j && i + 1 >= T),
-            Phase::Forward | Phase::XForward => forward_ops(i),
+            Phase::RForward | Phase::XForward => forward_ops(i),
             // Row i - 1 (i is decremented first); the last one also sets the weights.
             Phase::Back => back_ops(M, M.saturating_sub(i), i <= 1),
             Phase::XBack => back_ops(M, T.saturating_sub(i), false),
-            Phase::Gram if !holds_rows => rows_switch_ops(),
-            Phase::Gram => gram_ops(M, i + 1 >= T && j + 1 >= T),
+            Phase::Expand if !holds_rows => rows_switch_ops(),
+            // Row i - 1 (i is decremented first); the last one also starts tred2.
+            Phase::Expand => expand_ops(i.saturating_sub(1), i <= 1),
             Phase::Tred => match self.sub {
                 0 => tred_head_ops(i),
                 1 => tred_chunk_ops(i, j, false),
@@ -1039,30 +1119,26 @@ impl<const M: usize> FisherWeightMap<M> {
         let ns = self.ns;
         match self.phase {
             Phase::Clear => {
-                // Row i of S_W (packed), then column i - M of D.
-                if self.i < M {
-                    prow_mut(&mut ws.packed, 0, self.i).fill(0.0);
-                } else if let Some(c) = ws.d.get_mut(self.i - M) {
-                    *c = [0.0; M];
-                }
+                // Row i of S_W (packed).
+                prow_mut(&mut ws.packed, 0, self.i).fill(0.0);
                 self.i += 1;
-                if self.i >= M + T {
+                if self.i >= M {
                     self.i = 0;
                     self.j = 0;
                     self.phase = Phase::InitGens;
                 }
                 Ok(())
             }
-            Phase::InitGens | Phase::XInit if matches!(ws.scratch.shared, Shared::Rows(_)) => {
+            Phase::InitGens | Phase::RInit | Phase::XInit if matches!(ws.tail, Tail::Rows(_)) => {
                 // A unit of its own: the shared storage goes from G's rows to the generators.
-                gens_of(&mut ws.scratch);
+                gens_of(&mut ws.tail);
                 Ok(())
             }
-            Phase::InitGens | Phase::XInit => {
+            Phase::InitGens | Phase::RInit | Phase::XInit => {
                 // Trial j: restore (i = 0), then its replay offset steps (i = 1..).
                 let trial = successes.iter().chain(failures).nth(self.j);
                 let Some(trial) = trial else { return Ok(()) };
-                let slot = gens_of(&mut ws.scratch).get_mut(self.j);
+                let slot = gens_of(&mut ws.tail).get_mut(self.j);
                 if self.i == 0 {
                     let g = start_generator(trial, self.params).map_err(FisherError::Params)?;
                     if let Some(s) = slot {
@@ -1078,17 +1154,17 @@ impl<const M: usize> FisherWeightMap<M> {
                     if self.j >= n {
                         self.j = 0;
                         self.t = 0;
-                        self.phase = if self.phase == Phase::InitGens {
-                            Phase::Fetch
-                        } else {
-                            Phase::XFetch
+                        self.phase = match self.phase {
+                            Phase::InitGens => Phase::Fetch,
+                            Phase::RInit => Phase::RFetch,
+                            _ => Phase::XFetch,
                         };
                     }
                 }
                 Ok(())
             }
             Phase::Fetch => {
-                if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(self.j) {
+                if let Some(Some(g)) = gens_of(&mut ws.tail).get_mut(self.j) {
                     g.step();
                 }
                 self.j += 1;
@@ -1104,7 +1180,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 let i = self.i;
                 let mut s = 0.0f32;
                 let mut f = 0.0f32;
-                let gens = gens_of(&mut ws.scratch);
+                let gens = gens_of(&mut ws.tail);
                 for (k, g) in gens.iter().take(n).enumerate() {
                     let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
                     if k < ns {
@@ -1117,9 +1193,6 @@ impl<const M: usize> FisherWeightMap<M> {
                 let mf = f / self.nf as f32;
                 vset(&mut ws.mean_s, i, ms);
                 vset(&mut ws.mean_f, i, mf);
-                if let Some(col) = ws.d.get_mut(self.t) {
-                    vset(col, i, ms - mf);
-                }
                 self.i += 1;
                 if self.i >= M {
                     self.i = 0;
@@ -1133,7 +1206,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 let (i, j) = (self.i, self.j);
                 if i == 0 {
                     let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
-                    if let Some(Some(g)) = gens_of(&mut ws.scratch).get(j) {
+                    if let Some(Some(g)) = gens_of(&mut ws.tail).get(j) {
                         for ((c, &h), &mu) in ws.cen.iter_mut().zip(g.commands()).zip(mean) {
                             *c = h - mu;
                         }
@@ -1206,22 +1279,6 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 self.i += 1;
                 if self.i >= M {
-                    self.t = 0;
-                    self.phase = Phase::ZeroD;
-                }
-                Ok(())
-            }
-            Phase::ZeroD => {
-                let active = self.result.active;
-                if let Some(col) = ws.d.get_mut(self.t) {
-                    for (i, v) in col.iter_mut().enumerate() {
-                        if !active.contains(i) {
-                            *v = 0.0;
-                        }
-                    }
-                }
-                self.t += 1;
-                if self.t >= T {
                     self.i = 0;
                     self.j = 0;
                     self.phase = Phase::Chol;
@@ -1235,64 +1292,160 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.i += 1;
                     if self.i >= M {
+                        // The first Gram pass.
                         self.i = 0;
-                        self.t = 0;
-                        self.phase = Phase::Forward;
+                        self.block = 0;
+                        self.project = false;
+                        self.phase = Phase::RInit;
                     }
                 }
                 Ok(())
             }
-            Phase::Forward => {
-                if let Some(col) = ws.d.get_mut(self.t) {
-                    forward_unit(&ws.packed, 0, col, self.i);
+            Phase::RFetch => {
+                if let Some(Some(g)) = gens_of(&mut ws.tail).get_mut(self.j) {
+                    g.step();
                 }
+                self.j += 1;
+                if self.j >= n {
+                    self.j = 0;
+                    if !self.project && self.t < self.block {
+                        // A Gram pass needs only the columns from its block on.
+                        self.t += 1;
+                    } else {
+                        self.i = 0;
+                        self.phase = Phase::RMeans;
+                    }
+                }
+                Ok(())
+            }
+            Phase::RMeans => {
+                // D[t][i] (as in the scatter pass's means).
+                let i = self.i;
+                let mut s = 0.0f32;
+                let mut f = 0.0f32;
+                for (k, g) in gens_of(&mut ws.tail).iter().take(n).enumerate() {
+                    let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
+                    if k < ns {
+                        s += v;
+                    } else {
+                        f += v;
+                    }
+                }
+                let ms = s / ns as f32;
+                let mf = f / self.nf as f32;
+                let slot = self.slot();
+                vset(column(&mut ws.flat, &mut ws.cen, slot), i, ms - mf);
+                self.i += 1;
+                if self.i >= M {
+                    self.phase = Phase::RZero;
+                }
+                Ok(())
+            }
+            Phase::RZero => {
+                // Dropped muscles: their row of D is 0.
+                let active = self.result.active;
+                let slot = self.slot();
+                for (i, v) in column(&mut ws.flat, &mut ws.cen, slot).iter_mut().enumerate() {
+                    if !active.contains(i) {
+                        *v = 0.0;
+                    }
+                }
+                self.i = 0;
+                self.phase = Phase::RForward;
+                Ok(())
+            }
+            Phase::RForward => {
+                // b_t = L^-1 d_t, row i.
+                let slot = self.slot();
+                forward_unit(&ws.packed, 0, column(&mut ws.flat, &mut ws.cen, slot), self.i);
                 self.i += 1;
                 if self.i >= M {
                     self.i = 0;
-                    self.t += 1;
-                    if self.t >= T {
-                        self.i = 0;
-                        self.j = 0;
-                        self.phase = Phase::Gram;
-                    }
+                    self.j = if self.project { 0 } else { self.block };
+                    self.phase = if self.project { Phase::PAccum } else { Phase::GDot };
                 }
                 Ok(())
             }
-            Phase::Gram if matches!(ws.scratch.shared, Shared::Gens(_)) => {
-                // A unit of its own: the shared storage goes from the generators to G's rows.
-                gram_of(&mut ws.scratch);
-                Ok(())
-            }
-            Phase::Gram => {
-                // G[i][j] = G[j][i] = b_i . b_j, j <= i.
-                let (i, j) = (self.i, self.j);
-                let v = match (ws.d.get(i), ws.d.get(j)) {
-                    (Some(a), Some(b)) => dot(a, b),
-                    _ => 0.0,
+            Phase::GDot => {
+                // G[t][j] = b_t . b_j for the block's columns j <= t (b_j in the block).
+                let (t, j, a) = (self.t, self.j, self.block);
+                let end = (a + gram_block::<M>()).min(t + 1).min(T);
+                let flat = ws.flat.as_flattened_mut();
+                let col = |k: usize| GRAM_LOWER + (k - a) * M..GRAM_LOWER + (k - a + 1) * M;
+                let v = {
+                    let bj = flat.get(col(j)).unwrap_or(&[]);
+                    let bt = match self.slot() {
+                        Some(_) => flat.get(col(t)).unwrap_or(&[]),
+                        None => &ws.cen[..],
+                    };
+                    dot(bt, bj)
                 };
                 if !v.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
-                let mut g = gram_of(&mut ws.scratch);
-                g.set(i, j, v);
-                g.set(j, i, v);
+                vset(flat, tri(t) + j, v);
                 self.j += 1;
-                if self.j > self.i {
+                if self.j >= end {
                     self.j = 0;
-                    self.i += 1;
-                    if self.i >= T {
-                        let mut tr = 0.0f32;
-                        g.for_rows(0, T, |k, row| tr += vget(row, k));
-                        if tr.is_nan() || tr <= 0.0 {
-                            return Err(FisherError::NoSeparation);
+                    self.t += 1;
+                    if self.t >= T {
+                        self.t = 0;
+                        self.block += gram_block::<M>();
+                        if self.block >= T {
+                            // G's lower triangle is complete.
+                            self.i = T;
+                            self.phase = Phase::Expand;
+                        } else {
+                            self.i = 0;
+                            self.phase = Phase::RInit;
                         }
-                        // tred2 starts with d = the last row.
-                        if let Some(last) = g.row(T - 1) {
-                            ws.ed = *last;
-                        }
-                        self.i = T - 1;
-                        self.phase = Phase::Tred;
+                    } else {
+                        self.phase = Phase::RFetch;
                     }
+                }
+                Ok(())
+            }
+            Phase::Expand if matches!(ws.tail, Tail::Gens(_)) => {
+                // A unit of its own: the shared storage goes from the generators to G's rows.
+                tail_rows(&mut ws.tail);
+                Ok(())
+            }
+            Phase::Expand => {
+                // Row i of the packed lower triangle to row i of the T x T matrix (i from T - 1
+                // down: each row moves up, over rows already moved or free). Only the lower
+                // triangle is filled: tred2 reads no element above the diagonal before it
+                // writes it (module docs).
+                self.i -= 1;
+                let i = self.i;
+                let src = tri(i)..tri(i) + i + 1;
+                match i.checked_sub(FLAT_ROWS) {
+                    None => ws.flat.as_flattened_mut().copy_within(src, i * T),
+                    Some(r) => {
+                        let rows = tail_rows(&mut ws.tail);
+                        if let (Some(dst), Some(s)) =
+                            (rows.get_mut(r), ws.flat.as_flattened().get(src))
+                        {
+                            if let Some(d) = dst.get_mut(..i + 1) {
+                                d.copy_from_slice(s);
+                            }
+                        }
+                    }
+                }
+                if i == 0 {
+                    let g = gram_of(&mut ws.flat, &mut ws.tail);
+                    let mut tr = 0.0f32;
+                    for k in 0..T {
+                        tr += g.at(k, k);
+                    }
+                    if tr.is_nan() || tr <= 0.0 {
+                        return Err(FisherError::NoSeparation);
+                    }
+                    // tred2 starts with d = the last row.
+                    if let Some(last) = g.row(T - 1) {
+                        ws.ed = *last;
+                    }
+                    self.i = T - 1;
+                    self.phase = Phase::Tred;
                 }
                 Ok(())
             }
@@ -1305,7 +1458,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::TredFinish => {
-                if let Some(last) = gram_of(&mut ws.scratch).row_mut(T - 1) {
+                if let Some(last) = gram_of(&mut ws.flat, &mut ws.tail).row_mut(T - 1) {
                     ws.ed = *last;
                     *last = [0.0; T];
                     vset(last, T - 1, 1.0);
@@ -1350,27 +1503,38 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::QlIter => self.ql_unit(ws),
-            Phase::Project => {
-                // y_i = sum_t B[t][i] u_t, u = column `top` of the eigenvectors.
-                let i = self.i;
-                let mut s = 0.0f32;
+            Phase::TopVector => {
+                // u = column `top` of the eigenvectors; G is dead after this, and B is
+                // regenerated (the projection pass) to give y = B u.
                 let top = self.top;
-                let d = &ws.d;
-                gram_of(&mut ws.scratch).for_rows(0, T, |t, row| {
-                    if let Some(col) = d.get(t) {
-                        s += vget(col, i) * vget(row, top);
-                    }
+                let u = &mut ws.ee;
+                gram_of(&mut ws.flat, &mut ws.tail).for_rows(0, T, |t, row| {
+                    vset(u, t, vget(row, top));
                 });
-                vset(&mut ws.y, i, s);
-                self.norm2 += s * s;
-                self.i += 1;
-                if self.i >= M {
-                    self.phase = Phase::Normalize;
+                ws.y = [0.0; M];
+                self.i = 0;
+                self.j = 0;
+                self.project = true;
+                self.phase = Phase::RInit;
+                Ok(())
+            }
+            Phase::PAccum => {
+                // y_i += B[t][i] u_t: y_i = sum_t B[t][i] u_t summed in t order.
+                let ut = vget(&ws.ee, self.t);
+                for (y, &b) in ws.y.iter_mut().zip(ws.cen.iter()) {
+                    *y += b * ut;
                 }
+                self.t += 1;
+                self.j = 0;
+                self.phase = if self.t >= T { Phase::Normalize } else { Phase::RFetch };
                 Ok(())
             }
             Phase::Normalize => {
-                let norm2 = self.norm2;
+                let mut norm2 = 0.0f32;
+                for &y in ws.y.iter() {
+                    norm2 += y * y;
+                }
+                self.norm2 = norm2;
                 if !norm2.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
@@ -1379,8 +1543,9 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 // Sign: sum_t u_t > 0 (the successful mean projects above the failed one).
                 let mut su = 0.0f32;
-                let top = self.top;
-                gram_of(&mut ws.scratch).for_rows(0, T, |_, row| su += vget(row, top));
+                for &u in ws.ee.iter() {
+                    su += u;
+                }
                 let scale = if su < 0.0 { -1.0 } else { 1.0 } / libm::sqrtf(norm2);
                 for v in ws.y.iter_mut() {
                     *v *= scale;
@@ -1407,14 +1572,13 @@ impl<const M: usize> FisherWeightMap<M> {
                     }
                     self.i = 0;
                     self.j = 0;
-                    self.second = true;
                     self.phase = Phase::XInit;
                 }
                 Ok(())
             }
             Phase::XFetch => {
                 let j = self.j;
-                if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(j) {
+                if let Some(Some(g)) = gens_of(&mut ws.tail).get_mut(j) {
                     let h = g.step();
                     let v = dot(h, &self.result.weights);
                     vset(&mut ws.packed, X_BASE + j * T + self.t, v);
@@ -1598,7 +1762,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.result.representative = best as u8;
                 self.result.representative_distance = best_d;
                 // Free the generators (they are large and belong to this map only).
-                for g in gens_of(&mut ws.scratch).iter_mut() {
+                for g in gens_of(&mut ws.tail).iter_mut() {
                     *g = None;
                 }
                 self.phase = Phase::Done;
@@ -1626,9 +1790,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
             }
             self.top = top;
-            self.norm2 = 0.0;
-            self.i = 0;
-            self.phase = Phase::Project;
+            self.phase = Phase::TopVector;
         } else {
             self.phase = Phase::QlFind;
         }
@@ -1639,7 +1801,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// normalisation (O(i)) and the rank-2 update in chunks (JAMA's tred2, loop by loop).
     fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) {
         let i = self.i;
-        let (mut v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
+        let (mut v, d, e) = (gram_of(&mut ws.flat, &mut ws.tail), &mut ws.ed, &mut ws.ee);
         let mut step_done = false;
         match self.sub {
             0 => {
@@ -1745,7 +1907,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// columns in chunks of [`EIG_CHUNK`], tail.
     fn accum_unit(&mut self, ws: &mut FisherWorkspace<M>) {
         let i = self.i;
-        let (mut v, d) = (gram_of(&mut ws.scratch), &mut ws.ed);
+        let (mut v, d) = (gram_of(&mut ws.flat, &mut ws.tail), &mut ws.ed);
         match self.sub {
             0 => {
                 let vii = v.at(i, i);
@@ -1791,7 +1953,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// of which closes the iteration and tests convergence.
     fn ql_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<(), FisherError> {
         let (l, m) = (self.ql_l, self.ql_m);
-        let (mut v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
+        let (mut v, d, e) = (gram_of(&mut ws.flat, &mut ws.tail), &mut ws.ed, &mut ws.ee);
         if self.sub == 0 {
             self.ql_iter += 1;
             if self.ql_iter > QL_MAX_ITERATIONS {
@@ -2197,6 +2359,12 @@ pub(crate) mod tests {
         eat(r.representative_distance.to_bits());
     }
 
+    fn map_bits<const M: usize>(r: &FisherMap<M>) -> u64 {
+        let mut h = 0;
+        map_digest(&mut h, r);
+        h
+    }
+
     /// Issue 14 (the Fisher workspace's RAM): the maps are those of the workspace before it
     /// (every buffer its own, B kept whole), bit for bit: a digest of the maps of the dense
     /// solver tests, of unequal and tiny classes and of the recorded trials, at several
@@ -2223,6 +2391,18 @@ pub(crate) mod tests {
         let f = mem.trials(0, Direction::Next, Outcome::Failure);
         map_digest(&mut h, &run(DriftParams::PAPER, d, s, f, 4_000).0.unwrap());
         std::println!("Fisher maps digest: {h:016x}");
+        // The same map in a workspace whose shared storage holds NaN everywhere (no element
+        // is read before it is written, in particular none of G above its diagonal).
+        let mut ws = Box::new(FisherWorkspace::<146>::new());
+        ws.packed.fill(f32::NAN);
+        ws.flat.as_flattened_mut().fill(f32::NAN);
+        ws.tail = Tail::Rows([[f32::NAN; T]; TAIL_ROWS]);
+        ws.cen.fill(f32::NAN);
+        ws.ee.fill(f32::NAN);
+        let mut map = FisherWeightMap::begin(DriftParams::PAPER, d, s, f).unwrap();
+        while !map.work(&mut ws, s, f, 4_000).unwrap().done {}
+        let direct = run(DriftParams::PAPER, d, s, f, u32::MAX).0.unwrap();
+        assert_eq!(map_bits(map.result().unwrap()), map_bits(&direct));
         assert_eq!(h, 0x42d6_3046_3330_c1ee);
     }
 
@@ -2233,9 +2413,12 @@ pub(crate) mod tests {
             "FisherWorkspace<146>: {size} bytes, FisherWeightMap<146>: {} bytes",
             core::mem::size_of::<FisherWeightMap<146>>()
         );
-        assert_eq!(size, 147_176);
+        assert_eq!(size, 103_308);
         std::println!(
-            "G rows shared with the generators: {GRAM_SHARED_ROWS}; max_unit_ops::<146>() = {}",
+            "flat rows {FLAT_ROWS}, G rows shared with the generators {TAIL_ROWS}, B columns \
+             per Gram pass {} ({} passes); max_unit_ops::<146>() = {}",
+            gram_block::<146>(),
+            gram_passes::<146>(),
             max_unit_ops::<146>()
         );
     }
