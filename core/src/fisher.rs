@@ -554,10 +554,49 @@ const fn means_ops(n: usize, x: bool) -> u32 {
     ops(150 + if x { 33 } else { 24 } * n)
 }
 
-/// Row i of a centred outer product (i + 1 multiply-adds); row 0 centres the column first.
-const fn outer_ops(m: usize, i: usize) -> u32 {
-    ops(if i == 0 { 330 + 6 * m } else { 160 + 5 * i + i / 2 })
+/// Muscles per unit of the class means in the Gram and projection passes.
+const MEANS_CHUNK: usize = 8;
+
+/// Rows per unit of the forward substitutions of the Gram and projection passes.
+const FORWARD_CHUNK: usize = 4;
+
+/// The class means of muscles `i..i + c` over n trials into the regenerated column of D (a
+/// chunk of [`MEANS_CHUNK`]; one muscle costs at most 24 n instructions and its loop 30, the
+/// unit 150, as in [`means_ops`]).
+const fn chunk_means_ops(n: usize, c: usize) -> u32 {
+    ops(150 + c * (30 + 24 * n))
 }
+
+/// Rows `i..end` of a forward substitution (a chunk of [`FORWARD_CHUNK`]): [`forward_ops`]
+/// per row, less the 120 instructions of the unit's dispatch (of its 160) that a chunk pays
+/// once.
+const fn chunk_forward_ops(i: usize, end: usize) -> u32 {
+    let mut e = 160;
+    let mut r = i;
+    while r < end {
+        e += 40 + 4 * r + r / 2;
+        r += 1;
+    }
+    ops(e)
+}
+
+/// Rows per unit of the scatter pass's centred outer products.
+const OUTER_CHUNK: usize = 4;
+
+/// Rows `i..end` of a centred outer product (a chunk of [`OUTER_CHUNK`]; row r has r + 1
+/// multiply-adds): as a unit of one row, row r took at most 160 + 5 r + r / 2 instructions
+/// (row 0, which centres the column first, 330 + 6 M); a chunk pays the unit's dispatch
+/// (120 of the 160) once.
+const fn chunk_outer_ops(m: usize, i: usize, end: usize) -> u32 {
+    let mut e = 160 + if i == 0 { 170 + 6 * m } else { 0 };
+    let mut r = i;
+    while r < end {
+        e += 40 + 5 * r + r / 2;
+        r += 1;
+    }
+    ops(e)
+}
+
 
 /// Element (i, j <= i) of a packed Cholesky (j multiply-adds, or i for the diagonal, with a
 /// square root); `copy`: the last one of the discriminant's, which also copies T floats.
@@ -642,7 +681,7 @@ const fn fixed_ops(phase: Phase, m: usize, n: usize) -> u32 {
         Phase::Fetch | Phase::RFetch => step_ops(m),
         // With the dot of x = H' w.
         Phase::XFetch => step_ops(m) + ops(5 * m),
-        Phase::Means | Phase::RMeans => means_ops(n, false),
+        Phase::Means => means_ops(n, false),
         Phase::XMeans => means_ops(n, true),
         Phase::Trace => ops(150 + 11 * m),
         Phase::Active => ops(150 + 23 * m),
@@ -697,13 +736,15 @@ pub const fn max_unit_ops<const M: usize>() -> u32 {
         clear_ops(M, M - 1),
         expand_ops(T - 1, false),
         expand_ops(0, true),
-        outer_ops(M, 0),
-        outer_ops(M, M - 1),
+        chunk_outer_ops(M, 0, if M < OUTER_CHUNK { M } else { OUTER_CHUNK }),
+        chunk_outer_ops(M, M.saturating_sub(OUTER_CHUNK), M),
         chol_ops(M - 1, M - 1, false),
         chol_ops(M - 1, M.saturating_sub(2), false),
         chol_ops(T - 1, T - 1, true),
         chol_ops(T - 1, T - 2, false),
         forward_ops(M - 1),
+        chunk_means_ops(FISHER_MAX_TRIALS, if M < MEANS_CHUNK { M } else { MEANS_CHUNK }),
+        chunk_forward_ops(M.saturating_sub(FORWARD_CHUNK), M),
         forward_ops(T - 1),
         back_ops(M, M - 1, true),
         back_ops(M, T - 1, false),
@@ -1080,12 +1121,14 @@ impl<const M: usize> FisherWeightMap<M> {
             Phase::InitGens | Phase::RInit | Phase::XInit if holds_rows => gens_switch_ops(M),
             Phase::InitGens | Phase::RInit | Phase::XInit if i == 0 => restore_ops(M),
             Phase::InitGens | Phase::RInit | Phase::XInit => step_ops(M),
-            Phase::Outer => outer_ops(M, i),
+            Phase::Outer => chunk_outer_ops(M, i, (i + OUTER_CHUNK).min(M)),
             Phase::Scale => scale_ops(i, false),
             Phase::XScale => scale_ops(i, true),
             Phase::Chol => chol_ops(i, j, false),
             Phase::XChol => chol_ops(i, j, i == j && i + 1 >= T),
-            Phase::RForward | Phase::XForward => forward_ops(i),
+            Phase::RMeans => chunk_means_ops(self.n(), (M - i.min(M)).min(MEANS_CHUNK)),
+            Phase::RForward => chunk_forward_ops(i, (i + FORWARD_CHUNK).min(M)),
+            Phase::XForward => forward_ops(i),
             // Row i - 1 (i is decremented first); the last one also sets the weights.
             Phase::Back => back_ops(M, M.saturating_sub(i), i <= 1),
             Phase::XBack => back_ops(M, T.saturating_sub(i), false),
@@ -1202,7 +1245,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::Outer => {
-                // Row i of trial j's centred outer product at column t.
+                // Rows i.. (a chunk) of trial j's centred outer product at column t.
                 let (i, j) = (self.i, self.j);
                 if i == 0 {
                     let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
@@ -1212,11 +1255,14 @@ impl<const M: usize> FisherWeightMap<M> {
                         }
                     }
                 }
-                let ci = vget(&ws.cen, i);
-                for (s, &c) in prow_mut(&mut ws.packed, 0, i).iter_mut().zip(ws.cen.iter()) {
-                    *s += ci * c;
+                let end = (i + OUTER_CHUNK).min(M);
+                for r in i..end {
+                    let cr = vget(&ws.cen, r);
+                    for (s, &c) in prow_mut(&mut ws.packed, 0, r).iter_mut().zip(ws.cen.iter()) {
+                        *s += cr * c;
+                    }
                 }
-                self.i += 1;
+                self.i = end;
                 if self.i >= M {
                     self.i = 0;
                     self.j += 1;
@@ -1319,23 +1365,27 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::RMeans => {
-                // D[t][i] (as in the scatter pass's means).
-                let i = self.i;
-                let mut s = 0.0f32;
-                let mut f = 0.0f32;
-                for (k, g) in gens_of(&mut ws.tail).iter().take(n).enumerate() {
-                    let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
-                    if k < ns {
-                        s += v;
-                    } else {
-                        f += v;
-                    }
-                }
-                let ms = s / ns as f32;
-                let mf = f / self.nf as f32;
+                // D[t][i] for a chunk of muscles (as in the scatter pass's means).
+                let end = (self.i + MEANS_CHUNK).min(M);
                 let slot = self.slot();
-                vset(column(&mut ws.flat, &mut ws.cen, slot), i, ms - mf);
-                self.i += 1;
+                let col = column(&mut ws.flat, &mut ws.cen, slot);
+                let gens = gens_of(&mut ws.tail);
+                for i in self.i..end {
+                    let mut s = 0.0f32;
+                    let mut f = 0.0f32;
+                    for (k, g) in gens.iter().take(n).enumerate() {
+                        let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
+                        if k < ns {
+                            s += v;
+                        } else {
+                            f += v;
+                        }
+                    }
+                    let ms = s / ns as f32;
+                    let mf = f / self.nf as f32;
+                    vset(col, i, ms - mf);
+                }
+                self.i = end;
                 if self.i >= M {
                     self.phase = Phase::RZero;
                 }
@@ -1355,10 +1405,14 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::RForward => {
-                // b_t = L^-1 d_t, row i.
+                // b_t = L^-1 d_t, a chunk of rows.
+                let end = (self.i + FORWARD_CHUNK).min(M);
                 let slot = self.slot();
-                forward_unit(&ws.packed, 0, column(&mut ws.flat, &mut ws.cen, slot), self.i);
-                self.i += 1;
+                let col = column(&mut ws.flat, &mut ws.cen, slot);
+                for i in self.i..end {
+                    forward_unit(&ws.packed, 0, col, i);
+                }
+                self.i = end;
                 if self.i >= M {
                     self.i = 0;
                     self.j = if self.project { 0 } else { self.block };
@@ -1419,14 +1473,21 @@ impl<const M: usize> FisherWeightMap<M> {
                 let i = self.i;
                 let src = tri(i)..tri(i) + i + 1;
                 match i.checked_sub(FLAT_ROWS) {
-                    None => ws.flat.as_flattened_mut().copy_within(src, i * T),
+                    None => {
+                        // Up to higher indices: row i (from tri(i) + i + 1 <= i T for i >= 1)
+                        // lies below its destination; row 0 is in place.
+                        let (lo, hi) = ws.flat.as_flattened_mut().split_at_mut(i * T);
+                        if let (Some(s), Some(d)) = (lo.get(src), hi.get_mut(..i + 1)) {
+                            for (d, &v) in d.iter_mut().zip(s) {
+                                *d = v;
+                            }
+                        }
+                    }
                     Some(r) => {
-                        let rows = tail_rows(&mut ws.tail);
-                        if let (Some(dst), Some(s)) =
-                            (rows.get_mut(r), ws.flat.as_flattened().get(src))
-                        {
-                            if let Some(d) = dst.get_mut(..i + 1) {
-                                d.copy_from_slice(s);
+                        let (rows, flat) = (tail_rows(&mut ws.tail), ws.flat.as_flattened());
+                        if let (Some(dst), Some(s)) = (rows.get_mut(r), flat.get(src)) {
+                            for (d, &v) in dst.iter_mut().zip(s) {
+                                *d = v;
                             }
                         }
                     }
@@ -2421,5 +2482,51 @@ pub(crate) mod tests {
             gram_passes::<146>(),
             max_unit_ops::<146>()
         );
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod probe {
+    use super::tests::random_trial;
+    use super::*;
+    use crate::memory::Outcome;
+    #[test]
+    #[ignore]
+    fn probe_slow_calls() {
+        let s: Vec<Trial<146>> = (0..5).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<146>> = (100..105).map(|k| random_trial(k, Outcome::Failure)).collect();
+        let mut ws = Box::new(FisherWorkspace::<146>::new());
+        let mut v = Vec::new();
+        for rep in 0..5 {
+            let mut map =
+                FisherWeightMap::begin(DriftParams::PAPER, FisherConfig::default(), &s, &f).unwrap();
+            let mut k = 0;
+            loop {
+                let ph = (map.phase, map.i, map.j, map.t);
+                let t0 = std::time::Instant::now();
+                let p = map.work(&mut ws, &s, &f, 2000).unwrap();
+                let dt = t0.elapsed().as_nanos();
+                if rep == 0 { v.push((dt, ph, map.phase, p.spent_ops)); } else { v[k].0 = v[k].0.min(dt); }
+                k += 1;
+                if p.done { break; }
+            }
+        }
+        let mut per: std::collections::BTreeMap<String, u64> = Default::default();
+        let mut map =
+            FisherWeightMap::begin(DriftParams::PAPER, FisherConfig::default(), &s, &f).unwrap();
+        loop {
+            let ph = std::format!("{:?}", map.phase);
+            let p = map.work(&mut ws, &s, &f, 1).unwrap();
+            *per.entry(ph).or_default() += p.spent_ops as u64 - 10;
+            if p.done { break; }
+        }
+        let tot: u64 = per.values().sum();
+        std::println!("total {tot}");
+        for (k, x) in per.iter() { std::println!("{k:12} {x:10} {:5.1} %", *x as f64 * 100.0 / tot as f64); }
+        let mean: u128 = v.iter().map(|x| x.0).sum::<u128>() / v.len() as u128;
+        std::println!("calls {} mean {mean} ns", v.len());
+        v.sort_by_key(|x| std::cmp::Reverse(x.0));
+        for x in v.iter().take(15) { std::println!("{x:?}"); }
     }
 }
