@@ -15,7 +15,7 @@
 //!    ("trials are seeds", DESIGN.md), all N at once, one time column at a time. At column t
 //!    the class means of that column are exact (all N columns are at hand), so S_W is
 //!    accumulated from centred columns (no M x T buffer per trial, no cancellation of raw
-//!    moments), and column t of D is stored.
+//!    moments). D is not stored: its columns are regenerated where they are needed (step 3).
 //! 2. **Regularisation** (S_W is ill-conditioned: the columns of a trial are strongly
 //!    correlated in time, so ~30 trials carry only ~100 independent samples for M = 146):
 //!    - a muscle whose within-class variance S_W,ii is at most [`ACTIVE_VARIANCE_FLOOR`]
@@ -34,7 +34,22 @@
 //!    (M x T), G = B' B (T x T). The largest eigenpair (mu, u) of G (Householder
 //!    tridiagonalisation and implicit QL, EISPACK tred2/tql2 as in JAMA, at most
 //!    [`QL_MAX_ITERATIONS`] iterations per eigenvalue) gives y = B u / |B u|, w = L^-T y and
-//!    lambda = ((N_s^2 + N_f^2) / (2 N^2)) |B u|^2.
+//!    lambda = ((N_s^2 + N_f^2) / (2 N^2)) |B u|^2. B is never held whole (59 KB at M =
+//!    146):
+//!    - **Gram passes.** G is built block by block: pass p regenerates the trials in
+//!      lock-step again, and from column a_p = p K on computes d_t (the class means, the
+//!      dropped muscles' rows zeroed) and b_t = L^-1 d_t; it keeps b_t for t in its block
+//!      [a_p, a_p + K) and stores G[t][j] = b_t . b_j for every t >= j in the block. K =
+//!      [`gram_block`] columns fit beside G's lower triangle (26 at M = 146: 4 passes; one
+//!      pass at M <= 38). Every element of the lower triangle is the same dot product of the
+//!      same b_t and b_j as with B whole, so G is bit-identical.
+//!    - G's lower triangle is then moved, row by row, into the rows of the T x T matrix
+//!      that tred2 works on. Nothing above the diagonal is filled: tred2 reads an element
+//!      above the diagonal only after it wrote it (its Householder vectors, JAMA's loops),
+//!      and so does everything after it (a test runs a map in a workspace full of NaN).
+//!    - **Projection pass.** With u (column `top` of the eigenvectors) copied out, G is
+//!      dead; one more lock-step regeneration recomputes b_t and accumulates y_i += B[t][i]
+//!      u_t in increasing t, the order of the sum with B whole, so y too is bit-identical.
 //! 4. **Normalisation and sign.** w' S_W,reg w = y' y = 1 (the constraint eq. 9, with the
 //!    regularised S_W that was actually solved). The sign makes the successful mean project
 //!    above the failed one on average over the window: sum_t (D' w)_t > 0 (D' w is
@@ -56,28 +71,43 @@
 //! this file; in these loops one f32 multiply-add with its loads takes 4.3 to 5.3
 //! instructions, and a normal draw at most [`DRAW_OPS`] ops), so that the ops of a call bound
 //! its instructions. Every unit is O(M) or O(T): a generator step (with the dot product of
-//! x = H' w in the second pass), an element of a Cholesky factor, a substitution or
-//! outer-product row, a chunk of [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the
-//! EISPACK loops are split so that no unit is O(T^2)), or the switch of the shared scratch
-//! between the generators and G. After its first unit a call runs a unit only if its charge
+//! x = H' w in the second pass), the class means of [`MEANS_CHUNK`] muscles, an element of a
+//! Cholesky factor or of G, a substitution row (or [`FORWARD_CHUNK`] rows of b_t = L^-1 d_t),
+//! [`OUTER_CHUNK`] outer-product rows, the move of one row of G, y += b_t u_t, a chunk of
+//! [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the EISPACK loops are split so that
+//! no unit is O(T^2)), or the switch of the shared storage between the generators and G's
+//! last rows. After its first unit a call runs a unit only if its charge
 //! fits in what is left of the budget, so a call costs at most its budget, or N for the input
 //! check plus one unit ([`max_unit_ops`], 1,930 ops at M = 146: a generator step with the dot
 //! of x = H' w) if that is more (the first call also pays for the set-up done by
-//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is 80 M ops (346 M
-//! Cortex-M4F instructions, 4.3 per op), mostly the S_W accumulation (N T M (M + 1) / 2
-//! multiply-adds) and the two regenerations (2 N T M draws); see BENCHMARKS.md.
+//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is TOTAL_OPS ops,
+//! mostly the S_W accumulation (N T M (M + 1) / 2 multiply-adds) and the seven lock-step
+//! regenerations (scatter, 4 Gram passes, projection, discriminant: 7 N T M draws), and the
+//! (4 + 1) forward substitutions of the 248 + 101 columns regenerated from a Gram pass's
+//! block on; it was 80.8 M ops with B whole and the outer products one row per unit (see
+//! BENCHMARKS.md, "Issue 14: Fisher workspace RAM").
 //!
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
-//! time. Buffers that are never live at once share storage: a packed buffer of
-//! [`PACKED_FLOATS`] holds the lower triangle of S_W and then L (M (M + 1) / 2 floats, 43 KB
-//! at M = 146), and in the discriminant stage, when L is dead, the lower triangle of S_x and
-//! x = H' w; D and B (T x M, 59 KB); one scratch holds the lock-step generators (first and
-//! second pass) or G and its eigenvectors (T x T, 41 KB, between the passes): only the first
-//! rows of G share their storage with the generators, so that the switch clears 20 KB and
-//! not the whole of G (every element of G is written before it is read).
-//! `size_of::<FisherWorkspace<146>>()` = 147,176 bytes (pinned by a test; it was 222,408 with
-//! every buffer apart). M is at most [`FISHER_MAX_MUSCLES`].
+//! time. Buffers that are never live at once share storage:
+//! - a packed buffer of [`PACKED_FLOATS`] holds the lower triangle of S_W and then L (M (M +
+//!   1) / 2 floats, 42,924 B at M = 146), and in the discriminant stage, when L is dead, the
+//!   lower triangle of S_x and x = H' w;
+//! - a flat storage of `FLAT_ROWS` = ceil((T (T + 1) / 2 + [`GRAM_BLOCK`] M_max) / T) = 89
+//!   rows of T floats (35,956 B) holds, in the Gram passes, G's lower triangle (5,151 floats)
+//!   and the pass's block of B (26 columns of 146 floats), then the first 89 rows of G and of
+//!   its eigenvectors;
+//! - the lock-step generators (19,840 B for 32 trials at M = 146; every pass) share their
+//!   storage with the other `TAIL_ROWS` = 12 rows of G / the eigenvectors (4,848 B), which
+//!   are live only from the end of the Gram passes to the copy of u. Switching it costs one
+//!   unit (32 `None`, or 12 cleared rows);
+//! - vectors of M or T floats (4.5 KB): the class means, the regenerated column, y, tred2's
+//!   and tql2's d and e (e holds u for the projection pass), the discriminant's.
+//!
+//! The peak is the Gram passes: L, G's lower triangle, a block of B and the generators
+//! (their sum is the size of the workspace). `size_of::<FisherWorkspace<146>>()` = 103,308
+//! bytes (pinned by a test; 147,176 with B whole, 222,408 with every buffer apart). M is at
+//! most [`FISHER_MAX_MUSCLES`].
 //!
 //! Errors are explicit ([`FisherError`]): no pivot is ever divided by zero silently, and a
 //! non-finite value anywhere ends the computation with [`FisherError::NonFinite`].
@@ -284,7 +314,7 @@ const fn tri(i: usize) -> usize {
 /// Columns of B held at once by a Gram pass at [`FISHER_MAX_MUSCLES`] muscles (module docs,
 /// step 3): G = B'B is built in ceil(T / 26) = 4 passes, each regenerating the trials in
 /// lock-step and keeping 26 columns of B (15 KB at M = 146) beside the lower triangle of G.
-/// Smaller M fit more columns in the same storage ([`gram_block`]: one pass at M <= 37).
+/// Smaller M fit more columns in the same storage ([`gram_block`]: one pass at M <= 38).
 pub const GRAM_BLOCK: usize = 26;
 
 /// Floats of the lower triangle of G (T x T) packed row by row, at the start of the flat
@@ -382,7 +412,7 @@ impl Gram<'_> {
     }
 }
 
-/// The large buffers of a Fisher computation (module docs: about 103 KB at M = 146). Keep it
+/// The large buffers of a Fisher computation (module docs: 103,308 B at M = 146). Keep it
 /// in a `static` or a `Box`; [`new`](Self::new) is `const` so that a `static` needs no stack.
 #[derive(Clone, Debug)]
 pub struct FisherWorkspace<const M: usize> {
@@ -596,7 +626,6 @@ const fn chunk_outer_ops(m: usize, i: usize, end: usize) -> u32 {
     }
     ops(e)
 }
-
 
 /// Element (i, j <= i) of a packed Cholesky (j multiply-adds, or i for the diagonal, with a
 /// square root); `copy`: the last one of the discriminant's, which also copies T floats.
@@ -2500,16 +2529,23 @@ mod probe {
         let mut v = Vec::new();
         for rep in 0..5 {
             let mut map =
-                FisherWeightMap::begin(DriftParams::PAPER, FisherConfig::default(), &s, &f).unwrap();
+                FisherWeightMap::begin(DriftParams::PAPER, FisherConfig::default(), &s, &f)
+                    .unwrap();
             let mut k = 0;
             loop {
                 let ph = (map.phase, map.i, map.j, map.t);
                 let t0 = std::time::Instant::now();
                 let p = map.work(&mut ws, &s, &f, 2000).unwrap();
                 let dt = t0.elapsed().as_nanos();
-                if rep == 0 { v.push((dt, ph, map.phase, p.spent_ops)); } else { v[k].0 = v[k].0.min(dt); }
+                if rep == 0 {
+                    v.push((dt, ph, map.phase, p.spent_ops));
+                } else {
+                    v[k].0 = v[k].0.min(dt);
+                }
                 k += 1;
-                if p.done { break; }
+                if p.done {
+                    break;
+                }
             }
         }
         let mut per: std::collections::BTreeMap<String, u64> = Default::default();
@@ -2519,14 +2555,20 @@ mod probe {
             let ph = std::format!("{:?}", map.phase);
             let p = map.work(&mut ws, &s, &f, 1).unwrap();
             *per.entry(ph).or_default() += p.spent_ops as u64 - 10;
-            if p.done { break; }
+            if p.done {
+                break;
+            }
         }
         let tot: u64 = per.values().sum();
         std::println!("total {tot}");
-        for (k, x) in per.iter() { std::println!("{k:12} {x:10} {:5.1} %", *x as f64 * 100.0 / tot as f64); }
+        for (k, x) in per.iter() {
+            std::println!("{k:12} {x:10} {:5.1} %", *x as f64 * 100.0 / tot as f64);
+        }
         let mean: u128 = v.iter().map(|x| x.0).sum::<u128>() / v.len() as u128;
         std::println!("calls {} mean {mean} ns", v.len());
         v.sort_by_key(|x| std::cmp::Reverse(x.0));
-        for x in v.iter().take(15) { std::println!("{x:?}"); }
+        for x in v.iter().take(15) {
+            std::println!("{x:?}");
+        }
     }
 }

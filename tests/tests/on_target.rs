@@ -98,7 +98,8 @@ fn check_memory(image: &Path, stdout: &str) {
     let elf = std::fs::read(image).expect("reading the image");
     let sections = elf32_section_sizes(&elf);
     let size = |n: &str| sections.iter().find(|(s, _)| s == n).map_or(0, |&(_, v)| v);
-    assert!(size(".bss") > 300_000, "the controller is not in .bss: {sections:?}");
+    // The controller is about 281 KB since issue 14 (the Fisher workspace at 103 KB).
+    assert!(size(".bss") > 200_000, "the controller is not in .bss: {sections:?}");
     assert!(size(".data") < 1024, "initialised data holds the controller: {sections:?}");
     assert!(size(".rodata") < 64 * 1024, "a controller-sized constant is in flash: {sections:?}");
     let line = stdout.lines().find(|l| l.contains("stack peak")).expect("no stack peak line");
