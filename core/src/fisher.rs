@@ -39,7 +39,7 @@
 //!    - **Gram passes.** G is built block by block: pass p regenerates the trials in
 //!      lock-step again, and from column a_p = p K on computes d_t (the class means, the
 //!      dropped muscles' rows zeroed) and b_t = L^-1 d_t; it keeps b_t for t in its block
-//!      [a_p, a_p + K) and stores G[t][j] = b_t . b_j for every t >= j in the block. K =
+//!      [a_p, a_p + K) and stores G_tj = b_t . b_j for every t >= j in the block. K =
 //!      [`gram_block`] columns fit beside G's lower triangle (26 at M = 146: 4 passes; one
 //!      pass at M <= 38). Every element of the lower triangle is the same dot product of the
 //!      same b_t and b_j as with B whole, so G is bit-identical.
@@ -48,7 +48,7 @@
 //!      above the diagonal only after it wrote it (its Householder vectors, JAMA's loops),
 //!      and so does everything after it (a test runs a map in a workspace full of NaN).
 //!    - **Projection pass.** With u (column `top` of the eigenvectors) copied out, G is
-//!      dead; one more lock-step regeneration recomputes b_t and accumulates y_i += B[t][i]
+//!      dead; one more lock-step regeneration recomputes b_t and accumulates y_i += B_ti
 //!      u_t in increasing t, the order of the sum with B whole, so y too is bit-identical.
 //! 4. **Normalisation and sign.** w' S_W,reg w = y' y = 1 (the constraint eq. 9, with the
 //!    regularised S_W that was actually solved). The sign makes the successful mean project
@@ -90,9 +90,9 @@
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
 //! time. Buffers that are never live at once share storage:
-//! - a packed buffer of [`PACKED_FLOATS`] holds the lower triangle of S_W and then L (M (M +
-//!   1) / 2 floats, 42,924 B at M = 146), and in the discriminant stage, when L is dead, the
-//!   lower triangle of S_x and x = H' w;
+//! - a packed buffer of [`PACKED_FLOATS`] holds the lower triangle of S_W and then L
+//!   (M (M + 1) / 2 floats, 42,924 B at M = 146), and in the discriminant stage, when L is
+//!   dead, the lower triangle of S_x and x = H' w;
 //! - a flat storage of `FLAT_ROWS` = ceil((T (T + 1) / 2 + [`GRAM_BLOCK`] M_max) / T) = 89
 //!   rows of T floats (35,956 B) holds, in the Gram passes, G's lower triangle (5,151 floats)
 //!   and the pass's block of B (26 columns of 146 floats), then the first 89 rows of G and of
@@ -584,11 +584,14 @@ const fn means_ops(n: usize, x: bool) -> u32 {
     ops(150 + if x { 33 } else { 24 } * n)
 }
 
-/// Muscles per unit of the class means in the Gram and projection passes.
-const MEANS_CHUNK: usize = 8;
+/// Muscles whose class means (one column of D) one unit of the Gram and projection passes
+/// computes. 8: a unit at 32 trials is charged 1,307 ops, below the largest unit
+/// ([`max_unit_ops`]).
+pub const MEANS_CHUNK: usize = 8;
 
-/// Rows per unit of the forward substitutions of the Gram and projection passes.
-const FORWARD_CHUNK: usize = 4;
+/// Rows of b_t = L^-1 d_t that one unit of the Gram and projection passes substitutes. 4: the
+/// last four rows at M = 146 are charged 581 ops.
+pub const FORWARD_CHUNK: usize = 4;
 
 /// The class means of muscles `i..i + c` over n trials into the regenerated column of D (a
 /// chunk of [`MEANS_CHUNK`]; one muscle costs at most 24 n instructions and its loop 30, the
@@ -610,8 +613,9 @@ const fn chunk_forward_ops(i: usize, end: usize) -> u32 {
     ops(e)
 }
 
-/// Rows per unit of the scatter pass's centred outer products.
-const OUTER_CHUNK: usize = 4;
+/// Rows of a trial's centred outer product (S_W, packed) that one unit of the scatter pass
+/// adds. 4: the last four rows at M = 146 are charged 696 ops.
+pub const OUTER_CHUNK: usize = 4;
 
 /// Rows `i..end` of a centred outer product (a chunk of [`OUTER_CHUNK`]; row r has r + 1
 /// multiply-adds): as a unit of one row, row r took at most 160 + 5 r + r / 2 instructions
@@ -2511,64 +2515,5 @@ pub(crate) mod tests {
             gram_passes::<146>(),
             max_unit_ops::<146>()
         );
-    }
-}
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod probe {
-    use super::tests::random_trial;
-    use super::*;
-    use crate::memory::Outcome;
-    #[test]
-    #[ignore]
-    fn probe_slow_calls() {
-        let s: Vec<Trial<146>> = (0..5).map(|k| random_trial(k, Outcome::Success)).collect();
-        let f: Vec<Trial<146>> = (100..105).map(|k| random_trial(k, Outcome::Failure)).collect();
-        let mut ws = Box::new(FisherWorkspace::<146>::new());
-        let mut v = Vec::new();
-        for rep in 0..5 {
-            let mut map =
-                FisherWeightMap::begin(DriftParams::PAPER, FisherConfig::default(), &s, &f)
-                    .unwrap();
-            let mut k = 0;
-            loop {
-                let ph = (map.phase, map.i, map.j, map.t);
-                let t0 = std::time::Instant::now();
-                let p = map.work(&mut ws, &s, &f, 2000).unwrap();
-                let dt = t0.elapsed().as_nanos();
-                if rep == 0 {
-                    v.push((dt, ph, map.phase, p.spent_ops));
-                } else {
-                    v[k].0 = v[k].0.min(dt);
-                }
-                k += 1;
-                if p.done {
-                    break;
-                }
-            }
-        }
-        let mut per: std::collections::BTreeMap<String, u64> = Default::default();
-        let mut map =
-            FisherWeightMap::begin(DriftParams::PAPER, FisherConfig::default(), &s, &f).unwrap();
-        loop {
-            let ph = std::format!("{:?}", map.phase);
-            let p = map.work(&mut ws, &s, &f, 1).unwrap();
-            *per.entry(ph).or_default() += p.spent_ops as u64 - 10;
-            if p.done {
-                break;
-            }
-        }
-        let tot: u64 = per.values().sum();
-        std::println!("total {tot}");
-        for (k, x) in per.iter() {
-            std::println!("{k:12} {x:10} {:5.1} %", *x as f64 * 100.0 / tot as f64);
-        }
-        let mean: u128 = v.iter().map(|x| x.0).sum::<u128>() / v.len() as u128;
-        std::println!("calls {} mean {mean} ns", v.len());
-        v.sort_by_key(|x| std::cmp::Reverse(x.0));
-        for x in v.iter().take(15) {
-            std::println!("{x:?}");
-        }
     }
 }
