@@ -80,12 +80,13 @@
 //! fits in what is left of the budget, so a call costs at most its budget, or N for the input
 //! check plus one unit ([`max_unit_ops`], 1,930 ops at M = 146: a generator step with the dot
 //! of x = H' w) if that is more (the first call also pays for the set-up done by
-//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is TOTAL_OPS ops,
-//! mostly the S_W accumulation (N T M (M + 1) / 2 multiply-adds) and the seven lock-step
-//! regenerations (scatter, 4 Gram passes, projection, discriminant: 7 N T M draws), and the
-//! (4 + 1) forward substitutions of the 248 + 101 columns regenerated from a Gram pass's
-//! block on; it was 80.8 M ops with B whole and the outer products one row per unit (see
-//! BENCHMARKS.md, "Issue 14: Fisher workspace RAM").
+//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is 115.8 M ops,
+//! mostly the S_W accumulation (N T M (M + 1) / 2 multiply-adds), the seven lock-step
+//! regenerations (scatter, 4 Gram passes, projection, discriminant: 7 N T M draws) and the
+//! forward substitutions of 349 regenerated columns (248 in the Gram passes, each from its
+//! block on, 101 in the projection pass; 101 in all with B whole). It was 80.8 M ops with B
+//! whole and the outer products one row per unit (BENCHMARKS.md, "Issue 14: Fisher
+//! workspace RAM").
 //!
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
@@ -97,7 +98,7 @@
 //!   rows of T floats (35,956 B) holds, in the Gram passes, G's lower triangle (5,151 floats)
 //!   and the pass's block of B (26 columns of 146 floats), then the first 89 rows of G and of
 //!   its eigenvectors;
-//! - the lock-step generators (19,840 B for 32 trials at M = 146; every pass) share their
+//! - the lock-step generators (19,968 B for 32 trials at M = 146; every pass) share their
 //!   storage with the other `TAIL_ROWS` = 12 rows of G / the eigenvectors (4,848 B), which
 //!   are live only from the end of the Gram passes to the copy of u. Switching it costs one
 //!   unit (32 `None`, or 12 cleared rows);
