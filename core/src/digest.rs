@@ -111,7 +111,9 @@ pub fn learning_digest<const M: usize>(controller: &Controller<M>) -> LearningDi
         c.dropped_too_early,
         c.dropped_in_flight_full,
         c.overwritten,
-        c.cleared_on_relabel,
+        c.kept_on_relabel,
+        c.lost_on_relabel,
+        c.evicted,
     ] {
         d.update(&n.to_le_bytes());
     }

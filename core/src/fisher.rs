@@ -15,7 +15,7 @@
 //!    ("trials are seeds", DESIGN.md), all N at once, one time column at a time. At column t
 //!    the class means of that column are exact (all N columns are at hand), so S_W is
 //!    accumulated from centred columns (no M x T buffer per trial, no cancellation of raw
-//!    moments), and column t of D is stored.
+//!    moments). D is not stored: its columns are regenerated where they are needed (step 3).
 //! 2. **Regularisation** (S_W is ill-conditioned: the columns of a trial are strongly
 //!    correlated in time, so ~30 trials carry only ~100 independent samples for M = 146):
 //!    - a muscle whose within-class variance S_W,ii is at most [`ACTIVE_VARIANCE_FLOOR`]
@@ -34,7 +34,22 @@
 //!    (M x T), G = B' B (T x T). The largest eigenpair (mu, u) of G (Householder
 //!    tridiagonalisation and implicit QL, EISPACK tred2/tql2 as in JAMA, at most
 //!    [`QL_MAX_ITERATIONS`] iterations per eigenvalue) gives y = B u / |B u|, w = L^-T y and
-//!    lambda = ((N_s^2 + N_f^2) / (2 N^2)) |B u|^2.
+//!    lambda = ((N_s^2 + N_f^2) / (2 N^2)) |B u|^2. B is never held whole (59 KB at M =
+//!    146):
+//!    - **Gram passes.** G is built block by block: pass p regenerates the trials in
+//!      lock-step again, and from column a_p = p K on computes d_t (the class means, the
+//!      dropped muscles' rows zeroed) and b_t = L^-1 d_t; it keeps b_t for t in its block
+//!      [a_p, a_p + K) and stores G_tj = b_t . b_j for every t >= j in the block. K =
+//!      [`gram_block`] columns fit beside G's lower triangle (26 at M = 146: 4 passes; one
+//!      pass at M <= 38). Every element of the lower triangle is the same dot product of the
+//!      same b_t and b_j as with B whole, so G is bit-identical.
+//!    - G's lower triangle is then moved, row by row, into the rows of the T x T matrix
+//!      that tred2 works on. Nothing above the diagonal is filled: tred2 reads an element
+//!      above the diagonal only after it wrote it (its Householder vectors, JAMA's loops),
+//!      and so does everything after it (a test runs a map in a workspace full of NaN).
+//!    - **Projection pass.** With u (column `top` of the eigenvectors) copied out, G is
+//!      dead; one more lock-step regeneration recomputes b_t and accumulates y_i += B_ti
+//!      u_t in increasing t, the order of the sum with B whole, so y too is bit-identical.
 //! 4. **Normalisation and sign.** w' S_W,reg w = y' y = 1 (the constraint eq. 9, with the
 //!    regularised S_W that was actually solved). The sign makes the successful mean project
 //!    above the failed one on average over the window: sum_t (D' w)_t > 0 (D' w is
@@ -56,28 +71,44 @@
 //! this file; in these loops one f32 multiply-add with its loads takes 4.3 to 5.3
 //! instructions, and a normal draw at most [`DRAW_OPS`] ops), so that the ops of a call bound
 //! its instructions. Every unit is O(M) or O(T): a generator step (with the dot product of
-//! x = H' w in the second pass), an element of a Cholesky factor, a substitution or
-//! outer-product row, a chunk of [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the
-//! EISPACK loops are split so that no unit is O(T^2)), or the switch of the shared scratch
-//! between the generators and G. After its first unit a call runs a unit only if its charge
+//! x = H' w in the second pass), the class means of [`MEANS_CHUNK`] muscles, an element of a
+//! Cholesky factor or of G, a substitution row (or [`FORWARD_CHUNK`] rows of b_t = L^-1 d_t),
+//! [`OUTER_CHUNK`] outer-product rows, the move of one row of G, y += b_t u_t, a chunk of
+//! [`EIG_CHUNK`] columns of tred2 / rotations of tql2 (the EISPACK loops are split so that
+//! no unit is O(T^2)), or the switch of the shared storage between the generators and G's
+//! last rows. After its first unit a call runs a unit only if its charge
 //! fits in what is left of the budget, so a call costs at most its budget, or N for the input
 //! check plus one unit ([`max_unit_ops`], 1,930 ops at M = 146: a generator step with the dot
 //! of x = H' w) if that is more (the first call also pays for the set-up done by
-//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is 80 M ops (346 M
-//! Cortex-M4F instructions, 4.3 per op), mostly the S_W accumulation (N T M (M + 1) / 2
-//! multiply-adds) and the two regenerations (2 N T M draws); see BENCHMARKS.md.
+//! [`FisherWeightMap::begin`]). The total at M = 146 and 16 + 16 trials is 115.8 M ops,
+//! mostly the S_W accumulation (N T M (M + 1) / 2 multiply-adds), the seven lock-step
+//! regenerations (scatter, 4 Gram passes, projection, discriminant: 7 N T M draws) and the
+//! forward substitutions of 349 regenerated columns (248 in the Gram passes, each from its
+//! block on, 101 in the projection pass; 101 in all with B whole). It was 80.8 M ops with B
+//! whole and the outer products one row per unit (BENCHMARKS.md, "Issue 14: Fisher
+//! workspace RAM").
 //!
 //! The large matrices live in one [`FisherWorkspace`] that the caller provides (a `static`
 //! on a microcontroller, a `Box` on a host) and that is shared by all transitions, one at a
-//! time. Buffers that are never live at once share storage: a packed buffer of
-//! [`PACKED_FLOATS`] holds the lower triangle of S_W and then L (M (M + 1) / 2 floats, 43 KB
-//! at M = 146), and in the discriminant stage, when L is dead, the lower triangle of S_x and
-//! x = H' w; D and B (T x M, 59 KB); one scratch holds the lock-step generators (first and
-//! second pass) or G and its eigenvectors (T x T, 41 KB, between the passes): only the first
-//! rows of G share their storage with the generators, so that the switch clears 20 KB and
-//! not the whole of G (every element of G is written before it is read).
-//! `size_of::<FisherWorkspace<146>>()` = 147,176 bytes (pinned by a test; it was 222,408 with
-//! every buffer apart). M is at most [`FISHER_MAX_MUSCLES`].
+//! time. Buffers that are never live at once share storage:
+//! - a packed buffer of [`PACKED_FLOATS`] holds the lower triangle of S_W and then L
+//!   (M (M + 1) / 2 floats, 42,924 B at M = 146), and in the discriminant stage, when L is
+//!   dead, the lower triangle of S_x and x = H' w;
+//! - a flat storage of `FLAT_ROWS` = ceil((T (T + 1) / 2 + [`GRAM_BLOCK`] M_max) / T) = 89
+//!   rows of T floats (35,956 B) holds, in the Gram passes, G's lower triangle (5,151 floats)
+//!   and the pass's block of B (26 columns of 146 floats), then the first 89 rows of G and of
+//!   its eigenvectors;
+//! - the lock-step generators (19,968 B for 32 trials at M = 146; every pass) share their
+//!   storage with the other `TAIL_ROWS` = 12 rows of G / the eigenvectors (4,848 B), which
+//!   are live only from the end of the Gram passes to the copy of u. Switching it costs one
+//!   unit (32 `None`, or 12 cleared rows);
+//! - vectors of M or T floats (4.5 KB): the class means, the regenerated column, y, tred2's
+//!   and tql2's d and e (e holds u for the projection pass), the discriminant's.
+//!
+//! The peak is the Gram passes: L, G's lower triangle, a block of B and the generators
+//! (their sum is the size of the workspace). `size_of::<FisherWorkspace<146>>()` = 103,308
+//! bytes (pinned by a test; 147,176 with B whole, 222,408 with every buffer apart). M is at
+//! most [`FISHER_MAX_MUSCLES`].
 //!
 //! Errors are explicit ([`FisherError`]): no pivot is ever divided by zero silently, and a
 //! non-finite value anywhere ends the computation with [`FisherError::NonFinite`].
@@ -281,52 +312,75 @@ const fn tri(i: usize) -> usize {
     i * (i + 1) / 2
 }
 
-/// Rows of G that share their storage with the lock-step generators (the first rows, as many
-/// as the generators of [`FISHER_MAX_MUSCLES`] muscles fill: 50 of 101). Only these are
-/// cleared when G takes the storage over (clearing all of G, 41 KB, was one unit of 15,600
-/// Cortex-M4F instructions; 20 KB take 7,600); every element of G is written before it is
-/// read.
-const GRAM_SHARED_ROWS: usize = {
+/// Columns of B held at once by a Gram pass at [`FISHER_MAX_MUSCLES`] muscles (module docs,
+/// step 3): G = B'B is built in ceil(T / 26) = 4 passes, each regenerating the trials in
+/// lock-step and keeping 26 columns of B (15 KB at M = 146) beside the lower triangle of G.
+/// Smaller M fit more columns in the same storage ([`gram_block`]: one pass at M <= 38).
+pub const GRAM_BLOCK: usize = 26;
+
+/// Floats of the lower triangle of G (T x T) packed row by row, at the start of the flat
+/// storage during the Gram passes.
+const GRAM_LOWER: usize = tri(T);
+
+/// Rows of T floats of the workspace's flat storage: the lower triangle of G and
+/// [`GRAM_BLOCK`] columns of B of [`FISHER_MAX_MUSCLES`] floats (Gram passes), then the first
+/// `FLAT_ROWS` rows of G / its eigenvectors (89 of 101 at M = 146).
+const FLAT_ROWS: usize = {
+    let rows = (GRAM_LOWER + GRAM_BLOCK * FISHER_MAX_MUSCLES).div_ceil(T);
+    if rows < T { rows } else { T }
+};
+
+/// Rows of G / its eigenvectors that do not fit the flat storage: they share their storage
+/// with the lock-step generators (12 at M = 146), which are dead between the Gram passes and
+/// the projection pass.
+const TAIL_ROWS: usize = {
+    let rows = T - FLAT_ROWS;
     let gens =
         core::mem::size_of::<[Option<RandomWalkDrift<FISHER_MAX_MUSCLES>>; FISHER_MAX_TRIALS]>();
-    let rows = gens.div_ceil(core::mem::size_of::<[f32; T]>());
-    assert!(rows <= T);
+    // The shared rows must not make the shared storage larger than the generators.
+    assert!(rows * core::mem::size_of::<[f32; T]>() <= gens);
     rows
 };
 
-/// The lock-step generators (first and second pass) and the first rows of G = B'B with its
-/// eigenvectors (between the passes) are never live at once: they share this storage.
+/// Columns of B a Gram pass holds at M muscles: as many as the flat storage takes beside the
+/// lower triangle of G ([`GRAM_BLOCK`] at [`FISHER_MAX_MUSCLES`]), at most T.
+pub const fn gram_block<const M: usize>() -> usize {
+    let k = (FLAT_ROWS * T - GRAM_LOWER) / M;
+    if k < T { k } else { T }
+}
+
+/// Gram passes at M muscles: ceil(T / [`gram_block`]).
+pub const fn gram_passes<const M: usize>() -> usize {
+    T.div_ceil(gram_block::<M>())
+}
+
+/// The lock-step generators (every regeneration pass) and the last [`TAIL_ROWS`] rows of G =
+/// B'B with its eigenvectors (from the end of the Gram passes to the top eigenvector) are
+/// never live at once: they share this storage.
 #[derive(Clone, Debug)]
 #[allow(clippy::large_enum_variant)]
-enum Shared<const M: usize> {
+enum Tail<const M: usize> {
     Gens([Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS]),
-    Rows([[f32; T]; GRAM_SHARED_ROWS]),
+    Rows([[f32; T]; TAIL_ROWS]),
 }
 
-/// The generators, or G: its first [`GRAM_SHARED_ROWS`] rows in `shared`, the others in
-/// `rest`.
-#[derive(Clone, Debug)]
-struct Scratch<const M: usize> {
-    shared: Shared<M>,
-    rest: [[f32; T]; T - GRAM_SHARED_ROWS],
-}
-
-/// G (T x T, then its eigenvectors), row by row over its two parts.
+/// G (T x T, then its eigenvectors), row by row over its two parts: the first [`FLAT_ROWS`]
+/// in the flat storage, the others in the tail.
 struct Gram<'a> {
-    head: &'a mut [[f32; T]; GRAM_SHARED_ROWS],
-    rest: &'a mut [[f32; T]; T - GRAM_SHARED_ROWS],
+    head: &'a mut [[f32; T]; FLAT_ROWS],
+    rest: &'a mut [[f32; T]; TAIL_ROWS],
 }
 
 impl Gram<'_> {
     fn row(&self, k: usize) -> Option<&[f32; T]> {
-        match k.checked_sub(GRAM_SHARED_ROWS) {
+        match k.checked_sub(FLAT_ROWS) {
             None => self.head.get(k),
             Some(r) => self.rest.get(r),
         }
     }
 
     fn row_mut(&mut self, k: usize) -> Option<&mut [f32; T]> {
-        match k.checked_sub(GRAM_SHARED_ROWS) {
+        match k.checked_sub(FLAT_ROWS) {
             None => self.head.get_mut(k),
             Some(r) => self.rest.get_mut(r),
         }
@@ -345,7 +399,7 @@ impl Gram<'_> {
 
     /// `f(k, row k)` for k in `a..b`, in increasing k (one loop per part).
     fn for_rows(&mut self, a: usize, b: usize, mut f: impl FnMut(usize, &mut [f32; T])) {
-        let h = GRAM_SHARED_ROWS;
+        let h = FLAT_ROWS;
         if let Some(rows) = self.head.get_mut(a.min(h)..b.min(h)) {
             for (k, row) in (a.min(h)..).zip(rows.iter_mut()) {
                 f(k, row);
@@ -359,22 +413,27 @@ impl Gram<'_> {
     }
 }
 
-/// The large buffers of a Fisher computation (module docs: about 147 KB at M = 146). Keep it
+/// The large buffers of a Fisher computation (module docs: 103,308 B at M = 146). Keep it
 /// in a `static` or a `Box`; [`new`](Self::new) is `const` so that a `static` needs no stack.
 #[derive(Clone, Debug)]
 pub struct FisherWorkspace<const M: usize> {
     /// S_W, then L (packed lower triangle); later S_x and its Cholesky, and x = H' w.
     packed: [f32; PACKED_FLOATS],
-    /// Column t of D, then of B.
-    d: [[f32; M]; T],
-    /// The generators, or G, then its eigenvectors (columns).
-    scratch: Scratch<M>,
+    /// Gram passes: the lower triangle of G (packed, [`GRAM_LOWER`] floats) and a block of
+    /// [`gram_block`] columns of B (M floats each) after it; then the first rows of G and of
+    /// its eigenvectors.
+    flat: [[f32; T]; FLAT_ROWS],
+    /// The generators, or the last rows of G and of its eigenvectors.
+    tail: Tail<M>,
     mean_s: [f32; M],
     mean_f: [f32; M],
+    /// The centred column (scatter pass), or the column of D, then of B, being regenerated
+    /// (Gram passes outside the block, projection pass).
     cen: [f32; M],
-    /// y, then w.
+    /// y (accumulated over the projection pass), then w.
     y: [f32; M],
     ed: [f32; T],
+    /// tql2's off-diagonal, then u (the top eigenvector), then the discriminant's solution.
     ee: [f32; T],
     /// xbar_s - xbar_f, then the forward solution, then a.
     dx: [f32; T],
@@ -388,11 +447,8 @@ impl<const M: usize> FisherWorkspace<M> {
     pub const fn new() -> Self {
         Self {
             packed: [0.0; PACKED_FLOATS],
-            d: [[0.0; M]; T],
-            scratch: Scratch {
-                shared: Shared::Gens([const { None }; FISHER_MAX_TRIALS]),
-                rest: [[0.0; T]; T - GRAM_SHARED_ROWS],
-            },
+            flat: [[0.0; T]; FLAT_ROWS],
+            tail: Tail::Gens([const { None }; FISHER_MAX_TRIALS]),
             mean_s: [0.0; M],
             mean_f: [0.0; M],
             cen: [0.0; M],
@@ -417,26 +473,49 @@ impl<const M: usize> Default for FisherWorkspace<M> {
         Self::new()
     }
 }
+
 /// The generators (switching the shared storage to them, all `None`, if it held G's rows).
 fn gens_of<const M: usize>(
-    scratch: &mut Scratch<M>,
+    tail: &mut Tail<M>,
 ) -> &mut [Option<RandomWalkDrift<M>>; FISHER_MAX_TRIALS] {
     loop {
-        match scratch.shared {
-            Shared::Gens(ref mut g) => return g,
-            Shared::Rows(_) => scratch.shared = Shared::Gens([const { None }; FISHER_MAX_TRIALS]),
+        match tail {
+            Tail::Gens(g) => return g,
+            Tail::Rows(_) => *tail = Tail::Gens([const { None }; FISHER_MAX_TRIALS]),
         }
     }
 }
 
-/// G (switching the shared storage to its rows, zeroed, if it held the generators).
-fn gram_of<const M: usize>(scratch: &mut Scratch<M>) -> Gram<'_> {
+/// G's last rows (switching the shared storage to them, zeroed, if it held the generators).
+fn tail_rows<const M: usize>(tail: &mut Tail<M>) -> &mut [[f32; T]; TAIL_ROWS] {
     loop {
-        match scratch.shared {
-            Shared::Rows(ref mut head) => return Gram { head, rest: &mut scratch.rest },
-            Shared::Gens(_) => scratch.shared = Shared::Rows([[0.0; T]; GRAM_SHARED_ROWS]),
+        match tail {
+            Tail::Rows(r) => return r,
+            Tail::Gens(_) => *tail = Tail::Rows([[0.0; T]; TAIL_ROWS]),
         }
     }
+}
+
+/// G over the flat storage and the tail (switched to rows if it held the generators).
+fn gram_of<'a, const M: usize>(
+    flat: &'a mut [[f32; T]; FLAT_ROWS],
+    tail: &'a mut Tail<M>,
+) -> Gram<'a> {
+    Gram { head: flat, rest: tail_rows(tail) }
+}
+
+/// The column of D, then of B, being regenerated: slot k of the block of B in the flat
+/// storage (a Gram pass, t in its block), or `cen`.
+fn column<'a, const M: usize>(
+    flat: &'a mut [[f32; T]; FLAT_ROWS],
+    cen: &'a mut [f32; M],
+    slot: Option<usize>,
+) -> &'a mut [f32] {
+    match slot {
+        Some(k) => flat.as_flattened_mut().get_mut(GRAM_LOWER + k * M..GRAM_LOWER + (k + 1) * M),
+        None => Some(&mut cen[..]),
+    }
+    .unwrap_or(&mut [])
 }
 
 /// Cortex-M4F instructions that one op stands for, at most: each unit is charged an upper
@@ -483,14 +562,21 @@ const fn gens_switch_ops(m: usize) -> u32 {
     ops(150 + 55 * m)
 }
 
-/// The shared storage switched from the generators to G's rows, cleared (7,600).
+/// The shared storage switched from the generators to G's last rows, cleared (7,600
+/// instructions measured for 50 rows; the same rate per float for [`TAIL_ROWS`]).
 const fn rows_switch_ops() -> u32 {
-    ops(300 + 8 * GRAM_SHARED_ROWS * T / 5)
+    ops(300 + 8 * TAIL_ROWS * T / 5)
 }
 
-/// Row i (i + 1 floats) of a packed triangle cleared, or (`i` = M..) a column of D.
+/// Row i (i + 1 floats) of a packed triangle cleared.
 const fn clear_ops(m: usize, i: usize) -> u32 {
     ops(130 + 2 * if i < m { i + 1 } else { m })
+}
+
+/// Row i of G's packed lower triangle moved to its row of the T x T matrix (i + 1 floats, a
+/// `memmove`); `last`: then the trace and the copy of the last row (tred2's start).
+const fn expand_ops(i: usize, last: bool) -> u32 {
+    ops(200 + 4 * (i + 1) + if last { 12 * T } else { 0 })
 }
 
 /// The class means of one muscle over n trials (strided reads of the generators), or
@@ -499,9 +585,51 @@ const fn means_ops(n: usize, x: bool) -> u32 {
     ops(150 + if x { 33 } else { 24 } * n)
 }
 
-/// Row i of a centred outer product (i + 1 multiply-adds); row 0 centres the column first.
-const fn outer_ops(m: usize, i: usize) -> u32 {
-    ops(if i == 0 { 330 + 6 * m } else { 160 + 5 * i + i / 2 })
+/// Muscles whose class means (one column of D) one unit of the Gram and projection passes
+/// computes. 8: a unit at 32 trials is charged 1,307 ops, below the largest unit
+/// ([`max_unit_ops`]).
+pub const MEANS_CHUNK: usize = 8;
+
+/// Rows of b_t = L^-1 d_t that one unit of the Gram and projection passes substitutes. 4: the
+/// last four rows at M = 146 are charged 581 ops.
+pub const FORWARD_CHUNK: usize = 4;
+
+/// The class means of muscles `i..i + c` over n trials into the regenerated column of D (a
+/// chunk of [`MEANS_CHUNK`]; one muscle costs at most 24 n instructions and its loop 30, the
+/// unit 150, as in [`means_ops`]).
+const fn chunk_means_ops(n: usize, c: usize) -> u32 {
+    ops(150 + c * (30 + 24 * n))
+}
+
+/// Rows `i..end` of a forward substitution (a chunk of [`FORWARD_CHUNK`]): [`forward_ops`]
+/// per row, less the 120 instructions of the unit's dispatch (of its 160) that a chunk pays
+/// once.
+const fn chunk_forward_ops(i: usize, end: usize) -> u32 {
+    let mut e = 160;
+    let mut r = i;
+    while r < end {
+        e += 40 + 4 * r + r / 2;
+        r += 1;
+    }
+    ops(e)
+}
+
+/// Rows of a trial's centred outer product (S_W, packed) that one unit of the scatter pass
+/// adds. 4: the last four rows at M = 146 are charged 696 ops.
+pub const OUTER_CHUNK: usize = 4;
+
+/// Rows `i..end` of a centred outer product (a chunk of [`OUTER_CHUNK`]; row r has r + 1
+/// multiply-adds): as a unit of one row, row r took at most 160 + 5 r + r / 2 instructions
+/// (row 0, which centres the column first, 330 + 6 M); a chunk pays the unit's dispatch
+/// (120 of the 160) once.
+const fn chunk_outer_ops(m: usize, i: usize, end: usize) -> u32 {
+    let mut e = 160 + if i == 0 { 170 + 6 * m } else { 0 };
+    let mut r = i;
+    while r < end {
+        e += 40 + 5 * r + r / 2;
+        r += 1;
+    }
+    ops(e)
 }
 
 /// Element (i, j <= i) of a packed Cholesky (j multiply-adds, or i for the diagonal, with a
@@ -528,9 +656,9 @@ const fn scale_ops(i: usize, x: bool) -> u32 {
     ops(145 + if x { 18 } else { 25 } * i)
 }
 
-/// One element of G (a dot of M); `last`: the trace and the copy of the last row follow.
-const fn gram_ops(m: usize, last: bool) -> u32 {
-    ops(180 + 5 * m + if last { 8 * T } else { 0 })
+/// One element of G (a dot of M, with its store).
+const fn gram_ops(m: usize) -> u32 {
+    ops(180 + 5 * m)
 }
 
 /// tred2's head at step i (the scale, or the zero step with its 3 i accesses of G).
@@ -584,17 +712,22 @@ const fn ql_rot_ops(l: usize) -> u32 {
 /// The charge of the units whose size depends only on M and the trial count n.
 const fn fixed_ops(phase: Phase, m: usize, n: usize) -> u32 {
     match phase {
-        Phase::Fetch => step_ops(m),
+        Phase::Fetch | Phase::RFetch => step_ops(m),
         // With the dot of x = H' w.
         Phase::XFetch => step_ops(m) + ops(5 * m),
         Phase::Means => means_ops(n, false),
         Phase::XMeans => means_ops(n, true),
         Phase::Trace => ops(150 + 11 * m),
         Phase::Active => ops(150 + 23 * m),
-        Phase::ZeroD => ops(150 + 10 * m),
+        Phase::RZero => ops(150 + 10 * m),
+        Phase::GDot => gram_ops(m),
+        // y += b_t u_t (M multiply-adds).
+        Phase::PAccum => ops(150 + 8 * m),
         Phase::TredFinish | Phase::QlStart => ops(150 + 5 * T),
-        Phase::Project => ops(150 + 14 * T),
-        Phase::Normalize => ops(300 + 6 * T + 6 * m),
+        // u copied from the eigenvectors' column (T strided reads), y cleared.
+        Phase::TopVector => ops(200 + 10 * T + 3 * m),
+        // |y|^2 (M multiply-adds), the sign (T additions), y scaled.
+        Phase::Normalize => ops(300 + 6 * T + 11 * m),
         Phase::XScatter => ops(150 + 44 * n),
         Phase::XActive => ops(200 + 36 * T),
         Phase::XNormalize => ops(200 + 10 * T),
@@ -606,16 +739,18 @@ const fn fixed_ops(phase: Phase, m: usize, n: usize) -> u32 {
 }
 
 /// The phases charged by [`fixed_ops`].
-const FIXED_PHASES: [Phase; 15] = [
+const FIXED_PHASES: [Phase; 17] = [
     Phase::Fetch,
     Phase::XFetch,
     Phase::Means,
     Phase::XMeans,
     Phase::Trace,
     Phase::Active,
-    Phase::ZeroD,
+    Phase::RZero,
+    Phase::GDot,
+    Phase::PAccum,
     Phase::TredFinish,
-    Phase::Project,
+    Phase::TopVector,
     Phase::Normalize,
     Phase::XScatter,
     Phase::XActive,
@@ -632,20 +767,23 @@ pub const fn max_unit_ops<const M: usize>() -> u32 {
         restore_ops(M),
         gens_switch_ops(M),
         rows_switch_ops(),
-        clear_ops(M, M),
-        outer_ops(M, 0),
-        outer_ops(M, M - 1),
+        clear_ops(M, M - 1),
+        expand_ops(T - 1, false),
+        expand_ops(0, true),
+        chunk_outer_ops(M, 0, if M < OUTER_CHUNK { M } else { OUTER_CHUNK }),
+        chunk_outer_ops(M, M.saturating_sub(OUTER_CHUNK), M),
         chol_ops(M - 1, M - 1, false),
         chol_ops(M - 1, M.saturating_sub(2), false),
         chol_ops(T - 1, T - 1, true),
         chol_ops(T - 1, T - 2, false),
         forward_ops(M - 1),
+        chunk_means_ops(FISHER_MAX_TRIALS, if M < MEANS_CHUNK { M } else { MEANS_CHUNK }),
+        chunk_forward_ops(M.saturating_sub(FORWARD_CHUNK), M),
         forward_ops(T - 1),
         back_ops(M, M - 1, true),
         back_ops(M, T - 1, false),
         scale_ops(M - 1, false),
         scale_ops(T - 1, true),
-        gram_ops(M, true),
         tred_head_ops(T - 1),
         tred_norm_ops(T - 1),
         tred_chunk_ops(T - 1, 0, false),
@@ -686,17 +824,22 @@ enum Phase {
     Trace,
     Active,
     Scale,
-    ZeroD,
     Chol,
-    Forward,
-    Gram,
+    RInit,
+    RFetch,
+    RMeans,
+    RZero,
+    RForward,
+    GDot,
+    Expand,
     Tred,
     TredAccum,
     TredFinish,
     QlStart,
     QlFind,
     QlIter,
-    Project,
+    TopVector,
+    PAccum,
     Normalize,
     Back,
     XInit,
@@ -728,7 +871,11 @@ pub struct FisherWeightMap<const M: usize> {
     i: usize,
     j: usize,
     t: usize,
-    second: bool,
+    /// The regeneration pass after the Gram passes (B's columns projected on u) rather than a
+    /// Gram pass.
+    project: bool,
+    /// First column of B held by the current Gram pass (a multiple of [`gram_block`]).
+    block: usize,
     trace: f32,
     floor: f32,
     // QL state.
@@ -900,7 +1047,8 @@ impl<const M: usize> FisherWeightMap<M> {
             i: 0,
             j: 0,
             t: 0,
-            second: false,
+            project: false,
+            block: 0,
             trace: 0.0,
             floor: 0.0,
             ql_l: 0,
@@ -991,27 +1139,36 @@ impl<const M: usize> FisherWeightMap<M> {
         self.ns + self.nf
     }
 
+    /// Column t's slot in the block of B of the current Gram pass, if t is in the block.
+    fn slot(&self) -> Option<usize> {
+        let k = self.t.checked_sub(self.block)?;
+        (!self.project && k < gram_block::<M>()).then_some(k)
+    }
+
     /// The charge of the next unit in ops: an upper bound of the Cortex-M4F instructions it
     /// takes (with its share of the loop of [`work`](Self::work)), known before it runs.
     fn unit_ops(&self, ws: &FisherWorkspace<M>) -> u32 {
         let (i, j) = (self.i, self.j);
-        let holds_rows = matches!(ws.scratch.shared, Shared::Rows(_));
+        let holds_rows = matches!(ws.tail, Tail::Rows(_));
         match self.phase {
             Phase::Clear => clear_ops(M, i),
-            Phase::InitGens | Phase::XInit if holds_rows => gens_switch_ops(M),
-            Phase::InitGens | Phase::XInit if i == 0 => restore_ops(M),
-            Phase::InitGens | Phase::XInit => step_ops(M),
-            Phase::Outer => outer_ops(M, i),
+            Phase::InitGens | Phase::RInit | Phase::XInit if holds_rows => gens_switch_ops(M),
+            Phase::InitGens | Phase::RInit | Phase::XInit if i == 0 => restore_ops(M),
+            Phase::InitGens | Phase::RInit | Phase::XInit => step_ops(M),
+            Phase::Outer => chunk_outer_ops(M, i, (i + OUTER_CHUNK).min(M)),
             Phase::Scale => scale_ops(i, false),
             Phase::XScale => scale_ops(i, true),
             Phase::Chol => chol_ops(i, j, false),
             Phase::XChol => chol_ops(i, j, i == j && i + 1 >= T),
-            Phase::Forward | Phase::XForward => forward_ops(i),
+            Phase::RMeans => chunk_means_ops(self.n(), (M - i.min(M)).min(MEANS_CHUNK)),
+            Phase::RForward => chunk_forward_ops(i, (i + FORWARD_CHUNK).min(M)),
+            Phase::XForward => forward_ops(i),
             // Row i - 1 (i is decremented first); the last one also sets the weights.
             Phase::Back => back_ops(M, M.saturating_sub(i), i <= 1),
             Phase::XBack => back_ops(M, T.saturating_sub(i), false),
-            Phase::Gram if !holds_rows => rows_switch_ops(),
-            Phase::Gram => gram_ops(M, i + 1 >= T && j + 1 >= T),
+            Phase::Expand if !holds_rows => rows_switch_ops(),
+            // Row i - 1 (i is decremented first); the last one also starts tred2.
+            Phase::Expand => expand_ops(i.saturating_sub(1), i <= 1),
             Phase::Tred => match self.sub {
                 0 => tred_head_ops(i),
                 1 => tred_chunk_ops(i, j, false),
@@ -1039,30 +1196,26 @@ impl<const M: usize> FisherWeightMap<M> {
         let ns = self.ns;
         match self.phase {
             Phase::Clear => {
-                // Row i of S_W (packed), then column i - M of D.
-                if self.i < M {
-                    prow_mut(&mut ws.packed, 0, self.i).fill(0.0);
-                } else if let Some(c) = ws.d.get_mut(self.i - M) {
-                    *c = [0.0; M];
-                }
+                // Row i of S_W (packed).
+                prow_mut(&mut ws.packed, 0, self.i).fill(0.0);
                 self.i += 1;
-                if self.i >= M + T {
+                if self.i >= M {
                     self.i = 0;
                     self.j = 0;
                     self.phase = Phase::InitGens;
                 }
                 Ok(())
             }
-            Phase::InitGens | Phase::XInit if matches!(ws.scratch.shared, Shared::Rows(_)) => {
+            Phase::InitGens | Phase::RInit | Phase::XInit if matches!(ws.tail, Tail::Rows(_)) => {
                 // A unit of its own: the shared storage goes from G's rows to the generators.
-                gens_of(&mut ws.scratch);
+                gens_of(&mut ws.tail);
                 Ok(())
             }
-            Phase::InitGens | Phase::XInit => {
+            Phase::InitGens | Phase::RInit | Phase::XInit => {
                 // Trial j: restore (i = 0), then its replay offset steps (i = 1..).
                 let trial = successes.iter().chain(failures).nth(self.j);
                 let Some(trial) = trial else { return Ok(()) };
-                let slot = gens_of(&mut ws.scratch).get_mut(self.j);
+                let slot = gens_of(&mut ws.tail).get_mut(self.j);
                 if self.i == 0 {
                     let g = start_generator(trial, self.params).map_err(FisherError::Params)?;
                     if let Some(s) = slot {
@@ -1078,17 +1231,17 @@ impl<const M: usize> FisherWeightMap<M> {
                     if self.j >= n {
                         self.j = 0;
                         self.t = 0;
-                        self.phase = if self.phase == Phase::InitGens {
-                            Phase::Fetch
-                        } else {
-                            Phase::XFetch
+                        self.phase = match self.phase {
+                            Phase::InitGens => Phase::Fetch,
+                            Phase::RInit => Phase::RFetch,
+                            _ => Phase::XFetch,
                         };
                     }
                 }
                 Ok(())
             }
             Phase::Fetch => {
-                if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(self.j) {
+                if let Some(Some(g)) = gens_of(&mut ws.tail).get_mut(self.j) {
                     g.step();
                 }
                 self.j += 1;
@@ -1104,7 +1257,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 let i = self.i;
                 let mut s = 0.0f32;
                 let mut f = 0.0f32;
-                let gens = gens_of(&mut ws.scratch);
+                let gens = gens_of(&mut ws.tail);
                 for (k, g) in gens.iter().take(n).enumerate() {
                     let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
                     if k < ns {
@@ -1117,9 +1270,6 @@ impl<const M: usize> FisherWeightMap<M> {
                 let mf = f / self.nf as f32;
                 vset(&mut ws.mean_s, i, ms);
                 vset(&mut ws.mean_f, i, mf);
-                if let Some(col) = ws.d.get_mut(self.t) {
-                    vset(col, i, ms - mf);
-                }
                 self.i += 1;
                 if self.i >= M {
                     self.i = 0;
@@ -1129,21 +1279,24 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::Outer => {
-                // Row i of trial j's centred outer product at column t.
+                // Rows i.. (a chunk) of trial j's centred outer product at column t.
                 let (i, j) = (self.i, self.j);
                 if i == 0 {
                     let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
-                    if let Some(Some(g)) = gens_of(&mut ws.scratch).get(j) {
+                    if let Some(Some(g)) = gens_of(&mut ws.tail).get(j) {
                         for ((c, &h), &mu) in ws.cen.iter_mut().zip(g.commands()).zip(mean) {
                             *c = h - mu;
                         }
                     }
                 }
-                let ci = vget(&ws.cen, i);
-                for (s, &c) in prow_mut(&mut ws.packed, 0, i).iter_mut().zip(ws.cen.iter()) {
-                    *s += ci * c;
+                let end = (i + OUTER_CHUNK).min(M);
+                for r in i..end {
+                    let cr = vget(&ws.cen, r);
+                    for (s, &c) in prow_mut(&mut ws.packed, 0, r).iter_mut().zip(ws.cen.iter()) {
+                        *s += cr * c;
+                    }
                 }
-                self.i += 1;
+                self.i = end;
                 if self.i >= M {
                     self.i = 0;
                     self.j += 1;
@@ -1206,22 +1359,6 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 self.i += 1;
                 if self.i >= M {
-                    self.t = 0;
-                    self.phase = Phase::ZeroD;
-                }
-                Ok(())
-            }
-            Phase::ZeroD => {
-                let active = self.result.active;
-                if let Some(col) = ws.d.get_mut(self.t) {
-                    for (i, v) in col.iter_mut().enumerate() {
-                        if !active.contains(i) {
-                            *v = 0.0;
-                        }
-                    }
-                }
-                self.t += 1;
-                if self.t >= T {
                     self.i = 0;
                     self.j = 0;
                     self.phase = Phase::Chol;
@@ -1235,64 +1372,175 @@ impl<const M: usize> FisherWeightMap<M> {
                     self.j = 0;
                     self.i += 1;
                     if self.i >= M {
+                        // The first Gram pass.
                         self.i = 0;
-                        self.t = 0;
-                        self.phase = Phase::Forward;
+                        self.block = 0;
+                        self.project = false;
+                        self.phase = Phase::RInit;
                     }
                 }
                 Ok(())
             }
-            Phase::Forward => {
-                if let Some(col) = ws.d.get_mut(self.t) {
-                    forward_unit(&ws.packed, 0, col, self.i);
+            Phase::RFetch => {
+                if let Some(Some(g)) = gens_of(&mut ws.tail).get_mut(self.j) {
+                    g.step();
                 }
-                self.i += 1;
+                self.j += 1;
+                if self.j >= n {
+                    self.j = 0;
+                    if !self.project && self.t < self.block {
+                        // A Gram pass needs only the columns from its block on.
+                        self.t += 1;
+                    } else {
+                        self.i = 0;
+                        self.phase = Phase::RMeans;
+                    }
+                }
+                Ok(())
+            }
+            Phase::RMeans => {
+                // D[t][i] for a chunk of muscles (as in the scatter pass's means).
+                let end = (self.i + MEANS_CHUNK).min(M);
+                let slot = self.slot();
+                let col = column(&mut ws.flat, &mut ws.cen, slot);
+                let gens = gens_of(&mut ws.tail);
+                for i in self.i..end {
+                    let mut s = 0.0f32;
+                    let mut f = 0.0f32;
+                    for (k, g) in gens.iter().take(n).enumerate() {
+                        let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
+                        if k < ns {
+                            s += v;
+                        } else {
+                            f += v;
+                        }
+                    }
+                    let ms = s / ns as f32;
+                    let mf = f / self.nf as f32;
+                    vset(col, i, ms - mf);
+                }
+                self.i = end;
+                if self.i >= M {
+                    self.phase = Phase::RZero;
+                }
+                Ok(())
+            }
+            Phase::RZero => {
+                // Dropped muscles: their row of D is 0.
+                let active = self.result.active;
+                let slot = self.slot();
+                for (i, v) in column(&mut ws.flat, &mut ws.cen, slot).iter_mut().enumerate() {
+                    if !active.contains(i) {
+                        *v = 0.0;
+                    }
+                }
+                self.i = 0;
+                self.phase = Phase::RForward;
+                Ok(())
+            }
+            Phase::RForward => {
+                // b_t = L^-1 d_t, a chunk of rows.
+                let end = (self.i + FORWARD_CHUNK).min(M);
+                let slot = self.slot();
+                let col = column(&mut ws.flat, &mut ws.cen, slot);
+                for i in self.i..end {
+                    forward_unit(&ws.packed, 0, col, i);
+                }
+                self.i = end;
                 if self.i >= M {
                     self.i = 0;
-                    self.t += 1;
-                    if self.t >= T {
-                        self.i = 0;
-                        self.j = 0;
-                        self.phase = Phase::Gram;
-                    }
+                    self.j = if self.project { 0 } else { self.block };
+                    self.phase = if self.project { Phase::PAccum } else { Phase::GDot };
                 }
                 Ok(())
             }
-            Phase::Gram if matches!(ws.scratch.shared, Shared::Gens(_)) => {
-                // A unit of its own: the shared storage goes from the generators to G's rows.
-                gram_of(&mut ws.scratch);
-                Ok(())
-            }
-            Phase::Gram => {
-                // G[i][j] = G[j][i] = b_i . b_j, j <= i.
-                let (i, j) = (self.i, self.j);
-                let v = match (ws.d.get(i), ws.d.get(j)) {
-                    (Some(a), Some(b)) => dot(a, b),
-                    _ => 0.0,
+            Phase::GDot => {
+                // G[t][j] = b_t . b_j for the block's columns j <= t (b_j in the block).
+                let (t, j, a) = (self.t, self.j, self.block);
+                let end = (a + gram_block::<M>()).min(t + 1).min(T);
+                let flat = ws.flat.as_flattened_mut();
+                let col = |k: usize| GRAM_LOWER + (k - a) * M..GRAM_LOWER + (k - a + 1) * M;
+                let v = {
+                    let bj = flat.get(col(j)).unwrap_or(&[]);
+                    let bt = match self.slot() {
+                        Some(_) => flat.get(col(t)).unwrap_or(&[]),
+                        None => &ws.cen[..],
+                    };
+                    dot(bt, bj)
                 };
                 if !v.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
-                let mut g = gram_of(&mut ws.scratch);
-                g.set(i, j, v);
-                g.set(j, i, v);
+                vset(flat, tri(t) + j, v);
                 self.j += 1;
-                if self.j > self.i {
+                if self.j >= end {
                     self.j = 0;
-                    self.i += 1;
-                    if self.i >= T {
-                        let mut tr = 0.0f32;
-                        g.for_rows(0, T, |k, row| tr += vget(row, k));
-                        if tr.is_nan() || tr <= 0.0 {
-                            return Err(FisherError::NoSeparation);
+                    self.t += 1;
+                    if self.t >= T {
+                        self.t = 0;
+                        self.block += gram_block::<M>();
+                        if self.block >= T {
+                            // G's lower triangle is complete.
+                            self.i = T;
+                            self.phase = Phase::Expand;
+                        } else {
+                            self.i = 0;
+                            self.phase = Phase::RInit;
                         }
-                        // tred2 starts with d = the last row.
-                        if let Some(last) = g.row(T - 1) {
-                            ws.ed = *last;
-                        }
-                        self.i = T - 1;
-                        self.phase = Phase::Tred;
+                    } else {
+                        self.phase = Phase::RFetch;
                     }
+                }
+                Ok(())
+            }
+            Phase::Expand if matches!(ws.tail, Tail::Gens(_)) => {
+                // A unit of its own: the shared storage goes from the generators to G's rows.
+                tail_rows(&mut ws.tail);
+                Ok(())
+            }
+            Phase::Expand => {
+                // Row i of the packed lower triangle to row i of the T x T matrix (i from T - 1
+                // down: each row moves up, over rows already moved or free). Only the lower
+                // triangle is filled: tred2 reads no element above the diagonal before it
+                // writes it (module docs).
+                self.i -= 1;
+                let i = self.i;
+                let src = tri(i)..tri(i) + i + 1;
+                match i.checked_sub(FLAT_ROWS) {
+                    None => {
+                        // Up to higher indices: row i (from tri(i) + i + 1 <= i T for i >= 1)
+                        // lies below its destination; row 0 is in place.
+                        let (lo, hi) = ws.flat.as_flattened_mut().split_at_mut(i * T);
+                        if let (Some(s), Some(d)) = (lo.get(src), hi.get_mut(..i + 1)) {
+                            for (d, &v) in d.iter_mut().zip(s) {
+                                *d = v;
+                            }
+                        }
+                    }
+                    Some(r) => {
+                        let (rows, flat) = (tail_rows(&mut ws.tail), ws.flat.as_flattened());
+                        if let (Some(dst), Some(s)) = (rows.get_mut(r), flat.get(src)) {
+                            for (d, &v) in dst.iter_mut().zip(s) {
+                                *d = v;
+                            }
+                        }
+                    }
+                }
+                if i == 0 {
+                    let g = gram_of(&mut ws.flat, &mut ws.tail);
+                    let mut tr = 0.0f32;
+                    for k in 0..T {
+                        tr += g.at(k, k);
+                    }
+                    if tr.is_nan() || tr <= 0.0 {
+                        return Err(FisherError::NoSeparation);
+                    }
+                    // tred2 starts with d = the last row.
+                    if let Some(last) = g.row(T - 1) {
+                        ws.ed = *last;
+                    }
+                    self.i = T - 1;
+                    self.phase = Phase::Tred;
                 }
                 Ok(())
             }
@@ -1305,7 +1553,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::TredFinish => {
-                if let Some(last) = gram_of(&mut ws.scratch).row_mut(T - 1) {
+                if let Some(last) = gram_of(&mut ws.flat, &mut ws.tail).row_mut(T - 1) {
                     ws.ed = *last;
                     *last = [0.0; T];
                     vset(last, T - 1, 1.0);
@@ -1350,27 +1598,38 @@ impl<const M: usize> FisherWeightMap<M> {
                 Ok(())
             }
             Phase::QlIter => self.ql_unit(ws),
-            Phase::Project => {
-                // y_i = sum_t B[t][i] u_t, u = column `top` of the eigenvectors.
-                let i = self.i;
-                let mut s = 0.0f32;
+            Phase::TopVector => {
+                // u = column `top` of the eigenvectors; G is dead after this, and B is
+                // regenerated (the projection pass) to give y = B u.
                 let top = self.top;
-                let d = &ws.d;
-                gram_of(&mut ws.scratch).for_rows(0, T, |t, row| {
-                    if let Some(col) = d.get(t) {
-                        s += vget(col, i) * vget(row, top);
-                    }
+                let u = &mut ws.ee;
+                gram_of(&mut ws.flat, &mut ws.tail).for_rows(0, T, |t, row| {
+                    vset(u, t, vget(row, top));
                 });
-                vset(&mut ws.y, i, s);
-                self.norm2 += s * s;
-                self.i += 1;
-                if self.i >= M {
-                    self.phase = Phase::Normalize;
+                ws.y = [0.0; M];
+                self.i = 0;
+                self.j = 0;
+                self.project = true;
+                self.phase = Phase::RInit;
+                Ok(())
+            }
+            Phase::PAccum => {
+                // y_i += B[t][i] u_t: y_i = sum_t B[t][i] u_t summed in t order.
+                let ut = vget(&ws.ee, self.t);
+                for (y, &b) in ws.y.iter_mut().zip(ws.cen.iter()) {
+                    *y += b * ut;
                 }
+                self.t += 1;
+                self.j = 0;
+                self.phase = if self.t >= T { Phase::Normalize } else { Phase::RFetch };
                 Ok(())
             }
             Phase::Normalize => {
-                let norm2 = self.norm2;
+                let mut norm2 = 0.0f32;
+                for &y in ws.y.iter() {
+                    norm2 += y * y;
+                }
+                self.norm2 = norm2;
                 if !norm2.is_finite() {
                     return Err(FisherError::NonFinite);
                 }
@@ -1379,8 +1638,9 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
                 // Sign: sum_t u_t > 0 (the successful mean projects above the failed one).
                 let mut su = 0.0f32;
-                let top = self.top;
-                gram_of(&mut ws.scratch).for_rows(0, T, |_, row| su += vget(row, top));
+                for &u in ws.ee.iter() {
+                    su += u;
+                }
                 let scale = if su < 0.0 { -1.0 } else { 1.0 } / libm::sqrtf(norm2);
                 for v in ws.y.iter_mut() {
                     *v *= scale;
@@ -1407,14 +1667,13 @@ impl<const M: usize> FisherWeightMap<M> {
                     }
                     self.i = 0;
                     self.j = 0;
-                    self.second = true;
                     self.phase = Phase::XInit;
                 }
                 Ok(())
             }
             Phase::XFetch => {
                 let j = self.j;
-                if let Some(Some(g)) = gens_of(&mut ws.scratch).get_mut(j) {
+                if let Some(Some(g)) = gens_of(&mut ws.tail).get_mut(j) {
                     let h = g.step();
                     let v = dot(h, &self.result.weights);
                     vset(&mut ws.packed, X_BASE + j * T + self.t, v);
@@ -1598,7 +1857,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 self.result.representative = best as u8;
                 self.result.representative_distance = best_d;
                 // Free the generators (they are large and belong to this map only).
-                for g in gens_of(&mut ws.scratch).iter_mut() {
+                for g in gens_of(&mut ws.tail).iter_mut() {
                     *g = None;
                 }
                 self.phase = Phase::Done;
@@ -1626,9 +1885,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 }
             }
             self.top = top;
-            self.norm2 = 0.0;
-            self.i = 0;
-            self.phase = Phase::Project;
+            self.phase = Phase::TopVector;
         } else {
             self.phase = Phase::QlFind;
         }
@@ -1639,7 +1896,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// normalisation (O(i)) and the rank-2 update in chunks (JAMA's tred2, loop by loop).
     fn tred_unit(&mut self, ws: &mut FisherWorkspace<M>) {
         let i = self.i;
-        let (mut v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
+        let (mut v, d, e) = (gram_of(&mut ws.flat, &mut ws.tail), &mut ws.ed, &mut ws.ee);
         let mut step_done = false;
         match self.sub {
             0 => {
@@ -1745,7 +2002,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// columns in chunks of [`EIG_CHUNK`], tail.
     fn accum_unit(&mut self, ws: &mut FisherWorkspace<M>) {
         let i = self.i;
-        let (mut v, d) = (gram_of(&mut ws.scratch), &mut ws.ed);
+        let (mut v, d) = (gram_of(&mut ws.flat, &mut ws.tail), &mut ws.ed);
         match self.sub {
             0 => {
                 let vii = v.at(i, i);
@@ -1791,7 +2048,7 @@ impl<const M: usize> FisherWeightMap<M> {
     /// of which closes the iteration and tests convergence.
     fn ql_unit(&mut self, ws: &mut FisherWorkspace<M>) -> Result<(), FisherError> {
         let (l, m) = (self.ql_l, self.ql_m);
-        let (mut v, d, e) = (gram_of(&mut ws.scratch), &mut ws.ed, &mut ws.ee);
+        let (mut v, d, e) = (gram_of(&mut ws.flat, &mut ws.tail), &mut ws.ed, &mut ws.ee);
         if self.sub == 0 {
             self.ql_iter += 1;
             if self.ql_iter > QL_MAX_ITERATIONS {
@@ -2179,6 +2436,71 @@ pub(crate) mod tests {
         compare("M=146, recorded AtoB", DriftParams::PAPER, FisherConfig::default(), s, f);
     }
 
+    /// FNV-1a over every bit of a map (weights, lambda, mask, counts, scores, means,
+    /// representative and its distance).
+    fn map_digest<const M: usize>(h: &mut u64, r: &FisherMap<M>) {
+        let mut eat = |x: u32| {
+            for b in x.to_le_bytes() {
+                *h = (*h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        r.weights.iter().for_each(|w| eat(w.to_bits()));
+        eat(r.eigenvalue.to_bits());
+        (0..M).for_each(|i| eat(r.active.contains(i) as u32));
+        eat(r.successes as u32 | (r.failures as u32) << 8 | (r.representative as u32) << 16);
+        r.scores.iter().for_each(|z| eat(z.to_bits()));
+        eat(r.failure_mean.to_bits());
+        eat(r.success_mean.to_bits());
+        eat(r.representative_distance.to_bits());
+    }
+
+    fn map_bits<const M: usize>(r: &FisherMap<M>) -> u64 {
+        let mut h = 0;
+        map_digest(&mut h, r);
+        h
+    }
+
+    /// Issue 14 (the Fisher workspace's RAM): the maps are those of the workspace before it
+    /// (every buffer its own, B kept whole), bit for bit: a digest of the maps of the dense
+    /// solver tests, of unequal and tiny classes and of the recorded trials, at several
+    /// budgets per call, pinned from the code before the change.
+    #[test]
+    fn maps_are_bit_identical_to_the_full_workspace() {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let p = DriftParams { drift: 0.0, sigma: 0.3, ..DriftParams::PAPER };
+        let c = FisherConfig { shrinkage: MIN_SHRINKAGE, ..FisherConfig::default() };
+        let s: Vec<Trial<12>> = (0..16).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<12>> = (100..116).map(|k| random_trial(k, Outcome::Failure)).collect();
+        for budget in [1, 3_000, u32::MAX] {
+            map_digest(&mut h, &run(p, c, &s, &f, budget).0.unwrap());
+        }
+        map_digest(&mut h, &run(p, c, &s[..1], &f[..2], 7_000).0.unwrap());
+        let d = FisherConfig::default();
+        let s: Vec<Trial<146>> = (0..16).map(|k| random_trial(k, Outcome::Success)).collect();
+        let f: Vec<Trial<146>> = (100..116).map(|k| random_trial(k, Outcome::Failure)).collect();
+        map_digest(&mut h, &run(DriftParams::PAPER, d, &s, &f, 20_000).0.unwrap());
+        map_digest(&mut h, &run(DriftParams::PAPER, d, &s[..5], &f[..11], 2_000).0.unwrap());
+        map_digest(&mut h, &run(DriftParams::PAPER, d, &s[..2], &f[..1], u32::MAX).0.unwrap());
+        let (mem, _) = recorded_memory::<146>(3, 40);
+        let s = mem.trials(0, Direction::Next, Outcome::Success);
+        let f = mem.trials(0, Direction::Next, Outcome::Failure);
+        map_digest(&mut h, &run(DriftParams::PAPER, d, s, f, 4_000).0.unwrap());
+        std::println!("Fisher maps digest: {h:016x}");
+        // The same map in a workspace whose shared storage holds NaN everywhere (no element
+        // is read before it is written, in particular none of G above its diagonal).
+        let mut ws = Box::new(FisherWorkspace::<146>::new());
+        ws.packed.fill(f32::NAN);
+        ws.flat.as_flattened_mut().fill(f32::NAN);
+        ws.tail = Tail::Rows([[f32::NAN; T]; TAIL_ROWS]);
+        ws.cen.fill(f32::NAN);
+        ws.ee.fill(f32::NAN);
+        let mut map = FisherWeightMap::begin(DriftParams::PAPER, d, s, f).unwrap();
+        while !map.work(&mut ws, s, f, 4_000).unwrap().done {}
+        let direct = run(DriftParams::PAPER, d, s, f, u32::MAX).0.unwrap();
+        assert_eq!(map_bits(map.result().unwrap()), map_bits(&direct));
+        assert_eq!(h, 0x42d6_3046_3330_c1ee);
+    }
+
     #[test]
     fn workspace_size_at_146_muscles() {
         let size = core::mem::size_of::<FisherWorkspace<146>>();
@@ -2186,9 +2508,12 @@ pub(crate) mod tests {
             "FisherWorkspace<146>: {size} bytes, FisherWeightMap<146>: {} bytes",
             core::mem::size_of::<FisherWeightMap<146>>()
         );
-        assert_eq!(size, 147_176);
+        assert_eq!(size, 103_308);
         std::println!(
-            "G rows shared with the generators: {GRAM_SHARED_ROWS}; max_unit_ops::<146>() = {}",
+            "flat rows {FLAT_ROWS}, G rows shared with the generators {TAIL_ROWS}, B columns \
+             per Gram pass {} ({} passes); max_unit_ops::<146>() = {}",
+            gram_block::<146>(),
+            gram_passes::<146>(),
             max_unit_ops::<146>()
         );
     }
