@@ -5,7 +5,7 @@
 //! - The fixed scenario (image `rollover-m4f`; a toy plant, every fault kind): CRC-64
 //!   digests, a checkpoint every 2500 ticks to locate a divergence, and the trace the image
 //!   records.
-//! - A recorded rapier body run (`rollover explore --seconds 720 --explore-seconds 600`:
+//! - A recorded rapier body run (`rollover explore --seconds 800 --explore-seconds 600`:
 //!   600 s of exploration, then the consolidation and rest, the body in the loop), fed to
 //!   image `rollover-m4f-replay` through semihosting file input: it replays the run, checking
 //!   every output bit against the recording, and prints the digests of its outputs and of
@@ -205,7 +205,7 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
 /// Seconds of the recorded body run, and of its exploration: the controller consolidates
 /// after 600 s (30,000 ticks) by itself and then rests, the body still in the loop, until
 /// the run ends.
-const BODY_RUN_S: f64 = 720.0;
+const BODY_RUN_S: f64 = 800.0;
 const BODY_EXPLORE_S: f64 = 600.0;
 
 /// What the image prints for a replay (its report lines), computed on the host with the same
