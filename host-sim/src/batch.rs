@@ -7,8 +7,10 @@
 //! definitions (wrapped normals with the images j = -1, 0, 1 of the wrapped residual, the same
 //! sigma bounds, MDL = -n_eff l + ((3K - 1) / 2) ln n_eff with n_eff = n / min(tau, 101 ticks),
 //! tau from batch means of (cos, sin) over 30 s batches), but runs every EM to convergence (1e-9 nats per
-//! pass, up to 2000 passes) from several starts per K (the greedy split of the K - 1 fit, and
-//! K components at the circular quantiles of the data), keeping the most likely. Peaks are
+//! pass, up to 2000 passes) from several starts per K (the greedy split of the K - 1 fit,
+//! K components at the circular quantiles of the data, and the [`POLISHED_STARTS`] most likely
+//! of [`RANDOM_STARTS`] random starts after [`SCREEN_PASSES`] passes on the 1-degree
+//! histogram), keeping the most likely. Peaks are
 //! located on a grid 10x finer than the histogram.
 
 use rollover_core::config::{HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS};
@@ -154,19 +156,30 @@ pub fn correlation_time(thetas: &[f32]) -> Option<f64> {
 /// EM from `init` to convergence; returns (components, mean log-likelihood) or `None` when a
 /// component empties.
 fn em(hist: &[u64], init: &[Component], n_eff: f64) -> Option<(Vec<Component>, f64)> {
+    em_limited(hist, init, n_eff, 2000)
+}
+
+/// [`em`] on a histogram of any number of bins over [0, 2 pi), at most `max_passes` passes.
+fn em_limited(
+    hist: &[u64],
+    init: &[Component],
+    n_eff: f64,
+    max_passes: usize,
+) -> Option<(Vec<Component>, f64)> {
+    let bin = TAU / hist.len().max(1) as f64;
     let mut comps = init.to_vec();
     let k = comps.len();
     let total: f64 = hist.iter().map(|&c| c as f64).sum();
     let mut prev = f64::NEG_INFINITY;
     let mut ll = f64::NEG_INFINITY;
-    for _ in 0..2000 {
+    for _ in 0..max_passes {
         let mut acc = vec![(0.0f64, 0.0f64, 0.0f64); k];
         ll = 0.0;
         for (b, &c) in hist.iter().enumerate() {
             if c == 0 {
                 continue;
             }
-            let theta = (b as f64 + 0.5) * BIN;
+            let theta = (b as f64 + 0.5) * bin;
             let mut q = vec![[(0.0f64, 0.0f64); 3]; k];
             let mut p = 0.0;
             for (i, comp) in comps.iter().enumerate() {
@@ -180,7 +193,7 @@ fn em(hist: &[u64], init: &[Component], n_eff: f64) -> Option<(Vec<Component>, f
                 }
             }
             let cf = c as f64;
-            ll += cf * (p * BIN).max(1e-300).ln();
+            ll += cf * (p * bin).max(1e-300).ln();
             if p > 0.0 {
                 for i in 0..k {
                     for &(x, v) in &q[i] {
@@ -264,6 +277,47 @@ fn quantile_start(hist: &[u64], k: usize) -> Vec<Component> {
         out.push(Component { weight: 1.0 / k as f64, mean_rad: 0.0, sigma_rad: 1.0 });
     }
     out
+}
+
+/// Random starts per K (besides the quantile and greedy-split starts), screened on the
+/// 1-degree histogram.
+pub const RANDOM_STARTS: usize = 24;
+
+/// EM passes a random start gets on the 1-degree histogram before the screening.
+pub const SCREEN_PASSES: usize = 300;
+
+/// Screened random starts that are then run to convergence on the 3600 bins.
+pub const POLISHED_STARTS: usize = 3;
+
+/// `RANDOM_STARTS` K-component starts: means uniform on the circle, sigma uniform in
+/// [3, 40] degrees, equal weights, from a fixed-seed SplitMix64 (so the batch result is a
+/// pure function of the record).
+fn random_starts(k: usize) -> Vec<Vec<Component>> {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64 ^ (k as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    let mut unit = move || {
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..RANDOM_STARTS)
+        .map(|_| {
+            (0..k)
+                .map(|_| Component {
+                    weight: 1.0 / k as f64,
+                    mean_rad: unit() * TAU,
+                    sigma_rad: (3.0 + 37.0 * unit()).to_radians(),
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The 3600-bin histogram summed into 360 bins of 1 degree.
+fn coarse_histogram(hist: &[u64]) -> Vec<u64> {
+    hist.chunks(HIST_BINS / 360).map(|c| c.iter().sum()).collect()
 }
 
 /// The peaks and regions of a mixture, sorted by peak, labelled in theta order.
@@ -375,6 +429,7 @@ pub fn stable_states(comps: &[Component]) -> Vec<State> {
 pub fn analyse(thetas: &[f32], k_max: usize) -> BatchResult {
     let k_max = k_max.clamp(1, MAX_COMPONENTS);
     let hist = histogram(thetas);
+    let coarse = coarse_histogram(&hist);
     let n: u64 = hist.iter().sum();
     let learning = rollover_core::density::LearningConfig::default();
     let tau = correlation_time(thetas).unwrap_or(f64::from(learning.default_tau_ticks));
@@ -388,6 +443,13 @@ pub fn analyse(thetas: &[f32], k_max: usize) -> BatchResult {
         {
             starts.push(split(&hist, &prev.components));
         }
+        // Random starts, screened on the 1-degree bins; the most likely go to the 3600 bins.
+        let mut screened: Vec<(Vec<Component>, f64)> = random_starts(k)
+            .iter()
+            .filter_map(|s| em_limited(&coarse, s, n_eff, SCREEN_PASSES))
+            .collect();
+        screened.sort_by(|a, b| b.1.total_cmp(&a.1));
+        starts.extend(screened.into_iter().take(POLISHED_STARTS).map(|(c, _)| c));
         let best =
             starts.iter().filter_map(|s| em(&hist, s, n_eff)).max_by(|a, b| a.1.total_cmp(&b.1));
         let fit = match best {

@@ -82,6 +82,40 @@ fn batch_four_unequal_peaks() {
     check(&t, &[10.0, 85.0, 180.0, 280.0], 1.0, "four unequal");
 }
 
+/// The random starts are a fixed-seed part of the search: the batch result is a pure
+/// function of the record, and every K's fit is at least as likely as a plain EM from any
+/// start would leave it (the MDL per K never rises above the K - 1 fit's by more than the
+/// penalty of three parameters on this well-separated mixture).
+#[test]
+fn batch_search_is_deterministic_and_keeps_the_best() {
+    let mut rng = rng_from_seed(15);
+    let mix = [
+        (0.1, 77.0, 4.5),
+        (0.35, 130.0, 45.0),
+        (0.05, 181.0, 5.0),
+        (0.35, 270.0, 40.0),
+        (0.15, 286.0, 4.0),
+    ];
+    let t: Vec<f32> = (0..60_000).map(|_| draw(&mut rng, &mix)).collect();
+    let a = batch::analyse(&t, 6);
+    let b = batch::analyse(&t, 6);
+    for (x, y) in a.fits.iter().zip(&b.fits) {
+        assert_eq!(x.mdl.to_bits(), y.mdl.to_bits(), "K = {}", x.k);
+        assert_eq!(x.components, y.components);
+    }
+    for w in a.fits.windows(2) {
+        let penalty = 1.5 * a.n_eff.ln();
+        assert!(
+            w[1].mean_log_likelihood >= w[0].mean_log_likelihood - 1e-9,
+            "K = {} less likely than K = {}: {:?}",
+            w[1].k,
+            w[0].k,
+            a.fits.iter().map(|f| f.mdl).collect::<Vec<_>>()
+        );
+        assert!(w[1].mdl <= w[0].mdl + penalty + 1e-6);
+    }
+}
+
 #[test]
 fn batch_strongly_correlated_samples() {
     let t = correlated(14, 90_000);
