@@ -2,10 +2,11 @@
 //!
 //! Replaying the trace through a fresh controller gives exactly the controller the run ended
 //! with: its stable states and its own online memory ([`MemorySource::Online`]). That memory
-//! only holds trials segmented against the state set in force since the last relabelling
-//! (`TransitionMemory` clears its store when the states change, because transitions then
-//! change meaning). On the body, the side-lying states settle late (seed 1: the fourth state
-//! appears at 1786 s of 3000 s), so most of the run's rolls are gone from it.
+//! keeps its trials across relabellings when their transition still exists among the new
+//! states (`TransitionMemory`, "Relabelling"), but each trial was segmented against the
+//! states in force when it happened; on the body the side-lying states settle late (seed 1:
+//! the fourth state appears at 2363 s of 3000 s), and a trial whose transition vanished is
+//! lost (seed 1: 64 kept, 76 lost over 9 relabellings).
 //!
 //! [`MemorySource::FinalStates`] replays the run a second time and segments every exploration
 //! tick with the controller's *final* states into a second [`TransitionMemory`] — the same
@@ -41,8 +42,7 @@ pub enum MemorySource {
     BatchStates,
     /// The whole run segmented with the stable states the controller ended with.
     FinalStates,
-    /// The controller's own online memory as the run ended (trials since the last
-    /// relabelling only).
+    /// The controller's own online memory as the run ended (what it consolidates itself).
     Online,
 }
 
