@@ -1,4 +1,4 @@
-//! The streaming circular mixture of theta: an incremental 3600-bin histogram, EM refits of a
+//! The streaming circular mixture of theta: an incremental 1-degree histogram, EM refits of a
 //! wrapped-Gaussian mixture over it as a resumable sliced state machine, and MDL model order.
 //!
 //! ## Model
@@ -15,9 +15,12 @@
 //! term that matters and makes narrow components cost one `expf` per bin.
 //!
 //! ## Streaming
-//! [`DensityLearner::observe`] adds one theta to the paper's 3600-bin histogram (kept for the
-//! figures and the batch reference), to a coarse 360-bin histogram ([`EM_BINS`], 1 degree)
-//! with its occupancy bitmap, and to the circular moments: O(1), one f32 [`sincos_f32`].
+//! [`DensityLearner::observe`] adds one theta to a coarse 360-bin histogram ([`EM_BINS`], 1
+//! degree: the paper's 3600 bins of [`BIN_WIDTH_RAD`] grouped by ten) with its occupancy
+//! bitmap, and to the circular moments: O(1), one f32 [`sincos_f32`]. The paper's 3600-bin
+//! histogram itself is the host's (`rollover analyze`, the batch reference, builds it from the
+//! theta record): the refits never read it, and it would cost 14,400 B of the controller's
+//! RAM (issue 14).
 //! [`DensityLearner::work`] spends a fixed budget of units on the current refit, then
 //! returns: an occupied coarse bin costs K component evaluations plus
 //! [`BIN_OVERHEAD_UNITS`] (one component: at most 3 [`exp_f32`], only the image at the
@@ -869,7 +872,6 @@ impl Pass {
 #[derive(Clone, Debug)]
 pub struct DensityLearner {
     config: LearningConfig,
-    hist: [u32; HIST_BINS],
     /// The coarse histogram of the refits and its occupancy bitmap (bit b of word b / 32).
     coarse: [u32; EM_BINS],
     occupied: [u32; EM_WORDS],
@@ -905,7 +907,6 @@ impl DensityLearner {
     /// is overwritten by [`reset`](Self::reset) before use.
     pub(crate) const PARKED: Self = Self {
         config: LearningConfig::ZEROED,
-        hist: [0; HIST_BINS],
         coarse: [0; EM_BINS],
         occupied: [0; EM_WORDS],
         n: 0,
@@ -926,7 +927,6 @@ impl DensityLearner {
     /// 15 KB temporary is built on the stack) and takes the validated `config`.
     pub(crate) fn reset(&mut self, config: LearningConfig) {
         self.config = config;
-        self.hist.fill(0);
         self.coarse.fill(0);
         self.occupied.fill(0);
         self.n = 0;
@@ -958,9 +958,6 @@ impl DensityLearner {
         // theta / width is in [0, 3600]: through u32 the same bin as through usize, in one
         // conversion on x86_64 (f32 to usize there is two, and a select).
         let bin = ((theta / BIN_WIDTH_RAD) as u32 as usize).min(HIST_BINS - 1);
-        if let Some(h) = self.hist.get_mut(bin) {
-            *h = h.saturating_add(1);
-        }
         let coarse = bin / EM_BIN_GROUP;
         if let Some(h) = self.coarse.get_mut(coarse) {
             *h = h.saturating_add(1);
@@ -977,9 +974,10 @@ impl DensityLearner {
         self.n
     }
 
-    /// The 3600-bin histogram (counts; bin b covers [b, b + 1) x 0.1 degree).
-    pub fn histogram(&self) -> &[u32; HIST_BINS] {
-        &self.hist
+    /// The 1-degree histogram the refits read (counts; bin b covers [b, b + 1) degrees, the
+    /// paper's 0.1-degree bins grouped by [`EM_BIN_GROUP`]).
+    pub fn histogram(&self) -> &[u32; EM_BINS] {
+        &self.coarse
     }
 
     /// Estimated correlation time of theta in ticks (the prior until two batches exist),
@@ -1506,7 +1504,7 @@ pub(crate) mod tests {
     fn learner_state_size() {
         let size = core::mem::size_of::<DensityLearner>();
         std::println!("DensityLearner: {size} bytes");
-        assert!(size < (HIST_BINS + EM_BINS) * 4 + 2048, "{size}");
+        assert!(size < EM_BINS * 4 + 2048, "{size}");
     }
 
     proptest::proptest! {
