@@ -919,6 +919,28 @@ fn start_generator<const M: usize>(
     Ok(g)
 }
 
+/// Muscle `i`'s command at the generators' current column, averaged over the first `ns`
+/// generators (successes) and the next `n - ns` (`nf` failures), summed in trial order.
+fn class_means<const M: usize>(
+    gens: &[Option<RandomWalkDrift<M>>],
+    n: usize,
+    ns: usize,
+    nf: usize,
+    i: usize,
+) -> (f32, f32) {
+    let mut s = 0.0f32;
+    let mut f = 0.0f32;
+    for (k, g) in gens.iter().take(n).enumerate() {
+        let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
+        if k < ns {
+            s += v;
+        } else {
+            f += v;
+        }
+    }
+    (s / ns as f32, f / nf as f32)
+}
+
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut s = 0.0f32;
     for (x, y) in a.iter().zip(b) {
@@ -1255,19 +1277,7 @@ impl<const M: usize> FisherWeightMap<M> {
             Phase::Means => {
                 // Muscle i's class means at column t, and D[t][i].
                 let i = self.i;
-                let mut s = 0.0f32;
-                let mut f = 0.0f32;
-                let gens = gens_of(&mut ws.tail);
-                for (k, g) in gens.iter().take(n).enumerate() {
-                    let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
-                    if k < ns {
-                        s += v;
-                    } else {
-                        f += v;
-                    }
-                }
-                let ms = s / ns as f32;
-                let mf = f / self.nf as f32;
+                let (ms, mf) = class_means(gens_of(&mut ws.tail), n, ns, self.nf, i);
                 vset(&mut ws.mean_s, i, ms);
                 vset(&mut ws.mean_f, i, mf);
                 self.i += 1;
@@ -1405,18 +1415,7 @@ impl<const M: usize> FisherWeightMap<M> {
                 let col = column(&mut ws.flat, &mut ws.cen, slot);
                 let gens = gens_of(&mut ws.tail);
                 for i in self.i..end {
-                    let mut s = 0.0f32;
-                    let mut f = 0.0f32;
-                    for (k, g) in gens.iter().take(n).enumerate() {
-                        let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
-                        if k < ns {
-                            s += v;
-                        } else {
-                            f += v;
-                        }
-                    }
-                    let ms = s / ns as f32;
-                    let mf = f / self.nf as f32;
+                    let (ms, mf) = class_means(gens, n, ns, self.nf, i);
                     vset(col, i, ms - mf);
                 }
                 self.i = end;
