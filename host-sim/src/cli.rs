@@ -188,6 +188,15 @@ pub fn shell_quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
+/// Parses an age in months in [0, 12].
+pub fn parse_age(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number of months"))?;
+    if !(0.0..=12.0).contains(&v) {
+        return Err(format!("age must be within 0-12 months, got {s}"));
+    }
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]

@@ -4,6 +4,7 @@
 pub mod batch;
 pub mod body;
 pub mod cli;
+pub mod engine;
 pub mod experiments;
 pub mod figures;
 pub mod interrupt;

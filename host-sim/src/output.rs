@@ -8,6 +8,12 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// A transition's name in every result file and figure: "AtoB" for labels 0 and 1.
+pub fn transition_name(from: u8, to: u8) -> String {
+    use rollover_core::states::label_char;
+    format!("{}to{}", label_char(from), label_char(to))
+}
+
 /// Creates `dir` (and parents) and checks that a file can be written in it.
 pub fn prepare_dir(dir: &Path) -> Result<PathBuf> {
     if dir.exists() && !dir.is_dir() {

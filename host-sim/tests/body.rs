@@ -13,7 +13,7 @@ use rollover_host_sim::body::muscles::{
     passive_force_length,
 };
 use rollover_host_sim::body::{Body, BodyParams};
-use rollover_host_sim::experiments::explore::{CommandKind, Explorer, ShuffledSeries};
+use rollover_host_sim::engine::{CommandKind, Explorer, ShuffledSeries};
 use rollover_host_sim::plant::{InfantPlant, PlantConfig, PlantError};
 
 /// Runs `f` on a thread with a 64 MB stack: the core's controller (with its learning state)

@@ -11,7 +11,8 @@ use rollover_core::replay::{Field, ReplayError, replay};
 use rollover_core::trace::{Record, commands_digest};
 use rollover_core::trace::{Source, TraceError, TraceReader};
 use rollover_core::{Controller, MUSCLES};
-use rollover_host_sim::experiments::explore::{self, CommandKind};
+use rollover_host_sim::engine::CommandKind;
+use rollover_host_sim::experiments::explore;
 use rollover_host_sim::experiments::realize;
 use rollover_host_sim::run_memory::{self, MemorySource};
 

@@ -393,7 +393,7 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
     let label_agreement = agreement_breakdown.fraction;
     let stored_agreement = agreement(&online.stored, &offline, &map);
     let mut transitions: BTreeMap<String, TransitionOut> = BTreeMap::new();
-    let name = |f: u8, t: u8| format!("{}to{}", label_char(f), label_char(t));
+    let name = output::transition_name;
     for t in &offline {
         let e = transitions.entry(name(t.from, t.to)).or_default();
         if t.success {

@@ -7,7 +7,8 @@
 //! bit-changing speed options (BENCHMARKS.md, "Simulation speed").
 
 use crate::body::{Body, BodyParams};
-use crate::experiments::explore::{CommandKind, Explorer, parse_age};
+use crate::cli::parse_age;
+use crate::engine::{CommandKind, Explorer};
 use crate::plant::PlantConfig;
 use anyhow::{Result, anyhow};
 use rollover_core::config::{TICK_S, TICKS_PER_SECOND};

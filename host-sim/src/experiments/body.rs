@@ -13,7 +13,8 @@
 
 use crate::body::joints::JointKind;
 use crate::body::{Body, BodyParams, mjcf};
-use crate::experiments::explore::{parse_age, posture_solids};
+use crate::cli::parse_age;
+use crate::experiments::explore::posture_solids;
 use crate::figures;
 use crate::output;
 use anyhow::{Context, Result, anyhow, bail};

@@ -50,7 +50,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Age of the infant model in months, 0-12.
-    #[arg(long, default_value_t = 5.0, value_parser = explore::parse_age)]
+    #[arg(long, default_value_t = 5.0, value_parser = crate::cli::parse_age)]
     pub age_months: f32,
     /// Output directory.
     #[arg(long, default_value = "runs/demo")]

@@ -1,6 +1,6 @@
 //! `rollover explore`: the exploration experiment of the paper's section 3.2, host-in-the-loop.
 //!
-//! The core's [`Controller`] runs in the loop with the [`InfantPlant`]: each 20 ms tick the
+//! The core's `Controller` runs in the loop with the `InfantPlant` ([`Explorer`]): each 20 ms tick the
 //! plant's sensor frame goes in, the random walk's 146 commands come out and drive the body.
 //! With `--commands shuffled` the body is driven instead by the same seed's random-walk series
 //! shuffled in time (one random permutation of the ticks: the same marginal distribution, no
@@ -36,56 +36,25 @@
 //! the paper's mixture-of-Gaussians density and MDL live in the core.
 
 use crate::body::{Body, BodyParams};
+use crate::cli::parse_age;
+use crate::engine::{CommandKind, Explorer};
 use crate::figures::{self, Band, Series, Solid};
 use crate::output;
-use crate::plant::{InfantPlant, LinkPose, PlantConfig, PlantError};
+use crate::plant::{LinkPose, PlantConfig};
 use crate::run_trace::{self, RunTraceWriter};
 use crate::trace_file::{TraceHeader, TraceWriter};
 use anyhow::{Context, Result, anyhow};
 use plotters::style::RGBColor;
 use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
-use rollover_core::controller::{Chain, Request, RequestError};
+use rollover_core::controller::{Chain, Request};
 use rollover_core::executor::StepOutcome;
 use rollover_core::primitive::Primitive;
-use rollover_core::sense::head_direction;
 use rollover_core::states::label_char;
-use rollover_core::{
-    Controller, ControllerConfig, DriftParams, Fault, FaultCounters, Mode, RandomWalkDrift,
-    SensorFrame,
-};
+use rollover_core::{Fault, FaultCounters, Mode};
 use serde::Serialize;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// What drives the body.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum CommandKind {
-    /// The controller's random walk with a drift (eq. 1-3).
-    RandomWalk,
-    /// The same seed's random-walk series, shuffled in time.
-    Shuffled,
-}
-
-impl CommandKind {
-    /// The name used on the command line and in summaries.
-    pub fn name(self) -> &'static str {
-        match self {
-            CommandKind::RandomWalk => "random-walk",
-            CommandKind::Shuffled => "shuffled",
-        }
-    }
-}
-
-/// Parses an age in months in [0, 12].
-pub fn parse_age(s: &str) -> Result<f32, String> {
-    let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number of months"))?;
-    if !(0.0..=12.0).contains(&v) {
-        return Err(format!("age must be within 0-12 months, got {s}"));
-    }
-    Ok(v)
-}
 
 /// Arguments of `rollover explore`.
 #[derive(clap::Args, Debug)]
@@ -140,169 +109,6 @@ pub const MIN_PEAK_SEPARATION_DEG: f64 = 30.0;
 pub const MIN_PEAK_HEIGHT_FRACTION: f64 = 0.25;
 /// Most postures drawn.
 pub const MAX_POSTURES: usize = 6;
-
-/// The command series of the shuffled control: the random walk of `seed` for `ticks` ticks,
-/// its ticks permuted (Fisher-Yates with a SplitMix64 stream of the seed).
-pub struct ShuffledSeries {
-    frames: Vec<[f32; MUSCLES]>,
-}
-
-/// SplitMix64 (Steele, Lea & Flood 2014): a small, well-mixed stream for the permutation (and
-/// for realize's random masks).
-pub(crate) struct SplitMix64(pub(crate) u64);
-
-impl SplitMix64 {
-    pub(crate) fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, n) (Lemire's multiply-shift; the bias is below 2^-32 for n < 2^32).
-    pub(crate) fn below(&mut self, n: u64) -> u64 {
-        ((self.next() >> 32) * n) >> 32
-    }
-}
-
-impl ShuffledSeries {
-    /// Generates and shuffles. Memory: 584 bytes per tick (88 MB for 3000 s).
-    pub fn new(seed: u64, ticks: u64) -> Result<Self> {
-        let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, seed)
-            .map_err(|e| anyhow!("random walk: {e}"))?;
-        let n = usize::try_from(ticks).context("too many ticks")?;
-        let mut frames = Vec::new();
-        frames.try_reserve_exact(n).map_err(|_| {
-            anyhow!("cannot allocate the shuffled series ({:.1} GB)", n as f64 * 584.0 / 1e9)
-        })?;
-        for _ in 0..n {
-            frames.push(*g.step());
-        }
-        let mut rng = SplitMix64(seed ^ 0x5348_5546_464C_4544);
-        for i in (1..n).rev() {
-            let j = rng.below(i as u64 + 1) as usize;
-            frames.swap(i, j);
-        }
-        Ok(Self { frames })
-    }
-
-    /// The commands of tick `t` (0-based); the last frame repeats past the end.
-    pub fn get(&self, t: u64) -> &[f32; MUSCLES] {
-        let i = (t as usize).min(self.frames.len().saturating_sub(1));
-        &self.frames[i]
-    }
-}
-
-/// The controller and the plant in the loop.
-pub struct Explorer {
-    plant: InfantPlant,
-    /// Boxed: the controller with its learning state is about 400 KB, too big to move
-    /// around on a 2 MB test-thread stack.
-    controller: Box<Controller<MUSCLES>>,
-    shuffled: Option<ShuffledSeries>,
-    frame: SensorFrame,
-    /// The frame the controller answered on the last step (what `run.trace` records).
-    sent: SensorFrame,
-}
-
-impl Explorer {
-    /// A new run on a fresh plant. `ticks` sizes the shuffled series (ignored for the random
-    /// walk).
-    pub fn new(
-        body: &Body,
-        config: PlantConfig,
-        seed: u64,
-        kind: CommandKind,
-        ticks: u64,
-    ) -> Result<Self> {
-        Self::with_explore_ticks(body, config, seed, kind, ticks, 0)
-    }
-
-    /// [`new`](Self::new) with the controller consolidating after `explore_ticks` ticks of
-    /// exploration (0: never, [`ControllerConfig::explore_ticks`]).
-    pub fn with_explore_ticks(
-        body: &Body,
-        config: PlantConfig,
-        seed: u64,
-        kind: CommandKind,
-        ticks: u64,
-        explore_ticks: u64,
-    ) -> Result<Self> {
-        let controller = ControllerConfig {
-            seed,
-            drift: DriftParams::PAPER,
-            explore_ticks,
-            ..ControllerConfig::default()
-        };
-        let shuffled = match kind {
-            CommandKind::RandomWalk => None,
-            CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
-        };
-        Self::build(body, config, controller, shuffled)
-    }
-
-    /// A random-walk run with a given controller configuration (a recorded run's, to simulate
-    /// it again).
-    pub fn with_controller(
-        body: &Body,
-        config: PlantConfig,
-        controller: ControllerConfig,
-    ) -> Result<Self> {
-        Self::build(body, config, controller, None)
-    }
-
-    fn build(
-        body: &Body,
-        config: PlantConfig,
-        controller: ControllerConfig,
-        shuffled: Option<ShuffledSeries>,
-    ) -> Result<Self> {
-        let plant = InfantPlant::new(body, config).map_err(|e| anyhow!("{e}"))?;
-        let controller =
-            Box::new(Controller::new(controller).map_err(|e| anyhow!("controller: {e}"))?);
-        let frame = plant.sense();
-        Ok(Self { plant, controller, shuffled, frame, sent: frame })
-    }
-
-    /// One tick: the controller answers the last frame, the body moves. Returns theta of the
-    /// new frame in rad (NaN when undefined).
-    pub fn step(&mut self) -> Result<f32, PlantError> {
-        let t = self.plant.ticks();
-        self.sent = self.frame;
-        let out = self.controller.tick(&self.frame);
-        let command = match &self.shuffled {
-            Some(series) => series.get(t),
-            None => &out.activation,
-        };
-        self.frame = self.plant.tick(command)?;
-        Ok(head_direction(self.frame.gravity_head).unwrap_or(f32::NAN))
-    }
-
-    /// The controller in the loop.
-    pub fn controller(&self) -> &Controller<MUSCLES> {
-        &self.controller
-    }
-
-    /// Passes a request to the controller (it applies from the next step).
-    pub fn request(&mut self, request: Request) -> Result<(), RequestError> {
-        self.controller.request(request)
-    }
-
-    /// The frame the controller answered on the last [`step`](Self::step).
-    pub fn last_sent(&self) -> &SensorFrame {
-        &self.sent
-    }
-
-    /// The plant.
-    pub fn plant(&self) -> &InfantPlant {
-        &self.plant
-    }
-
-    /// The controller's fault counters.
-    pub fn faults(&self) -> FaultCounters {
-        *self.controller.faults()
-    }
-}
 
 /// A detected peak of the theta density.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -561,7 +367,7 @@ impl Execution {
                 self.primitives = library
                     .as_slice()
                     .iter()
-                    .map(|p| format!("{}to{}", label_char(p.from), label_char(p.to)))
+                    .map(|p| output::transition_name(p.from, p.to))
                     .collect();
                 let Some(seq) = self.requested.clone() else { return Ok(()) };
                 let here = c
@@ -596,7 +402,7 @@ impl Execution {
         {
             for r in c.executor().reports() {
                 self.steps.push(ExecutedStep {
-                    transition: format!("{}to{}", label_char(r.from), label_char(r.to)),
+                    transition: output::transition_name(r.from, r.to),
                     outcome: outcome_name(r.outcome),
                     wait_ticks: r.wait_ticks,
                     play_ticks: r.play_ticks,

@@ -18,13 +18,13 @@
 
 use crate::figures;
 use crate::output;
+use crate::output::transition_name as name;
 use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Result, anyhow};
 use rollover_core::MUSCLES;
 use rollover_core::consolidate::{Consolidation, ConsolidationConfig, TransitionStatus};
 use rollover_core::fisher::FisherWorkspace;
 use rollover_core::primitive::select_muscles;
-use rollover_core::states::label_char;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -109,10 +109,6 @@ struct Summary {
     /// (`None`: it did not consolidate, or another contribution was asked for).
     #[serde(skip_serializing_if = "Option::is_none")]
     same_as_controller_library: Option<bool>,
-}
-
-fn name(from: u8, to: u8) -> String {
-    format!("{}to{}", label_char(from), label_char(to))
 }
 
 /// Wall time of a consolidation in the controller's slices.

@@ -28,12 +28,13 @@
 //! contribution, with the control) and DIR/chain_<sequence>.png (theta over time while
 //! chaining, Fig. 15-16).
 
-use super::explore::SplitMix64;
 use crate::body::{Body, BodyParams};
-use crate::experiments::explore::Explorer;
+use crate::engine::Explorer;
+use crate::engine::SplitMix64;
 use crate::experiments::primitives::{consolidate, parse_contribution};
 use crate::figures::{self, Band, Series};
 use crate::output;
+use crate::output::transition_name as tname;
 use crate::plant::{InfantPlant, PlantConfig, PlantState};
 use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Context, Result, anyhow, bail};
@@ -340,10 +341,6 @@ fn poses_of(plant: &InfantPlant) -> Vec<[f32; 7]> {
             [t[0], t[1], t[2], r[0], r[1], r[2], r[3]]
         })
         .collect()
-}
-
-fn tname(from: u8, to: u8) -> String {
-    format!("{}to{}", label_char(from), label_char(to))
 }
 
 /// Runs the command.
@@ -1297,7 +1294,8 @@ mod tests {
     /// started in, gives the recorded theta of every tick of the window, bit for bit.
     #[test]
     fn a_stored_trial_replays_its_recorded_theta_from_its_own_start() {
-        use crate::experiments::explore::{self, CommandKind};
+        use crate::engine::CommandKind;
+        use crate::experiments::explore;
         let dir = std::env::temp_dir().join(format!("rollover-realize-{}", std::process::id()));
         explore::run(&explore::Args {
             age_months: 5.0,

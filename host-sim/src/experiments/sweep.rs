@@ -19,7 +19,7 @@
 //! demo command with `--resume`; submit it with `sbatch DIR/sweep.slurm`, then run
 //! `rollover sweep --collect DIR`. DIR/sweep.json (with a checksum) records the grid.
 
-use crate::experiments::{commands, demo, explore};
+use crate::experiments::{commands, demo};
 use crate::figures;
 use crate::output;
 use crate::report::{self, RunFacts};
@@ -35,7 +35,7 @@ use std::time::Instant;
 #[derive(clap::Args, Debug, Clone)]
 pub struct Args {
     /// Ages in months, comma-separated, each 0-12.
-    #[arg(long, value_delimiter = ',', default_value = "1,3,5,7,9,11", value_parser = explore::parse_age)]
+    #[arg(long, value_delimiter = ',', default_value = "1,3,5,7,9,11", value_parser = crate::cli::parse_age)]
     pub age_months: Vec<f32>,
     /// Seeds: a list and/or ranges, e.g. 1-5 or 1,2,7 or 1-3,9.
     #[arg(long, default_value = "1-5", value_parser = parse_seeds)]
