@@ -420,6 +420,81 @@ impl<const M: usize> Bank<M> {
     }
 }
 
+/// The store: [`TRIAL_BANKS`] banks (a success and a failure [`Bank`] each), each held by
+/// one transition slot from its first stored trial until it is evicted or the transition
+/// vanishes at a relabelling.
+#[derive(Clone, Copy, Debug)]
+struct TrialBanks<const M: usize> {
+    banks: [[Bank<M>; 2]; TRIAL_BANKS],
+    /// Per bank: the transition slot it holds + 1 (0 = free; all-zero parked bytes).
+    owner: [u8; TRIAL_BANKS],
+    /// Per bank: generator step of its last store (the eviction order).
+    used: [u64; TRIAL_BANKS],
+}
+
+impl<const M: usize> TrialBanks<M> {
+    const EMPTY: Self = Self {
+        banks: [[Bank::EMPTY; 2]; TRIAL_BANKS],
+        owner: [0; TRIAL_BANKS],
+        used: [0; TRIAL_BANKS],
+    };
+
+    /// The bank of transition slot `s`, if it has one.
+    fn find(&self, s: usize) -> Option<usize> {
+        self.owner.iter().position(|&x| x as usize == s + 1)
+    }
+
+    /// Empties bank `b` (only the lengths: stale trials are never read before being
+    /// written); returns the trials it held.
+    fn empty(&mut self, b: usize) -> u32 {
+        let mut n = 0u32;
+        for k in self.banks.get_mut(b).into_iter().flatten() {
+            n = n.saturating_add(k.len as u32);
+            k.len = 0;
+            k.next = 0;
+        }
+        n
+    }
+
+    /// Stores `t` for slot `s` at generator step `step`: into its bank, else a free one,
+    /// else the least recently stored into (the first of equals), emptied. Returns the
+    /// trials evicted and whether an older trial of the kind was overwritten.
+    fn store(&mut self, s: usize, t: &Trial<M>, step: u64) -> (u32, bool) {
+        let mut evicted = 0;
+        let b = match self.find(s) {
+            Some(b) => b,
+            None => {
+                let b = self.owner.iter().position(|&x| x == 0).unwrap_or_else(|| {
+                    self.used.iter().enumerate().min_by_key(|&(_, u)| *u).map_or(0, |(j, _)| j)
+                });
+                evicted = self.empty(b);
+                if let Some(x) = self.owner.get_mut(b) {
+                    *x = s as u8 + 1;
+                }
+                b
+            }
+        };
+        if let Some(u) = self.used.get_mut(b) {
+            *u = step;
+        }
+        let overwrote = self
+            .banks
+            .get_mut(b)
+            .and_then(|k| k.get_mut(t.outcome as usize))
+            .is_some_and(|bank| bank.push(t));
+        (evicted, overwrote)
+    }
+
+    /// The stored trials of slot `s` and `outcome`.
+    fn trials(&self, s: usize, outcome: Outcome) -> &[Trial<M>] {
+        self.find(s)
+            .and_then(|b| self.banks.get(b))
+            .and_then(|b| b.get(outcome as usize))
+            .and_then(|b| b.trials.get(..b.len))
+            .unwrap_or(&[])
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct InFlight<const M: usize> {
     trial: Trial<M>,
@@ -467,11 +542,7 @@ pub struct TransitionMemory<const M: usize> {
     ring: [RingSlot<M>; SNAPSHOT_RING],
     in_flight: [InFlight<M>; TRIALS_IN_FLIGHT],
     /// Success and failure banks, given to transitions as they store trials.
-    banks: [[Bank<M>; 2]; TRIAL_BANKS],
-    /// Per bank: the transition slot it holds + 1 (0 = free; all-zero parked bytes).
-    bank_slot: [u8; TRIAL_BANKS],
-    /// Per bank: generator step of its last store (the eviction order).
-    bank_used: [u64; TRIAL_BANKS],
+    store: TrialBanks<M>,
     counts: [[u32; 2]; TRANSITIONS],
     counters: MemoryCounters,
     steps: u64,
@@ -551,9 +622,7 @@ impl<const M: usize> TransitionMemory<M> {
         ring: [RingSlot { step: 0, valid: false, snapshot: Trial::EMPTY.snapshot }; SNAPSHOT_RING],
         in_flight: [InFlight { trial: Trial::EMPTY, resolved: false, active: false };
             TRIALS_IN_FLIGHT],
-        banks: [[Bank::EMPTY; 2]; TRIAL_BANKS],
-        bank_slot: [0; TRIAL_BANKS],
-        bank_used: [0; TRIAL_BANKS],
+        store: TrialBanks::EMPTY,
         counts: [[0; 2]; TRANSITIONS],
         counters: MemoryCounters::ZERO,
         steps: 0,
@@ -579,12 +648,11 @@ impl<const M: usize> TransitionMemory<M> {
             f.resolved = false;
             f.active = false;
         }
-        for b in self.banks.iter_mut().flatten() {
-            b.len = 0;
-            b.next = 0;
+        for b in 0..TRIAL_BANKS {
+            self.store.empty(b);
         }
-        self.bank_slot = [0; TRIAL_BANKS];
-        self.bank_used = [0; TRIAL_BANKS];
+        self.store.owner = [0; TRIAL_BANKS];
+        self.store.used = [0; TRIAL_BANKS];
         self.counts = [[0; 2]; TRANSITIONS];
         self.counters = MemoryCounters::ZERO;
         self.steps = 0;
@@ -651,33 +719,30 @@ impl<const M: usize> TransitionMemory<M> {
         let new_slot = |s: usize| map.get(s).copied().unwrap_or(0).checked_sub(1);
         let (mut kept, mut lost) = (0u32, 0u32);
         let mut taken = [false; TRANSITIONS];
-        for (b, owner) in self.bank_slot.iter_mut().enumerate() {
-            let Some(s) = owner.checked_sub(1) else { continue };
-            let Some(banks) = self.banks.get_mut(b) else { continue };
-            let n = banks.iter().map(|k| k.len as u32).sum::<u32>();
-            match new_slot(s as usize).filter(|&t| !taken.get(t as usize).copied().unwrap_or(true))
-            {
-                Some(t) => {
-                    if let Some(x) = taken.get_mut(t as usize) {
-                        *x = true;
-                    }
-                    *owner = t + 1;
-                    let (from, to) = slot_labels(t as usize, states);
-                    for trial in banks.iter_mut().flat_map(|k| k.trials.iter_mut().take(k.len)) {
-                        trial.departure.from = from;
-                        trial.departure.to = to;
-                    }
-                    kept = kept.saturating_add(n);
+        for b in 0..TRIAL_BANKS {
+            let Some(s) = self.store.owner.get(b).and_then(|o| o.checked_sub(1)) else { continue };
+            let target =
+                new_slot(s as usize).filter(|&t| !taken.get(t as usize).copied().unwrap_or(true));
+            let (Some(t), Some(banks)) = (target, self.store.banks.get_mut(b)) else {
+                lost = lost.saturating_add(self.store.empty(b));
+                if let Some(o) = self.store.owner.get_mut(b) {
+                    *o = 0;
                 }
-                None => {
-                    // Only the lengths: stale trials are never read before being written.
-                    for k in banks.iter_mut() {
-                        k.len = 0;
-                        k.next = 0;
-                    }
-                    *owner = 0;
-                    lost = lost.saturating_add(n);
+                continue;
+            };
+            if let Some(x) = taken.get_mut(t as usize) {
+                *x = true;
+            }
+            let (from, to) = slot_labels(t as usize, states);
+            for k in banks.iter_mut() {
+                kept = kept.saturating_add(k.len as u32);
+                for trial in k.trials.iter_mut().take(k.len) {
+                    trial.departure.from = from;
+                    trial.departure.to = to;
                 }
+            }
+            if let Some(o) = self.store.owner.get_mut(b) {
+                *o = t + 1;
             }
         }
         let mut counts = [[0u32; 2]; TRANSITIONS];
@@ -817,58 +882,17 @@ impl<const M: usize> TransitionMemory<M> {
             if let Some(n) = self.counts.get_mut(s).and_then(|c| c.get_mut(o)) {
                 *n = n.saturating_add(1);
             }
-            let b = match self.bank_slot.iter().position(|&x| x as usize == s + 1) {
-                Some(b) => b,
-                None => {
-                    let b = match self.bank_slot.iter().position(|&x| x == 0) {
-                        Some(b) => b,
-                        None => {
-                            // Least recently stored into (the first of equals).
-                            let mut lru = 0;
-                            for (j, u) in self.bank_used.iter().enumerate() {
-                                if self.bank_used.get(lru).is_some_and(|l| u < l) {
-                                    lru = j;
-                                }
-                            }
-                            lru
-                        }
-                    };
-                    if let Some(banks) = self.banks.get_mut(b) {
-                        for k in banks.iter_mut() {
-                            self.counters.evicted =
-                                self.counters.evicted.saturating_add(k.len as u32);
-                            k.len = 0;
-                            k.next = 0;
-                        }
-                    }
-                    if let Some(x) = self.bank_slot.get_mut(b) {
-                        *x = s as u8 + 1;
-                    }
-                    b
-                }
-            };
-            if let Some(u) = self.bank_used.get_mut(b) {
-                *u = step;
-            }
-            if let Some(bank) = self.banks.get_mut(b).and_then(|k| k.get_mut(o))
-                && bank.push(t)
-            {
-                self.counters.overwritten = self.counters.overwritten.saturating_add(1);
-            }
+            let (evicted, overwrote) = self.store.store(s, t, step);
+            let c = &mut self.counters;
+            c.evicted = c.evicted.saturating_add(evicted);
+            c.overwritten = c.overwritten.saturating_add(u32::from(overwrote));
         }
     }
 
     /// Trials stored for the transition leaving state `from` (label) by `direction`, of one
     /// outcome, in storage order (a ring: not necessarily oldest first).
     pub fn trials(&self, from: u8, direction: Direction, outcome: Outcome) -> &[Trial<M>] {
-        let s = slot(from, direction) + 1;
-        self.bank_slot
-            .iter()
-            .position(|&x| x as usize == s)
-            .and_then(|b| self.banks.get(b))
-            .and_then(|b| b.get(outcome as usize))
-            .and_then(|b| b.trials.get(..b.len))
-            .unwrap_or(&[])
+        self.store.trials(slot(from, direction), outcome)
     }
 
     /// Lifetime (success, failure) counts of the transition leaving `from` by `direction`

@@ -555,16 +555,49 @@ impl Reader<'_> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TraceCursor {
     offset: usize,
+    state: ReadState,
+}
+
+/// What a [`TraceReader`]'s cross-checks remember between records (all but its bytes and
+/// position); a [`TraceCursor`] carries it from one window to the next.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ReadState {
+    /// A resynchronisation reached the end of a window that is not the last: it goes on
+    /// scanning at `pos` in the next window.
     resyncing: bool,
     done: bool,
+    /// Records read (sync markers excluded), as the encoder counts them.
     records: u32,
+    /// Whether the sync marker due before record `records` has been read.
     synced: bool,
+    /// Tick records read.
     ticks: u64,
+    /// Mode of the last tick record (the controller starts exploring).
     mode: Mode,
+    /// The mode a mode record announced for the next tick.
     pending_mode: Option<Mode>,
+    /// The previous record, when it was a request.
     last_request: Option<(u64, Request)>,
+    /// Records were lost to corruption and no sync marker has re-anchored the count yet.
     lost: bool,
+    /// Ticks were lost to corruption: tick numbers can no longer be checked.
     ticks_lost: bool,
+}
+
+impl ReadState {
+    /// Before the first record.
+    const START: Self = Self {
+        resyncing: false,
+        done: false,
+        records: 0,
+        synced: false,
+        ticks: 0,
+        mode: Mode::Explore,
+        pending_mode: None,
+        last_request: None,
+        lost: false,
+        ticks_lost: false,
+    };
 }
 
 impl TraceCursor {
@@ -576,12 +609,12 @@ impl TraceCursor {
     /// Whether the reader has finished (after the end marker or an error that stops it): no
     /// window will give another record.
     pub fn is_done(&self) -> bool {
-        self.done
+        self.state.done
     }
 
     /// Tick records read so far.
     pub fn ticks(&self) -> u64 {
-        self.ticks
+        self.state.ticks
     }
 }
 
@@ -612,26 +645,8 @@ pub struct TraceReader<'a> {
     last: bool,
     /// Offset in `bytes` of the next record.
     pos: usize,
-    /// A resynchronisation reached the end of a window that is not the last: it goes on
-    /// scanning at `pos` in the next window.
-    resyncing: bool,
-    done: bool,
-    /// Records read (sync markers excluded), as the encoder counts them.
-    records: u32,
-    /// Whether the sync marker due before record `records` has been read.
-    synced: bool,
-    /// Tick records read.
-    ticks: u64,
-    /// Mode of the last tick record (the controller starts exploring).
-    mode: Mode,
-    /// The mode a mode record announced for the next tick.
-    pending_mode: Option<Mode>,
-    /// The previous record, when it was a request.
-    last_request: Option<(u64, Request)>,
-    /// Records were lost to corruption and no sync marker has re-anchored the count yet.
-    lost: bool,
-    /// Ticks were lost to corruption: tick numbers can no longer be checked.
-    ticks_lost: bool,
+    /// The cross-checks' memory.
+    state: ReadState,
 }
 
 impl<'a> TraceReader<'a> {
@@ -672,22 +687,7 @@ impl<'a> TraceReader<'a> {
             decode_config(&mut r, version).map_err(|field| TraceError::BadHeaderField { field })?;
         Ok((
             TraceHeader { muscles, source, config },
-            Self {
-                bytes,
-                base: 0,
-                last: true,
-                pos: header_bytes,
-                resyncing: false,
-                done: false,
-                records: 0,
-                synced: false,
-                ticks: 0,
-                mode: Mode::Explore,
-                pending_mode: None,
-                last_request: None,
-                lost: false,
-                ticks_lost: false,
-            },
+            Self { bytes, base: 0, last: true, pos: header_bytes, state: ReadState::START },
         ))
     }
 
@@ -698,19 +698,7 @@ impl<'a> TraceReader<'a> {
 
     /// Where this reader stands (everything but the bytes), for [`resume`](Self::resume).
     pub fn cursor(&self) -> TraceCursor {
-        TraceCursor {
-            offset: self.base + self.pos,
-            resyncing: self.resyncing,
-            done: self.done,
-            records: self.records,
-            synced: self.synced,
-            ticks: self.ticks,
-            mode: self.mode,
-            pending_mode: self.pending_mode,
-            last_request: self.last_request,
-            lost: self.lost,
-            ticks_lost: self.ticks_lost,
-        }
+        TraceCursor { offset: self.base + self.pos, state: self.state }
     }
 
     /// Goes on reading where `cursor` stood, in `window`: the bytes of the trace from byte
@@ -721,22 +709,7 @@ impl<'a> TraceReader<'a> {
     /// resumes with a window from the new cursor's offset. Records, errors and their offsets
     /// are those of a reader over the whole trace.
     pub fn resume(cursor: &TraceCursor, window: &'a [u8], last: bool) -> Self {
-        Self {
-            bytes: window,
-            base: cursor.offset,
-            last,
-            pos: 0,
-            resyncing: cursor.resyncing,
-            done: cursor.done,
-            records: cursor.records,
-            synced: cursor.synced,
-            ticks: cursor.ticks,
-            mode: cursor.mode,
-            pending_mode: cursor.pending_mode,
-            last_request: cursor.last_request,
-            lost: cursor.lost,
-            ticks_lost: cursor.ticks_lost,
-        }
+        Self { bytes: window, base: cursor.offset, last, pos: 0, state: cursor.state }
     }
 
     /// Moves to the first sync marker at or after `start` (or to the end). In a window that
@@ -750,17 +723,17 @@ impl<'a> TraceReader<'a> {
                 && window.get(2..10) == Some(&SYNC_MAGIC[..])
             {
                 self.pos = i;
-                self.resyncing = false;
+                self.state.resyncing = false;
                 return;
             }
             i += 1;
         }
         if self.last {
             self.pos = self.bytes.len();
-            self.resyncing = false;
+            self.state.resyncing = false;
         } else {
             self.pos = i.min(self.bytes.len());
-            self.resyncing = true;
+            self.state.resyncing = true;
         }
     }
 
@@ -861,71 +834,71 @@ impl<'a> TraceReader<'a> {
 impl TraceReader<'_> {
     /// Cross-checks a sync marker at `pos` carrying `count`.
     fn check_sync(&mut self, pos: usize, count: u32) -> Result<(), TraceError> {
-        if self.lost {
+        if self.state.lost {
             // After lost records the marker re-anchors the count.
-            self.records = count;
-            self.synced = true;
-            self.lost = false;
+            self.state.records = count;
+            self.state.synced = true;
+            self.state.lost = false;
             return Ok(());
         }
         let inconsistent = |what| Err(TraceError::Inconsistent { offset: pos, what });
-        if !self.records.is_multiple_of(SYNC_EVERY) || self.synced {
+        if !self.state.records.is_multiple_of(SYNC_EVERY) || self.state.synced {
             return inconsistent("a sync marker where none is due");
         }
-        if count != self.records {
+        if count != self.state.records {
             return inconsistent("the sync marker's record count differs from the records read");
         }
-        self.synced = true;
+        self.state.synced = true;
         Ok(())
     }
 
     /// Cross-checks a record at `pos` against what was read before it.
     fn check_record(&mut self, pos: usize, record: &Record) -> Result<(), TraceError> {
         let inconsistent = |what| Err(TraceError::Inconsistent { offset: pos, what });
-        if !self.lost && self.records.is_multiple_of(SYNC_EVERY) && !self.synced {
+        if !self.state.lost && self.state.records.is_multiple_of(SYNC_EVERY) && !self.state.synced {
             return inconsistent("the sync marker due before this record is missing");
         }
         let request = match record {
             Record::Tick(t) => {
-                if let Some(announced) = self.pending_mode.take()
+                if let Some(announced) = self.state.pending_mode.take()
                     && t.mode != announced
                 {
                     return inconsistent("the tick is not in the mode its mode record announced");
                 }
-                self.ticks += 1;
-                self.mode = t.mode;
+                self.state.ticks += 1;
+                self.state.mode = t.mode;
                 None
             }
             Record::Mode { tick, mode } => {
-                if self.pending_mode.is_some() {
+                if self.state.pending_mode.is_some() {
                     return inconsistent("two mode records before one tick");
                 }
-                if !self.ticks_lost && *tick != self.ticks + 1 {
+                if !self.state.ticks_lost && *tick != self.state.ticks + 1 {
                     return inconsistent("a mode record for another tick than the next");
                 }
-                if *mode == self.mode {
+                if *mode == self.state.mode {
                     return inconsistent("a mode record that changes nothing");
                 }
-                self.pending_mode = Some(*mode);
+                self.state.pending_mode = Some(*mode);
                 None
             }
             Record::Request { tick, request } => {
-                if !self.ticks_lost && *tick != self.ticks {
+                if !self.state.ticks_lost && *tick != self.state.ticks {
                     return inconsistent("a request record for another tick than the last");
                 }
-                if self.last_request == Some((*tick, *request)) {
+                if self.state.last_request == Some((*tick, *request)) {
                     return inconsistent("a request record repeated");
                 }
                 Some((*tick, *request))
             }
             Record::End { ticks, records, .. } => {
-                if self.pending_mode.is_some() {
+                if self.state.pending_mode.is_some() {
                     return inconsistent("a mode record without its tick before the end marker");
                 }
-                if !self.ticks_lost && *ticks != self.ticks {
+                if !self.state.ticks_lost && *ticks != self.state.ticks {
                     return inconsistent("the end marker's tick count differs from the ticks read");
                 }
-                if !self.lost && *records != self.records {
+                if !self.state.lost && *records != self.state.records {
                     return inconsistent(
                         "the end marker's record count differs from the records read",
                     );
@@ -933,9 +906,9 @@ impl TraceReader<'_> {
                 None
             }
         };
-        self.last_request = request;
-        self.records = self.records.wrapping_add(1);
-        self.synced = false;
+        self.state.last_request = request;
+        self.state.records = self.state.records.wrapping_add(1);
+        self.state.synced = false;
         Ok(())
     }
 }
@@ -954,10 +927,10 @@ impl TraceReader<'_> {
     fn next_in_window(&mut self) -> Option<Result<Record, TraceError>> {
         // Each pass either returns or moves `pos` forward, so this loop is bounded by the
         // length of the bytes.
-        while !self.done {
-            if self.resyncing {
+        while !self.state.done {
+            if self.state.resyncing {
                 self.resync(self.pos);
-                if self.resyncing {
+                if self.state.resyncing {
                     return None;
                 }
             }
@@ -966,7 +939,7 @@ impl TraceReader<'_> {
                 return None;
             }
             if self.pos >= self.bytes.len() {
-                self.done = true;
+                self.state.done = true;
                 return Some(Err(TraceError::Incomplete { offset: self.bytes.len() }));
             }
             let pos = self.pos;
@@ -985,7 +958,7 @@ impl TraceReader<'_> {
                 Ok((record, end)) => {
                     self.pos = end;
                     if matches!(record, Record::End { .. }) {
-                        self.done = true;
+                        self.state.done = true;
                         if end < self.bytes.len() || !self.last {
                             return Some(Err(TraceError::TrailingBytes { offset: end }));
                         }
@@ -993,14 +966,14 @@ impl TraceReader<'_> {
                     return Some(Ok(record));
                 }
                 Err(e @ (TraceError::CutShort { .. } | TraceError::Inconsistent { .. })) => {
-                    self.done = true;
+                    self.state.done = true;
                     return Some(Err(e));
                 }
                 Err(e) => {
-                    self.lost = true;
-                    self.ticks_lost = true;
-                    self.pending_mode = None;
-                    self.last_request = None;
+                    self.state.lost = true;
+                    self.state.ticks_lost = true;
+                    self.state.pending_mode = None;
+                    self.state.last_request = None;
                     self.resync(pos + 1);
                     return Some(Err(e));
                 }

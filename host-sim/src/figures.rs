@@ -4,6 +4,7 @@
 //! it), so figures render the same on a machine without any system fonts.
 
 use anyhow::{Context, Result, anyhow};
+use plotters::coord::types::RangedCoordf64;
 use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 use plotters_bitmap::BitMapBackendError;
@@ -123,6 +124,35 @@ pub fn line_chart_y_bands(
     banded_chart(path, title, x_label, y_label, x_range, y_range, series, bands, false)
 }
 
+/// The white canvas, the caption and the labelled x-y axes every chart of this module draws
+/// on (errors name the figure's `path`).
+fn axes<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    Ok(chart)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn banded_chart(
     path: &Path,
@@ -138,21 +168,14 @@ fn banded_chart(
     atomic_png(path, |out| {
         init_fonts();
         let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        let mut chart = axes(
+            &root,
+            path,
+            title,
+            (x_label, y_label),
+            x_range.0..x_range.1,
+            y_range.0..y_range.1,
+        )?;
         let yellow = RGBColor(255, 236, 110).mix(0.55);
         let range = if along_x { x_range } else { y_range };
         for band in bands {
@@ -227,21 +250,7 @@ pub fn bar_chart(
         let top = bins.iter().copied().fold(0.0f64, f64::max).max(1e-12) * 1.08;
         let x1 = x0 + width * bins.len() as f64;
         let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0..x1, 0.0..top)
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        let mut chart = axes(&root, path, title, (x_label, y_label), x0..x1, 0.0..top)?;
         chart
             .draw_series(bins.iter().enumerate().map(|(i, &h)| {
                 let a = x0 + width * i as f64;
@@ -444,21 +453,14 @@ pub fn scatter_chart(
         init_fonts();
         let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
         let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(&e))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-            .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| err(&e))?;
+        let mut chart = axes(
+            &root,
+            path,
+            title,
+            (x_label, y_label),
+            x_range.0..x_range.1,
+            y_range.0..y_range.1,
+        )?;
         for &PointSet { label, points, color } in sets {
             chart
                 .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))

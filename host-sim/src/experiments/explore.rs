@@ -360,58 +360,64 @@ impl Execution {
         tick: u64,
     ) -> Result<()> {
         let c = explorer.controller();
-        if self.consolidated_at_tick.is_none() {
-            if c.mode() == Mode::Rest && c.consolidation().is_done() {
-                self.consolidated_at_tick = Some(tick);
-                let library = c.consolidation().library();
-                self.primitives = library
-                    .as_slice()
-                    .iter()
-                    .map(|p| output::transition_name(p.from, p.to))
-                    .collect();
-                let Some(seq) = self.requested.clone() else { return Ok(()) };
-                let here = c
-                    .theta()
-                    .and_then(|t| c.states().classify(t))
-                    .and_then(|i| c.states().get(i).map(|s| s.label));
-                match chain_from(&seq, here, library.as_slice(), c.states()) {
-                    Ok(labels) => {
-                        self.played = Some(chain_name(&labels));
-                        let chain = Chain::new(&labels)
-                            .ok_or_else(|| anyhow!("a chain of {} states", labels.len()));
-                        match chain.and_then(|ch| {
-                            explorer.request(Request::Execute(ch)).map_err(|e| anyhow!("{e}"))?;
-                            Ok(ch)
-                        }) {
-                            Ok(ch) => {
-                                recorder.request(Request::Execute(ch))?;
-                                self.started_at_tick = Some(tick);
-                            }
-                            Err(e) => self.refused = Some(e.to_string()),
-                        }
+        if self.consolidated_at_tick.is_none()
+            && c.mode() == Mode::Rest
+            && c.consolidation().is_done()
+        {
+            self.consolidated_at_tick = Some(tick);
+            self.primitives = c
+                .consolidation()
+                .library()
+                .as_slice()
+                .iter()
+                .map(|p| output::transition_name(p.from, p.to))
+                .collect();
+            if let Some(seq) = self.requested.clone() {
+                match self.start(&seq, explorer) {
+                    Ok(chain) => {
+                        recorder.request(Request::Execute(chain))?;
+                        self.started_at_tick = Some(tick);
                     }
-                    Err(e) => self.refused = Some(e),
-                }
-                if let Some(r) = &self.refused {
-                    println!("tick {tick}: cannot play {seq}: {r}");
+                    Err(e) => {
+                        println!("tick {tick}: cannot play {seq}: {e}");
+                        self.refused = Some(e);
+                    }
                 }
             }
         } else if self.started_at_tick.is_some()
             && self.steps.is_empty()
             && c.mode() != Mode::Execute
         {
-            for r in c.executor().reports() {
-                self.steps.push(ExecutedStep {
+            self.steps = c
+                .executor()
+                .reports()
+                .iter()
+                .map(|r| ExecutedStep {
                     transition: output::transition_name(r.from, r.to),
                     outcome: outcome_name(r.outcome),
                     wait_ticks: r.wait_ticks,
                     play_ticks: r.play_ticks,
-                });
-            }
-            self.reached =
-                c.executor().reports().iter().filter(|r| r.outcome == StepOutcome::Reached).count();
+                })
+                .collect();
+            let reached = outcome_name(StepOutcome::Reached);
+            self.reached = self.steps.iter().filter(|s| s.outcome == reached).count();
         }
         Ok(())
+    }
+
+    /// Asks the controller to play `seq` after the route from where the body rests.
+    fn start(&mut self, seq: &str, explorer: &mut Explorer) -> std::result::Result<Chain, String> {
+        let c = explorer.controller();
+        let here = c
+            .theta()
+            .and_then(|t| c.states().classify(t))
+            .and_then(|i| c.states().get(i).map(|s| s.label));
+        let labels = chain_from(seq, here, c.consolidation().library().as_slice(), c.states())?;
+        self.played = Some(chain_name(&labels));
+        let chain =
+            Chain::new(&labels).ok_or_else(|| format!("a chain of {} states", labels.len()))?;
+        explorer.request(Request::Execute(chain)).map_err(|e| e.to_string())?;
+        Ok(chain)
     }
 }
 
@@ -441,11 +447,8 @@ fn chain_from(
     let chain: Vec<u8> = if seq == "longest" {
         super::realize::longest_chain(lib)
     } else {
-        seq.split(',').map(|p| p.trim().bytes().next().unwrap_or(b'A') - b'A').collect()
+        super::realize::parse_sequence("--then-execute", seq, states).map_err(|e| e.to_string())?
     };
-    if let Some(&l) = chain.iter().find(|&&l| states.index_of(l).is_none()) {
-        return Err(format!("the controller has no state {}", label_char(l)));
-    }
     let Some(&first) = chain.first() else {
         return Err("the library has no primitives".into());
     };

@@ -433,7 +433,7 @@ pub fn run(args: &Args) -> Result<()> {
         let labels = if seq == "longest" {
             longest_chain(library.as_slice())
         } else {
-            parse_sequence(seq, &states)?
+            parse_sequence("--sequence", seq, &states)?
         };
         let mut chain = Vec::new();
         for w in labels.windows(2) {
@@ -766,22 +766,24 @@ fn median(v: &mut [u32]) -> Option<u32> {
 }
 
 /// Labels of `seq` ("C,B,C"), each a state of `states`.
-fn parse_sequence(seq: &str, states: &StableStates) -> Result<Vec<u8>> {
+/// The state labels of a chain `seq` given by command-line flag `flag` ("A,B,C"), each a
+/// state of `states`.
+pub(crate) fn parse_sequence(flag: &str, seq: &str, states: &StableStates) -> Result<Vec<u8>> {
     let mut labels = Vec::new();
     for part in seq.split(',') {
         let part = part.trim();
         let mut chars = part.chars();
         let label = match (chars.next(), chars.next()) {
             (Some(c), None) if c.is_ascii_uppercase() => c as u8 - b'A',
-            _ => bail!("--sequence {seq}: '{part}' is not a state label (A, B, ...)"),
+            _ => bail!("{flag} {seq}: '{part}' is not a state label (A, B, ...)"),
         };
         if states.index_of(label).is_none() {
-            bail!("--sequence {seq}: this run has no state {part}");
+            bail!("{flag} {seq}: this run has no state {part}");
         }
         labels.push(label);
     }
     if labels.len() < 2 || labels.len() > MAX_CHAIN_STEPS + 1 {
-        bail!("--sequence {seq}: a chain needs 2 to {} states", MAX_CHAIN_STEPS + 1);
+        bail!("{flag} {seq}: a chain needs 2 to {} states", MAX_CHAIN_STEPS + 1);
     }
     Ok(labels)
 }
@@ -1203,10 +1205,10 @@ mod tests {
     #[test]
     fn sequences_are_labels_of_this_runs_states() {
         let s = states();
-        assert_eq!(parse_sequence("C,B,C", &s).unwrap(), vec![2, 1, 2]);
-        assert_eq!(parse_sequence(" A , B ", &s).unwrap(), vec![0, 1]);
+        assert_eq!(parse_sequence("--sequence", "C,B,C", &s).unwrap(), vec![2, 1, 2]);
+        assert_eq!(parse_sequence("--sequence", " A , B ", &s).unwrap(), vec![0, 1]);
         for bad in ["C", "C,D", "c,b", "C,,B", "CB,C"] {
-            let e = parse_sequence(bad, &s).unwrap_err().to_string();
+            let e = parse_sequence("--sequence", bad, &s).unwrap_err().to_string();
             assert!(e.starts_with(&format!("--sequence {bad}:")), "{bad}: {e}");
         }
     }
