@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test of the workspace, on a fresh machine too: installs what the tests need when it is
-# missing (the thumbv7em-none-eabihf Rust target, qemu-system-arm, a C compiler), then runs
+# missing (the thumbv7em-none-eabihf Rust target, qemu-system-arm, chromium, a C compiler), then runs
 # formatting, lints, the microcontroller builds and the workspace tests (which include the
 # Cortex-M4F-under-QEMU digest check and the C ABI test).
 set -euo pipefail
@@ -19,9 +19,9 @@ if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
   rustup target add thumbv7em-none-eabihf
 fi
 command -v qemu-system-arm >/dev/null || apt_install qemu-system-arm
-# The report test (host-sim/tests/report.rs) opens report.html in headless Chromium.
+# The report test (host-sim/tests/report.rs) opens report.html in headless Chromium. A test
+# whose tool is missing fails rather than skips (docs/DESIGN.md, "Policy for external tools").
 command -v chromium >/dev/null || apt_install chromium
-export ROLLOVER_REQUIRE_CHROMIUM=1
 command -v cc >/dev/null || apt_install gcc libc6-dev
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy

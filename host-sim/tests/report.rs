@@ -5,8 +5,8 @@
 //! realize_poses.json), writes its report and opens it in headless Chromium: every `<img>`
 //! must have loaded (the page's own script counts them into `data-figures-loaded`), both
 //! animation clips must be set up, and a screenshot is saved. Without a `chromium` binary the
-//! test is skipped with a message, unless `ROLLOVER_REQUIRE_CHROMIUM` is set (as
-//! scripts/test-all.sh does), in which case it fails.
+//! test fails with one line naming it (docs/DESIGN.md, "Policy for external tools in tests":
+//! a missing tool never turns a check into a pass; `./scripts/test-all.sh` installs it).
 //!
 //! `sweep_*` run the `rollover` binary itself on a tiny grid with very short runs.
 
@@ -264,13 +264,9 @@ fn report_loads_in_chromium() {
     assert!(dir.join(report::ANIMATION_FILE).is_file());
 
     let Some(bin) = find_chromium() else {
-        if std::env::var_os("ROLLOVER_REQUIRE_CHROMIUM").is_some() {
-            panic!("chromium is not installed and ROLLOVER_REQUIRE_CHROMIUM is set");
-        }
-        eprintln!(
-            "SKIPPED: chromium not found on PATH (apt-get install chromium; set ROLLOVER_REQUIRE_CHROMIUM to make this a failure)"
+        panic!(
+            "chromium not found on PATH: run ./scripts/test-all.sh, which installs it (apt-get install chromium)"
         );
-        return;
     };
     let profile = dir.join("chromium-profile");
     let url = format!("file://{}", path.canonicalize().unwrap().display());
