@@ -7,6 +7,42 @@
 
 #include <stdint.h>
 #include <stddef.h>
+/*
+ * Use (this example is compiled against this header, linked with librollover_capi.a and run
+ * by tests/tests/c_abi.rs, `the_header_example_runs`; it must exit 0):
+ *
+ * ```c
+ * #include "rollover.h"
+ * #include <stdio.h>
+ *
+ * int main(void) {
+ *     // The paper's generator (Delta t 20 ms, B 0.02, sigma 0.1), a frozen sensor after 25
+ *     // identical frames, consolidation only on request, 4,000 Fisher-map operations a tick.
+ *     RolloverConfig config = { .seed = 1, .interval_s = 0.02f, .drift = 0.02f, .sigma = 0.1f,
+ *                               .frozen_after_ticks = 25, .explore_ticks = 0,
+ *                               .consolidation_ops_per_tick = 4000 };
+ *     if (rollover_init(&config) != ROLLOVER_STATUS_OK) return 1;
+ *     RolloverCommandFrame out;
+ *     for (uint32_t seq = 0; seq < 500; seq++) {
+ *         // Every 20 ms: the IMU's gravity in the head frame (here: lying on the left side,
+ *         // wobbling a little), the frame's sequence number and timestamp in microseconds.
+ *         float wobble = (float)(seq % 7) * 0.01f;
+ *         RolloverSensorFrame frame = { .seq = seq, .time_us = (uint64_t)seq * 20000u,
+ *                                       .gravity_head = { 0.1f, 9.8f, wobble } };
+ *         int32_t status = rollover_tick(&frame, &out);
+ *         if (status < 0) return 1;  // a call error: nothing was written
+ *         // status > 0: the frame was rejected and `out` holds the safe command (all 0).
+ *         // Drive muscle i at out.activation[i] (in [0, 1]) until the next tick.
+ *     }
+ *     uint32_t faults[ROLLOVER_FAULT_KINDS];
+ *     if (rollover_fault_counters(faults, ROLLOVER_FAULT_KINDS) != ROLLOVER_STATUS_OK) return 1;
+ *     printf("%llu ticks, mode %u, theta %.3f rad, %u late frames\n",
+ *            (unsigned long long)rollover_ticks(), out.mode, out.theta_rad, faults[5]);
+ *     return 0;
+ * }
+ * ```
+ */
+
 
 // Number of muscles of every command frame (equals `rollover_core::MUSCLES`).
 #define ROLLOVER_MUSCLES 146

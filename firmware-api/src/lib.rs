@@ -13,6 +13,38 @@
 //!
 //! This is the only crate of the workspace with `unsafe` code: the C ABI dereferences the
 //! caller's pointers and owns the static controller; every block carries a `SAFETY:` note.
+//!
+//! ## A firmware's loop, in Rust
+//! The controller is a few hundred kilobytes: build it in place in its final storage with
+//! [`Controller::new_in`] (a firmware's `static`; here a heap slot, as the doc test has `std`),
+//! then call [`Controller::tick_into`] every 20 ms with the IMU's frame, writing the commands
+//! straight into the muscle drivers' buffer.
+//! ```
+//! use core::mem::MaybeUninit;
+//! use rollover_firmware_api::{ControllerConfig, Fault, FirmwareController, MUSCLES, SensorFrame};
+//!
+//! let mut slot: Box<MaybeUninit<FirmwareController>> = Box::new_uninit();
+//! let controller = FirmwareController::new_in(&mut slot, ControllerConfig::default())
+//!     .expect("the default configuration is valid");
+//! let mut drive = [0.0f32; MUSCLES]; // the muscle drivers' input, held for 20 ms
+//! for seq in 0..100u32 {
+//!     // Gravity in the head frame from the IMU (here: supine, face up, a little noise).
+//!     let noise = (seq % 5) as f32 * 1e-3;
+//!     let frame = SensorFrame { seq, time_us: u64::from(seq) * 20_000, gravity_head: [-9.8, noise, 0.2] };
+//!     match controller.tick_into(&frame, &mut drive) {
+//!         None => assert!(drive.iter().all(|a| (0.0..=1.0).contains(a))),
+//!         // A rejected frame: `drive` holds the safe command (every muscle at 0).
+//!         Some(fault) => panic!("unexpected fault {fault}"),
+//!     }
+//! }
+//! // theta = atan2(g_y, g_x): face up is pi.
+//! assert!((controller.theta().unwrap() - core::f32::consts::PI).abs() < 0.01);
+//! // A frame that skips ahead is a fault, answered with the safe command.
+//! let late = SensorFrame { seq: 105, time_us: 105 * 20_000, gravity_head: [-9.8, 0.0, 0.2] };
+//! assert_eq!(controller.tick_into(&late, &mut drive), Some(Fault::SequenceGap));
+//! assert!(drive.iter().all(|&a| a == 0.0));
+//! assert_eq!(controller.faults().get(Fault::SequenceGap), 1);
+//! ```
 #![no_std]
 #![deny(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
