@@ -9,7 +9,7 @@
 //!   on the weight median. A healthy infant tracks its percentile, so the model keeps the WHO
 //!   curve's shape and scales it to pass through the paper's values at 5 months
 //!   ([`STATURE_SCALE`], [`MASS_SCALE`]).
-//! - Proportions at 5 months, from the facts gathered in DESIGN.md: AnthroKids growth fits
+//! - Proportions at 5 months, from docs/DESIGN.md, "The infant body": AnthroKids growth fits
 //!   (Snyder et al. 1977 data) for the head circumference (43 cm), shoulder-elbow (12.6 cm),
 //!   elbow-hand (17.2 cm), hand (7.9 cm), rump-knee (16.3 cm), knee-sole (17.1 cm), foot
 //!   (9.5 cm) and hip breadth (15.3 cm); Sun & Jensen (1994) segment-mass regressions at about

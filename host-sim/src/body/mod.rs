@@ -11,7 +11,7 @@
 //! rapier world.
 //!
 //! ## What mattered for rolling over
-//! The facts gathered with the crude probe (DESIGN.md) carried over; with Hill muscles on
+//! The facts gathered with the crude probe (docs/DESIGN.md, "The infant body") carried over; with Hill muscles on
 //! lines some new ones appeared. In the order they were found:
 //! - **Trunk shape.** A flat-sided trunk (four corner capsules per trunk segment, a
 //!   rounded-rectangle section about 13 cm deep x 14 cm wide at 5 months): back, front and
@@ -61,7 +61,7 @@ use rapier3d::prelude::Vector;
 use segments::{Landmarks, Link};
 
 /// Coulomb friction coefficient between the body and the floor (and between segments): 0.8,
-/// skin on a blanket or mat. DESIGN.md: 0.8 rolled; 1.5 suppressed rolling (the body sticks
+/// skin on a blanket or mat. The probe (docs/DESIGN.md, "The infant body"): 0.8 rolled; 1.5 suppressed rolling (the body sticks
 /// and pivots instead of rolling over its side).
 pub const FLOOR_FRICTION: f32 = 0.8;
 

@@ -33,7 +33,7 @@
 //!   (the joint ranges are kept inside that span, see [`super::joints`]);
 //! - an agonist and its antagonist (the mirror offset) have equal moment arms at neutral, so
 //!   the resting command (mean 0.18) produces no net torque: unbalanced muscles would park
-//!   the body in one posture (DESIGN.md);
+//!   the body in one posture (docs/DESIGN.md, "The infant body");
 //! - the set-back makes co-contraction geometrically neutral. For a flexor/extensor pair
 //!   bent by `d` from neutral the net torque of equal tensions `F` is about
 //!   `2 F (e L_i - rho^2) sin(d) / L` for an origin `e` behind the joint: a line from far up
@@ -222,10 +222,10 @@ impl Muscle {
 /// dynamometry) scale with body mass x stature, which is about 5 times smaller at 5 months
 /// (7 kg x 0.62 m against 20 kg x 1.1 m): about 5-8 N m at the knee and 1.5-2.5 N m at the
 /// elbow. The knee and elbow values below are within those ranges. Hips and trunk are about
-/// twice the probe's rolling values (DESIGN.md: hips and trunk about 4, shoulders 2.7, knees
+/// twice the probe's rolling values (docs/DESIGN.md, "The infant body": hips and trunk about 4, shoulders 2.7, knees
 /// 2, elbows 1.3 N m, one torque actuator per direction): here each action is shared by two
 /// to four independently driven muscles, whose random-walk fluctuations average out (the
-/// summed torque's fluctuation falls as 1/sqrt(n) at equal peak), and DESIGN.md's advice is to
+/// summed torque's fluctuation falls as 1/sqrt(n) at equal peak), and the probe's lesson is to
 /// size strengths for that averaging. With half these values (and stiffer joints) the body
 /// stayed within 60 degrees of supine.
 pub mod peak_torque_5mo {

@@ -136,7 +136,7 @@ pub const DROP_GAP: f32 = 0.002;
 /// side mirrors z). They make the resting posture of a supine 5-month-old: arms out to the
 /// side and slightly down, elbows bent with the hands towards the head, hips flexed about 75
 /// degrees and slightly abducted, knees bent about 90 degrees with the feet lifted. The flexed-hip
-/// neutral matters for rolling (DESIGN.md): with straight legs the pelvis has no lever to
+/// neutral matters for rolling (docs/DESIGN.md, "The infant body"): with straight legs the pelvis has no lever to
 /// start a roll.
 pub mod neutral {
     use rapier3d::prelude::Vector;
@@ -170,7 +170,7 @@ pub fn mirror(v: Vector, side: f32) -> Vector {
 
 /// The trunk's cross-section corner radius as a fraction of its depth: 0.30, so the four
 /// corner capsules leave flat faces about 40 % of the depth wide. Flat sides make side-lying a
-/// resting posture (DESIGN.md: round trunks made prone absorbing or side-lying a
+/// resting posture (docs/DESIGN.md, "The infant body": round trunks made prone absorbing or side-lying a
 /// pass-through); with the stiff joints of [`super::joints::stiffness_5mo`], 0.19 split each
 /// side-lying rest into two close peaks (97 and 116, 245 and 262 degrees on seed 1) between
 /// which most counted transitions were flips of a few degrees, 0.10 rolled a twentieth as
@@ -337,7 +337,7 @@ pub fn build_links(a: &Anthropometry) -> (Vec<Link>, Landmarks) {
         knee_l: Vector::ZERO,
     };
     // Arms (left, then right), then legs, in the order of the `link` constants. The limb roots
-    // sit inside the trunk outline (DESIGN.md: otherwise the body balances on the lower arm or
+    // sit inside the trunk outline (docs/DESIGN.md, "The infant body": otherwise the body balances on the lower arm or
     // thigh and side-lying is only a pass-through): shoulders 1.5 cm below the chest top and
     // 1 cm inside its side, 1.2 cm posterior of its centre; hips 3.5 cm from the midline.
     for (side, name) in [(1.0f32, "left"), (-1.0, "right")] {
