@@ -245,85 +245,34 @@ pub fn run() -> Report {
     run_recording(&mut |_| {})
 }
 
-/// [`run`], recording the run as a trace ([`rollover_core::trace`]): `sink` receives the
-/// encoded bytes in order (the header, then each record), as a firmware would write them to
-/// flash or a serial line.
-pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
-    let mut report = Report {
-        ticks: 0,
-        digest: 0,
-        checkpoints: [0; CHECKPOINTS],
-        faults: [0; ROLLOVER_FAULT_KINDS],
-        injected: [0; ROLLOVER_FAULT_KINDS],
-        quadrant_ticks: [0; 4],
-        mode_ticks: [0; 4],
-        chain: [0; 2],
-        executed: 0,
-        error: 0,
-    };
-    // black_box: the optimiser must treat the configuration and every frame as unknown
-    // input, so the image's link-time panic check covers every path of the ABI and the tick,
-    // not only those this scenario's constants reach.
-    let config = core::hint::black_box(RolloverConfig {
-        seed: SCENARIO_SEED,
-        interval_s: 0.02,
-        drift: 0.02,
-        sigma: 0.1,
-        frozen_after_ticks: FROZEN_AFTER,
-        explore_ticks: EXPLORE_TICKS,
-        consolidation_ops_per_tick: CONSOLIDATION_OPS,
-    });
-    // SAFETY: `config` is a valid, live RolloverConfig.
-    let status = unsafe { rollover_init(&config) };
-    if status != Status::Ok as i32 {
-        report.error = status;
-        return report;
-    }
-    let mut encoder = TraceEncoder::new();
-    let mut buf = [0u8; MAX_WRITE_BYTES];
-    let header = TraceHeader {
-        muscles: ROLLOVER_MUSCLES as u16,
-        source: Source::Firmware,
-        config: ControllerConfig {
-            seed: config.seed,
-            drift: DriftParams {
-                interval_s: config.interval_s,
-                drift: config.drift,
-                sigma: config.sigma,
-            },
-            frozen_after_ticks: config.frozen_after_ticks,
-            explore_ticks: config.explore_ticks,
-            consolidation_ops_per_tick: config.consolidation_ops_per_tick,
-            ..ControllerConfig::default()
-        },
-    };
-    let mut header_bytes = [0u8; HEADER_BYTES];
-    if let Ok(n) = encoder.header(&header, &mut header_bytes) {
-        sink(header_bytes.get(..n).unwrap_or(&[]));
-    }
-    let mut plant = ToyPlant::new();
-    let mut digest = FrameDigest::new();
-    let mut out =
-        RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, mode: 0, activation: [0.0; 146] };
-    let mut frame = plant.frame();
-    let mut previous = frame;
-    let mut frozen: Option<([f32; 3], u32)> = None;
-    // The mode the controller is in when the next frame arrives (for the per-mode markers).
-    let mut mode_before = Mode::Explore as u32;
-    let mut rested = 0u32;
-    for t in 1..=SCENARIO_TICKS {
+/// The scenario's fault injection and the state it needs: the vector a frozen sensor repeats
+/// (and since which tick), and the previous frame sent (what a duplicate repeats).
+struct FaultInjector {
+    frozen: Option<([f32; 3], u32)>,
+    previous: RolloverSensorFrame,
+}
+
+impl FaultInjector {
+    /// The frame to send at tick `t` in place of the plant's `frame`, and whether it is a
+    /// duplicate (the plant's pending frame then follows on the next tick). Counts in
+    /// `injected` the faults the controller must report for it.
+    fn frame_to_send(
+        &mut self,
+        t: u32,
+        frame: RolloverSensorFrame,
+        plant: &mut ToyPlant,
+        injected: &mut [u32; ROLLOVER_FAULT_KINDS],
+    ) -> (RolloverSensorFrame, bool) {
         let mut sent = frame;
         let mut duplicate = false;
-        if let Some((gravity, since)) = frozen {
+        if let Some((gravity, since)) = self.frozen {
             if t - since < FREEZE_TICKS {
                 sent.gravity_head = gravity;
-                if t - since + 1 >= FROZEN_AFTER
-                    && let Some(n) = report.injected.get_mut(Status::FaultFrozen as usize - 1)
-                {
-                    *n += 1;
+                if t - since + 1 >= FROZEN_AFTER {
+                    count(injected, Status::FaultFrozen);
                 }
             } else {
-                frozen = None;
+                self.frozen = None;
             }
         }
         if t.is_multiple_of(INJECT_EVERY) {
@@ -354,7 +303,7 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
                 Injection::Duplicate => {
                     // The link delivers the previous frame again; the plant's pending frame
                     // follows on the next tick, so this is a repeat and not a loss.
-                    sent = previous;
+                    sent = self.previous;
                     duplicate = true;
                     Status::FaultSequenceRepeat
                 }
@@ -365,16 +314,161 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
                 Injection::Freeze => {
                     // From here the sensor repeats this vector for FREEZE_TICKS frames; the
                     // faults are counted above as they come due.
-                    frozen = Some((sent.gravity_head, t));
+                    self.frozen = Some((sent.gravity_head, t));
                     Status::Ok
                 }
             };
-            if code != Status::Ok
-                && let Some(n) = report.injected.get_mut(code as usize - 1)
-            {
-                *n += 1;
+            if code != Status::Ok {
+                count(injected, code);
             }
         }
+        (sent, duplicate)
+    }
+}
+
+/// One more expected fault of kind `code` (a positive fault status).
+fn count(injected: &mut [u32; ROLLOVER_FAULT_KINDS], code: Status) {
+    if let Some(n) = injected.get_mut((code as usize).wrapping_sub(1)) {
+        *n += 1;
+    }
+}
+
+/// The trace a firmware would write: records encoded one at a time into a fixed buffer and
+/// handed to the sink in order.
+struct Recorder<'a> {
+    encoder: TraceEncoder,
+    buf: [u8; MAX_WRITE_BYTES],
+    sink: &'a mut dyn FnMut(&[u8]),
+}
+
+impl Recorder<'_> {
+    /// Writes the header of a run with `config` (the C ABI's configuration, the rest at the
+    /// Rust API's defaults, as `rollover_init` sets them).
+    fn header(&mut self, config: &RolloverConfig) {
+        let header = TraceHeader {
+            muscles: ROLLOVER_MUSCLES as u16,
+            source: Source::Firmware,
+            config: ControllerConfig {
+                seed: config.seed,
+                drift: DriftParams {
+                    interval_s: config.interval_s,
+                    drift: config.drift,
+                    sigma: config.sigma,
+                },
+                frozen_after_ticks: config.frozen_after_ticks,
+                explore_ticks: config.explore_ticks,
+                consolidation_ops_per_tick: config.consolidation_ops_per_tick,
+                ..ControllerConfig::default()
+            },
+        };
+        let mut header_bytes = [0u8; HEADER_BYTES];
+        if let Ok(n) = self.encoder.header(&header, &mut header_bytes) {
+            (self.sink)(header_bytes.get(..n).unwrap_or(&[]));
+        }
+    }
+
+    fn record(&mut self, record: &Record) {
+        if let Ok(n) = self.encoder.record(record, &mut self.buf) {
+            (self.sink)(self.buf.get(..n).unwrap_or(&[]));
+        }
+    }
+}
+
+impl Report {
+    const EMPTY: Self = Self {
+        ticks: 0,
+        digest: 0,
+        checkpoints: [0; CHECKPOINTS],
+        faults: [0; ROLLOVER_FAULT_KINDS],
+        injected: [0; ROLLOVER_FAULT_KINDS],
+        quadrant_ticks: [0; 4],
+        mode_ticks: [0; 4],
+        chain: [0; 2],
+        executed: 0,
+        error: 0,
+    };
+
+    /// Counts tick `t`'s checkpoint, quadrant and mode.
+    fn account(&mut self, t: u32, digest: &FrameDigest, plant_theta: f32, mode: u32) {
+        if t.is_multiple_of(CHECKPOINT_EVERY)
+            && let Some(c) = self.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1)
+        {
+            *c = digest.value();
+        }
+        let quadrant = ((plant_theta + TAU / 8.0) / (TAU / 4.0)) as usize % 4;
+        if let Some(q) = self.quadrant_ticks.get_mut(quadrant) {
+            *q += 1;
+        }
+        if let Some(m) = self.mode_ticks.get_mut(mode as usize) {
+            *m += 1;
+        }
+    }
+
+    /// Requests the first chain of two states the controller has a primitive for (A-B, A-C,
+    /// ..., in label order), once; records it in the report and returns it.
+    fn play_first_chain(&mut self) -> Option<Request> {
+        (0..MAX_LABEL)
+            .flat_map(|a| (0..MAX_LABEL).map(move |b| [a, b]))
+            .filter(|[a, b]| a != b)
+            .find(|labels| {
+                // SAFETY: `labels` is a valid 2-byte array for the call.
+                let s = unsafe { rollover_request(ROLLOVER_REQUEST_EXECUTE, labels.as_ptr(), 2) };
+                s == Status::Ok as i32
+            })
+            .and_then(|labels| {
+                self.chain = labels;
+                self.executed += 1;
+                Chain::new(&labels).map(Request::Execute)
+            })
+    }
+}
+
+/// The command frame the ABI wrote, as the core's [`rollover_core::CommandFrame`], and theta
+/// (None for a rejected frame).
+fn core_frame(
+    out: &RolloverCommandFrame,
+) -> (rollover_core::CommandFrame<ROLLOVER_MUSCLES>, Option<f32>) {
+    let fault = rollover_core::Fault::ALL.get((out.status as usize).wrapping_sub(1)).copied();
+    let command = rollover_core::CommandFrame { seq: out.seq, activation: out.activation, fault };
+    (command, (out.status == 0).then_some(out.theta_rad))
+}
+
+/// [`run`], recording the run as a trace ([`rollover_core::trace`]): `sink` receives the
+/// encoded bytes in order (the header, then each record), as a firmware would write them to
+/// flash or a serial line.
+pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
+    let mut report = Report::EMPTY;
+    // black_box: the optimiser must treat the configuration and every frame as unknown
+    // input, so the image's link-time panic check covers every path of the ABI and the tick,
+    // not only those this scenario's constants reach.
+    let config = core::hint::black_box(RolloverConfig {
+        seed: SCENARIO_SEED,
+        interval_s: 0.02,
+        drift: 0.02,
+        sigma: 0.1,
+        frozen_after_ticks: FROZEN_AFTER,
+        explore_ticks: EXPLORE_TICKS,
+        consolidation_ops_per_tick: CONSOLIDATION_OPS,
+    });
+    // SAFETY: `config` is a valid, live RolloverConfig.
+    let status = unsafe { rollover_init(&config) };
+    if status != Status::Ok as i32 {
+        report.error = status;
+        return report;
+    }
+    let mut recorder = Recorder { encoder: TraceEncoder::new(), buf: [0; MAX_WRITE_BYTES], sink };
+    recorder.header(&config);
+    let mut plant = ToyPlant::new();
+    let mut digest = FrameDigest::new();
+    let mut out =
+        RolloverCommandFrame { seq: 0, status: 0, theta_rad: 0.0, mode: 0, activation: [0.0; 146] };
+    let mut frame = plant.frame();
+    let mut injector = FaultInjector { frozen: None, previous: frame };
+    // The mode the controller is in when the next frame arrives (for the per-mode markers).
+    let mut mode_before = Mode::Explore as u32;
+    let mut rested = 0u32;
+    for t in 1..=SCENARIO_TICKS {
+        let (sent, duplicate) = injector.frame_to_send(t, frame, &mut plant, &mut report.injected);
         // SAFETY: `sent` and `out` are valid and live for the call.
         marker_tick_start();
         let status = unsafe { rollover_tick(core::hint::black_box(&sent), &mut out) };
@@ -384,32 +478,15 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
             report.error = status;
             return report;
         }
-        let fault = rollover_core::Fault::ALL.get((out.status as usize).wrapping_sub(1)).copied();
-        let command =
-            rollover_core::CommandFrame { seq: out.seq, activation: out.activation, fault };
-        let theta = (out.status == 0).then_some(out.theta_rad);
+        let (command, theta) = core_frame(&out);
         // One digest, the replay's: the report, its checkpoints and the trace's end marker.
         digest.absorb(&command, theta);
         let received =
             SensorFrame { seq: sent.seq, time_us: sent.time_us, gravity_head: sent.gravity_head };
         // The ABI only reports modes the controller has.
         let mode = u8::try_from(out.mode).ok().and_then(Mode::from_code).unwrap_or(Mode::Explore);
-        let tick = TickRecord::new(&received, &command, theta, mode);
-        if let Ok(n) = encoder.record(&Record::Tick(tick), &mut buf) {
-            sink(buf.get(..n).unwrap_or(&[]));
-        }
-        if t.is_multiple_of(CHECKPOINT_EVERY)
-            && let Some(c) = report.checkpoints.get_mut((t / CHECKPOINT_EVERY) as usize - 1)
-        {
-            *c = digest.value();
-        }
-        let quadrant = ((plant.theta() + TAU / 8.0) / (TAU / 4.0)) as usize % 4;
-        if let Some(q) = report.quadrant_ticks.get_mut(quadrant) {
-            *q += 1;
-        }
-        if let Some(m) = report.mode_ticks.get_mut(out.mode as usize) {
-            *m += 1;
-        }
+        recorder.record(&Record::Tick(TickRecord::new(&received, &command, theta, mode)));
+        report.account(t, &digest, plant.theta(), out.mode);
         mode_before = out.mode;
         // After the automatic consolidation the controller rests: after REST_TICKS, play the
         // first chain of two states it has a primitive for, once; when that is over, rest
@@ -417,44 +494,26 @@ pub fn run_recording(sink: &mut dyn FnMut(&[u8])) -> Report {
         if out.mode == Mode::Rest as u32 {
             rested += 1;
         }
-        if out.mode == Mode::Rest as u32 && report.executed == 0 && rested >= REST_TICKS {
-            let request = (0..MAX_LABEL)
-                .flat_map(|a| (0..MAX_LABEL).map(move |b| [a, b]))
-                .filter(|[a, b]| a != b)
-                .find(|labels| {
-                    // SAFETY: `labels` is a valid 2-byte array for the call.
-                    let s =
-                        unsafe { rollover_request(ROLLOVER_REQUEST_EXECUTE, labels.as_ptr(), 2) };
-                    s == Status::Ok as i32
-                })
-                .and_then(|labels| {
-                    report.chain = labels;
-                    report.executed += 1;
-                    Chain::new(&labels).map(Request::Execute)
-                });
-            if let Some(request) = request {
-                mode_before = Mode::Execute as u32;
-                let r = Record::Request { tick: t as u64, request };
-                if let Ok(n) = encoder.record(&r, &mut buf) {
-                    sink(buf.get(..n).unwrap_or(&[]));
-                }
-            }
+        if out.mode == Mode::Rest as u32
+            && report.executed == 0
+            && rested >= REST_TICKS
+            && let Some(request) = report.play_first_chain()
+        {
+            mode_before = Mode::Execute as u32;
+            recorder.record(&Record::Request { tick: t as u64, request });
         }
         if !duplicate {
-            previous = sent;
+            injector.previous = sent;
             frame = plant.tick(&out.activation);
         }
         report.ticks = t;
     }
     report.digest = digest.value();
-    let end = Record::End {
+    recorder.record(&Record::End {
         ticks: report.ticks as u64,
-        records: encoder.records(),
+        records: recorder.encoder.records(),
         output_digest: digest.value(),
-    };
-    if let Ok(n) = encoder.record(&end, &mut buf) {
-        sink(buf.get(..n).unwrap_or(&[]));
-    }
+    });
     // SAFETY: `report.faults` is a valid buffer of ROLLOVER_FAULT_KINDS u32.
     let status =
         unsafe { rollover_fault_counters(report.faults.as_mut_ptr(), ROLLOVER_FAULT_KINDS) };
