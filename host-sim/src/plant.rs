@@ -16,10 +16,10 @@
 //! Passive joint viscoelasticity is rapier's force-based joint motor towards the neutral
 //! pose, limits are rapier joint limits.
 //!
-//! Speed (BENCHMARKS.md, "Simulation speed"; instruction counts): rapier's step is 88 % of
-//! the plant's time (the joint rows rebuilt and solved on each of the 3 substeps 29 %, the
-//! narrow phase of ~180 collider pairs 20 %, contact constraints, body integration and solver
-//! setup about 26 %), the 146 muscles 12 %. The runs are chaotic (a one-ulp change of the
+//! Speed: rapier's step takes most of the plant's time (the joint rows rebuilt and solved on
+//! every substep, the narrow phase of the collider pairs, the contact constraints), the 146
+//! muscles the rest; BENCHMARKS.md ("Simulation speed") has the measured shares. The runs are
+//! chaotic (a one-ulp change of the
 //! muscle forces gives another run for the same seed), so everything that changes bits (a
 //! 4 ms step, `filter_jointed_pairs`, fewer stabilization passes) is an option here, not the
 //! default.

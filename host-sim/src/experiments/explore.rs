@@ -19,8 +19,8 @@
 //!
 //! **One run, the whole scenario.** With `--explore-seconds S` the controller explores for S
 //! seconds, then consolidates by itself (Fisher maps and primitives from its own online
-//! memory, a bounded slice per tick: at the default 4,000 ops per tick about 5,000 ticks per
-//! transition with trials, during which the body gets the safe command) and rests; with
+//! memory, a bounded slice per tick, during which the body gets the safe command; its length
+//! at the default budget is in BENCHMARKS.md) and rests; with
 //! `--then-execute CHAIN` the host then asks it to play CHAIN, preceded by the shortest route
 //! of its own primitives from the state the body rests in (the request is recorded in
 //! `run.trace`, so `rollover replay` checks the whole run). summary.json's `execution` has the
