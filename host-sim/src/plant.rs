@@ -18,7 +18,7 @@
 //!
 //! Speed: rapier's step takes most of the plant's time (the joint rows rebuilt and solved on
 //! every substep, the narrow phase of the collider pairs, the contact constraints), the 146
-//! muscles the rest; BENCHMARKS.md ("Simulation speed") has the measured shares. The runs are
+//! muscles the rest; BENCHMARKS.md ("Issue 8, part 3: where the time goes") has the shares. The runs are
 //! chaotic (a one-ulp change of the
 //! muscle forces gives another run for the same seed), so everything that changes bits (a
 //! 4 ms step, `filter_jointed_pairs`, fewer stabilization passes) is an option here, not the
