@@ -18,11 +18,10 @@
 //!
 //! Speed: rapier's step takes most of the plant's time (the joint rows rebuilt and solved on
 //! every substep, the narrow phase of the collider pairs, the contact constraints), the 146
-//! muscles the rest; BENCHMARKS.md ("Issue 8, part 3: where the time goes") has the shares. The runs are
-//! chaotic (a one-ulp change of the
-//! muscle forces gives another run for the same seed), so everything that changes bits (a
-//! 4 ms step, `filter_jointed_pairs`, fewer stabilization passes) is an option here, not the
-//! default.
+//! muscles the rest; BENCHMARKS.md ("Issue 8, part 3: where the time goes") has the shares. The
+//! runs are chaotic (a one-ulp change of the muscle forces gives another run for the same
+//! seed), so everything that changes bits (a 4 ms step, `filter_jointed_pairs`, fewer
+//! stabilization passes) is an option here, not the default.
 //!
 //! Determinism: rapier is built with `enhanced-determinism` (workspace `Cargo.toml`) and
 //! nothing here depends on time, threads or hash order, so the same body, commands and steps
