@@ -25,9 +25,12 @@
 //! ## Guarantees
 //! - No heap, no `unsafe`, no panics on the tick path: every size is a constant in [`config`]
 //!   or the const generic `M`.
-//! - f32 only; every transcendental goes through `libm` by path, so the same inputs give the
-//!   same output bits on x86_64 and on a Cortex-M4F (checked under QEMU by the workspace
-//!   tests).
+//! - f32 only. Every square root, rounding and transcendental function (sqrtf, hypotf,
+//!   floorf, roundf, atan2f, expf, logf, ...) is called as `libm::name`, by path; the one
+//!   exception is exp, ln and sincos in the density's hot loops, which are [`math`]'s f32
+//!   versions (Cephes polynomials in plain f32 arithmetic). Neither depends on a platform
+//!   libm or on FMA contraction (Rust never fuses), so the same inputs give the same output
+//!   bits on x86_64 and on a Cortex-M4F (checked under QEMU by the workspace tests).
 //! - Events (faults, mode changes) are logged through the `log` facade; the caller installs
 //!   whatever logger its platform has.
 #![cfg_attr(not(test), no_std)]
@@ -43,6 +46,7 @@ pub mod density;
 pub mod digest;
 pub mod executor;
 pub mod fisher;
+pub mod math;
 pub mod memory;
 pub mod primitive;
 pub mod replay;
