@@ -38,6 +38,7 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod bytes;
 pub mod command;
 pub mod config;
 pub mod consolidate;

@@ -49,6 +49,7 @@
 //! than the library). Encoded size at M = 146: 16 + 12 x 651 + 4 = 7,832 bytes for 12
 //! primitives.
 
+use crate::bytes::{ByteReader, ByteWriter};
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
 use crate::config::{MASK_CAPACITY, MASK_WORDS, MAX_PRIMITIVES, TRIAL_LEN};
 use crate::memory::{Direction, Trial};
@@ -660,48 +661,6 @@ impl<const M: usize> Default for PrimitiveLibrary<M> {
     }
 }
 
-struct Writer<'a> {
-    buf: &'a mut [u8],
-    pos: usize,
-}
-
-impl Writer<'_> {
-    fn put(&mut self, bytes: &[u8]) {
-        if let Some(dst) = self.buf.get_mut(self.pos..self.pos + bytes.len()) {
-            dst.copy_from_slice(bytes);
-        }
-        self.pos += bytes.len();
-    }
-}
-
-struct Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> [u8; N] {
-        let mut out = [0u8; N];
-        if let Some(src) = self.buf.get(self.pos..self.pos + N) {
-            out.copy_from_slice(src);
-        }
-        self.pos += N;
-        out
-    }
-    fn u8(&mut self) -> u8 {
-        self.take::<1>()[0]
-    }
-    fn u16(&mut self) -> u16 {
-        u16::from_le_bytes(self.take())
-    }
-    fn u32(&mut self) -> u32 {
-        u32::from_le_bytes(self.take())
-    }
-    fn f32(&mut self) -> f32 {
-        f32::from_le_bytes(self.take())
-    }
-}
-
 impl<const M: usize> PrimitiveLibrary<M> {
     /// An empty library.
     pub const fn new() -> Self {
@@ -753,19 +712,25 @@ impl<const M: usize> PrimitiveLibrary<M> {
     /// Encodes the library into `buf` (module docs); returns the bytes written.
     pub fn encode(&self, buf: &mut [u8]) -> Result<usize, FormatError> {
         let needed = self.encoded_len();
-        if buf.len() < needed {
-            return Err(FormatError::BufferTooSmall { needed });
-        }
-        let mut w = Writer { buf, pos: 0 };
-        w.put(&MAGIC);
-        w.put(&FORMAT_VERSION.to_le_bytes());
-        w.put(&(M as u16).to_le_bytes());
-        w.put(&(self.len as u16).to_le_bytes());
-        w.put(&(record_len(M) as u16).to_le_bytes());
+        let too_small = FormatError::BufferTooSmall { needed };
+        let mut w = ByteWriter::new(buf.get_mut(..needed).ok_or(too_small)?);
+        self.write(&mut w).ok_or(too_small)?;
+        let crc = CRC32.checksum(w.written());
+        w.put(&crc.to_le_bytes()).ok_or(too_small)?;
+        Ok(w.pos())
+    }
+
+    /// The header and the records (everything the CRC covers); `None` when `w` is full.
+    fn write(&self, w: &mut ByteWriter<'_>) -> Option<()> {
+        w.put(&MAGIC)?;
+        w.put(&FORMAT_VERSION.to_le_bytes())?;
+        w.put(&(M as u16).to_le_bytes())?;
+        w.put(&(self.len as u16).to_le_bytes())?;
+        w.put(&(record_len(M) as u16).to_le_bytes())?;
         for p in self.as_slice() {
-            w.put(&[p.from, p.to, p.direction as u8, 0]);
-            w.put(&p.length.to_le_bytes());
-            w.put(&[0, 0]);
+            w.put(&[p.from, p.to, p.direction as u8, 0])?;
+            w.put(&p.length.to_le_bytes())?;
+            w.put(&[0, 0])?;
             for v in [
                 p.contribution,
                 p.rest_command,
@@ -773,12 +738,12 @@ impl<const M: usize> PrimitiveLibrary<M> {
                 p.params.drift,
                 p.params.sigma,
             ] {
-                w.put(&v.to_le_bytes());
+                w.put(&v.to_le_bytes())?;
             }
-            w.put(&p.snapshot.phase.to_le_bytes());
-            w.put(&p.snapshot.rng_state);
+            w.put(&p.snapshot.phase.to_le_bytes())?;
+            w.put(&p.snapshot.rng_state)?;
             for c in p.snapshot.commands.iter() {
-                w.put(&c.to_le_bytes());
+                w.put(&c.to_le_bytes())?;
             }
             let mut byte = 0u8;
             for i in 0..M {
@@ -786,38 +751,37 @@ impl<const M: usize> PrimitiveLibrary<M> {
                     byte |= 1 << (i % 8);
                 }
                 if i % 8 == 7 || i + 1 == M {
-                    w.put(&[byte]);
+                    w.put(&[byte])?;
                     byte = 0;
                 }
             }
         }
-        let body = needed - 4;
-        let crc = CRC32.checksum(w.buf.get(..body).unwrap_or(&[]));
-        w.put(&crc.to_le_bytes());
-        Ok(needed)
+        Some(())
     }
 
     /// Replaces the contents by the library encoded in `bytes` (module docs for the checks);
     /// returns the bytes consumed. On error the library is left empty.
     pub fn decode(&mut self, bytes: &[u8]) -> Result<usize, FormatError> {
         self.len = 0;
-        if bytes.len() < HEADER_LEN {
-            return Err(FormatError::Truncated { needed: HEADER_LEN, got: bytes.len() });
+        let got = bytes.len();
+        let short = FormatError::Truncated { needed: HEADER_LEN, got };
+        if got < HEADER_LEN {
+            return Err(short);
         }
-        let mut r = Reader { buf: bytes, pos: 0 };
-        if r.take::<8>() != MAGIC {
+        let mut r = ByteReader::at(bytes, 0);
+        if r.take::<8>().ok_or(short)? != MAGIC {
             return Err(FormatError::BadMagic);
         }
-        let version = r.u16();
+        let version = r.u16().ok_or(short)?;
         if version != FORMAT_VERSION {
             return Err(FormatError::UnknownVersion(version));
         }
-        let muscles = r.u16();
+        let muscles = r.u16().ok_or(short)?;
         if muscles as usize != M {
             return Err(FormatError::MuscleCount { expected: M as u16, found: muscles });
         }
-        let count = r.u16();
-        let rec = r.u16();
+        let count = r.u16().ok_or(short)?;
+        let rec = r.u16().ok_or(short)?;
         if rec as usize != record_len(M) {
             return Err(FormatError::RecordLength { expected: record_len(M) as u16, found: rec });
         }
@@ -825,80 +789,17 @@ impl<const M: usize> PrimitiveLibrary<M> {
             return Err(FormatError::TooMany { count });
         }
         let needed = encoded_len(M, count as usize);
-        if bytes.len() < needed {
-            return Err(FormatError::Truncated { needed, got: bytes.len() });
-        }
-        let body = bytes.get(..needed - 4).unwrap_or(&[]);
+        let short = FormatError::Truncated { needed, got };
+        let body = bytes.get(..needed - 4).ok_or(short)?;
+        let stored = ByteReader::at(bytes, needed - 4).u32().ok_or(short)?;
         let computed = CRC32.checksum(body);
-        let stored = Reader { buf: bytes, pos: needed - 4 }.u32();
         if stored != computed {
             return Err(FormatError::Checksum { stored, computed });
         }
         for index in 0..count {
-            let bad = |field| FormatError::BadRecord { index, field };
-            let (from, to, dir, res) = (r.u8(), r.u8(), r.u8(), r.u8());
-            let length = r.u16();
-            let res2 = r.u16();
-            let (contribution, rest) = (r.f32(), r.f32());
-            let params = DriftParams { interval_s: r.f32(), drift: r.f32(), sigma: r.f32() };
-            let phase = r.u32();
-            let rng_state = r.take::<16>();
-            let mut commands = [0.0f32; M];
-            for c in commands.iter_mut() {
-                *c = r.f32();
-            }
-            let mut mask = MuscleMask::EMPTY;
-            let mut extra = false;
-            for b in 0..M.div_ceil(8) {
-                let byte = r.u8();
-                for bit in 0..8 {
-                    if byte & (1 << bit) != 0 {
-                        let i = 8 * b + bit;
-                        if i < M {
-                            mask.insert(i);
-                        } else {
-                            extra = true;
-                        }
-                    }
-                }
-            }
-            let direction = match dir {
-                0 => Direction::Next,
-                1 => Direction::Prev,
-                _ => return Err(bad(RecordField::Direction)),
-            };
-            if from >= 26 || to >= 26 {
-                return Err(bad(RecordField::Label));
-            }
-            if res != 0 || res2 != 0 || extra {
-                return Err(bad(RecordField::Reserved));
-            }
-            if length == 0 {
-                return Err(bad(RecordField::Length));
-            }
-            if !(contribution > 0.0 && contribution <= 1.0) {
-                return Err(bad(RecordField::Contribution));
-            }
-            if !(0.0..=1.0).contains(&rest) {
-                return Err(bad(RecordField::RestCommand));
-            }
-            if params.validate().is_err() {
-                return Err(bad(RecordField::Params));
-            }
-            if !commands.iter().all(|c| (0.0..=1.0).contains(c)) {
-                return Err(bad(RecordField::Command));
-            }
-            let p = Primitive {
-                from,
-                to,
-                direction,
-                snapshot: GeneratorSnapshot { rng_state, commands, phase },
-                params,
-                length,
-                mask,
-                contribution,
-                rest_command: rest,
-            };
+            let p = read_record(&mut r)
+                .ok_or(short)?
+                .map_err(|field| FormatError::BadRecord { index, field })?;
             if let Some(slot) = self.items.get_mut(index as usize) {
                 *slot = p;
             }
@@ -906,6 +807,75 @@ impl<const M: usize> PrimitiveLibrary<M> {
         self.len = count as usize;
         Ok(needed)
     }
+}
+
+/// The next record of an encoded library, its fields checked in the order of the module
+/// docs; `None` when the bytes end inside it.
+fn read_record<const M: usize>(
+    r: &mut ByteReader<'_>,
+) -> Option<Result<Primitive<M>, RecordField>> {
+    let [from, to, dir, reserved] = r.take::<4>()?;
+    let length = r.u16()?;
+    let reserved2 = r.u16()?;
+    let (contribution, rest) = (r.f32()?, r.f32()?);
+    let params = DriftParams { interval_s: r.f32()?, drift: r.f32()?, sigma: r.f32()? };
+    let phase = r.u32()?;
+    let rng_state = r.take::<16>()?;
+    let mut commands = [0.0f32; M];
+    for c in commands.iter_mut() {
+        *c = r.f32()?;
+    }
+    let mut mask = MuscleMask::EMPTY;
+    let mut extra = false;
+    for b in 0..M.div_ceil(8) {
+        let byte = r.u8()?;
+        for bit in 0..8 {
+            if byte & (1 << bit) != 0 {
+                let i = 8 * b + bit;
+                if i < M {
+                    mask.insert(i);
+                } else {
+                    extra = true;
+                }
+            }
+        }
+    }
+    let direction = match dir {
+        0 => Direction::Next,
+        1 => Direction::Prev,
+        _ => return Some(Err(RecordField::Direction)),
+    };
+    let bad = if from >= 26 || to >= 26 {
+        Some(RecordField::Label)
+    } else if reserved != 0 || reserved2 != 0 || extra {
+        Some(RecordField::Reserved)
+    } else if length == 0 {
+        Some(RecordField::Length)
+    } else if !(contribution > 0.0 && contribution <= 1.0) {
+        Some(RecordField::Contribution)
+    } else if !(0.0..=1.0).contains(&rest) {
+        Some(RecordField::RestCommand)
+    } else if params.validate().is_err() {
+        Some(RecordField::Params)
+    } else if !commands.iter().all(|c| (0.0..=1.0).contains(c)) {
+        Some(RecordField::Command)
+    } else {
+        None
+    };
+    Some(match bad {
+        Some(field) => Err(field),
+        None => Ok(Primitive {
+            from,
+            to,
+            direction,
+            snapshot: GeneratorSnapshot { rng_state, commands, phase },
+            params,
+            length,
+            mask,
+            contribution,
+            rest_command: rest,
+        }),
+    })
 }
 
 #[cfg(test)]

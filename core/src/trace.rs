@@ -28,6 +28,7 @@
 //! ([`TraceError::TrailingBytes`]) and records whose checksums hold but which contradict what
 //! came before them ([`TraceError::Inconsistent`]: see [`TraceReader`]).
 
+use crate::bytes::{ByteReader, ByteWriter};
 use crate::command::DriftParams;
 use crate::config::MAX_CHAIN_STEPS;
 use crate::consolidate::ConsolidationConfig;
@@ -205,16 +206,10 @@ impl TraceEncoder {
         header: &TraceHeader,
         out: &mut [u8],
     ) -> Result<usize, BufferTooSmall> {
-        let out = out.get_mut(..HEADER_BYTES).ok_or(BufferTooSmall { needed: HEADER_BYTES })?;
-        let mut w = Writer { buf: out, pos: 0 };
-        w.put(&MAGIC);
-        w.put(&VERSION.to_le_bytes());
-        w.put(&header.muscles.to_le_bytes());
-        w.put(&[header.source as u8]);
-        encode_config(&header.config, &mut w);
-        let crc = CRC32.checksum(w.written());
-        w.put(&crc.to_le_bytes());
-        Ok(w.pos)
+        let too_small = BufferTooSmall { needed: HEADER_BYTES };
+        let mut w = ByteWriter::new(out.get_mut(..HEADER_BYTES).ok_or(too_small)?);
+        write_header(header, &mut w).ok_or(too_small)?;
+        Ok(w.pos())
     }
 
     /// Encodes one record into `out` (preceded by a sync marker when one is due); returns the
@@ -228,91 +223,90 @@ impl TraceEncoder {
             Record::End { .. } => (TAG_END, 20),
         };
         let needed = if sync { SYNC_RECORD_BYTES } else { 0 } + 2 + payload_len + 4;
-        let out = out.get_mut(..needed).ok_or(BufferTooSmall { needed })?;
-        let mut w = Writer { buf: out, pos: 0 };
+        let too_small = BufferTooSmall { needed };
+        let mut w = ByteWriter::new(out.get_mut(..needed).ok_or(too_small)?);
         if sync {
-            let start = w.pos;
-            w.put(&[TAG_SYNC, 12]);
-            w.put(&SYNC_MAGIC);
-            w.put(&self.records.to_le_bytes());
-            w.seal(start);
+            write_sync(self.records, &mut w).ok_or(too_small)?;
         }
-        let start = w.pos;
-        w.put(&[tag, payload_len as u8]);
-        match record {
-            Record::Tick(t) => {
-                w.put(&t.frame.seq.to_le_bytes());
-                w.put(&t.frame.time_us.to_le_bytes());
-                for g in t.frame.gravity_head {
-                    w.put(&g.to_bits().to_le_bytes());
-                }
-                w.put(&[t.fault.map_or(0, |f| f as u8 + 1), t.mode as u8]);
-                w.put(&t.theta.map_or(THETA_NONE, f32::to_bits).to_le_bytes());
-                w.put(&t.commands_digest.to_le_bytes());
-            }
-            Record::Mode { tick, mode } => {
-                w.put(&tick.to_le_bytes());
-                w.put(&[*mode as u8]);
-            }
-            Record::Request { tick, request } => {
-                w.put(&tick.to_le_bytes());
-                let (kind, labels) = match request {
-                    Request::Explore => (0, &[][..]),
-                    Request::Consolidate => (1, &[][..]),
-                    Request::Rest => (2, &[][..]),
-                    Request::Execute(chain) => (3, chain.labels()),
-                };
-                let mut padded = [0u8; MAX_CHAIN_STEPS + 1];
-                padded.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
-                w.put(&[kind, labels.len() as u8]);
-                w.put(&padded);
-            }
-            Record::End { ticks, records, output_digest } => {
-                w.put(&ticks.to_le_bytes());
-                w.put(&records.to_le_bytes());
-                w.put(&output_digest.to_le_bytes());
-            }
-        }
-        w.seal(start);
+        write_record(record, tag, payload_len as u8, &mut w).ok_or(too_small)?;
         self.records = self.records.wrapping_add(1);
-        Ok(w.pos)
+        Ok(w.pos())
     }
 }
 
-/// Sequential writes into a slice already checked to be long enough.
-struct Writer<'a> {
-    buf: &'a mut [u8],
-    pos: usize,
+fn write_header(header: &TraceHeader, w: &mut ByteWriter<'_>) -> Option<()> {
+    w.put(&MAGIC)?;
+    w.put(&VERSION.to_le_bytes())?;
+    w.put(&header.muscles.to_le_bytes())?;
+    w.put(&[header.source as u8])?;
+    encode_config(&header.config, w)?;
+    let crc = CRC32.checksum(w.written());
+    w.put(&crc.to_le_bytes())
 }
 
-impl Writer<'_> {
-    fn put(&mut self, bytes: &[u8]) {
-        let end = self.pos + bytes.len();
-        if let Some(dst) = self.buf.get_mut(self.pos..end) {
-            dst.copy_from_slice(bytes);
+/// A sync marker carrying `records`, the count of records before it.
+fn write_sync(records: u32, w: &mut ByteWriter<'_>) -> Option<()> {
+    let start = w.pos();
+    w.put(&[TAG_SYNC, 12])?;
+    w.put(&SYNC_MAGIC)?;
+    w.put(&records.to_le_bytes())?;
+    seal(w, start)
+}
+
+fn write_record(record: &Record, tag: u8, len: u8, w: &mut ByteWriter<'_>) -> Option<()> {
+    let start = w.pos();
+    w.put(&[tag, len])?;
+    match record {
+        Record::Tick(t) => {
+            w.put(&t.frame.seq.to_le_bytes())?;
+            w.put(&t.frame.time_us.to_le_bytes())?;
+            for g in t.frame.gravity_head {
+                w.put(&g.to_bits().to_le_bytes())?;
+            }
+            w.put(&[t.fault.map_or(0, |f| f as u8 + 1), t.mode as u8])?;
+            w.put(&t.theta.map_or(THETA_NONE, f32::to_bits).to_le_bytes())?;
+            w.put(&t.commands_digest.to_le_bytes())?;
         }
-        self.pos = end;
+        Record::Mode { tick, mode } => {
+            w.put(&tick.to_le_bytes())?;
+            w.put(&[*mode as u8])?;
+        }
+        Record::Request { tick, request } => {
+            w.put(&tick.to_le_bytes())?;
+            let (kind, labels) = match request {
+                Request::Explore => (0, &[][..]),
+                Request::Consolidate => (1, &[][..]),
+                Request::Rest => (2, &[][..]),
+                Request::Execute(chain) => (3, chain.labels()),
+            };
+            let mut padded = [0u8; MAX_CHAIN_STEPS + 1];
+            padded.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
+            w.put(&[kind, labels.len() as u8])?;
+            w.put(&padded)?;
+        }
+        Record::End { ticks, records, output_digest } => {
+            w.put(&ticks.to_le_bytes())?;
+            w.put(&records.to_le_bytes())?;
+            w.put(&output_digest.to_le_bytes())?;
+        }
     }
-
-    fn written(&self) -> &[u8] {
-        self.buf.get(..self.pos).unwrap_or(&[])
-    }
-
-    /// Appends the CRC-32 of everything from `start`.
-    fn seal(&mut self, start: usize) {
-        let crc = CRC32.checksum(self.buf.get(start..self.pos).unwrap_or(&[]));
-        self.put(&crc.to_le_bytes());
-    }
+    seal(w, start)
 }
 
-fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
-    w.put(&c.seed.to_le_bytes());
+/// Appends the CRC-32 of everything written from `start`.
+fn seal(w: &mut ByteWriter<'_>, start: usize) -> Option<()> {
+    let crc = CRC32.checksum(w.written().get(start..)?);
+    w.put(&crc.to_le_bytes())
+}
+
+fn encode_config(c: &ControllerConfig, w: &mut ByteWriter<'_>) -> Option<()> {
+    w.put(&c.seed.to_le_bytes())?;
     for v in [c.drift.interval_s, c.drift.drift, c.drift.sigma] {
-        w.put(&v.to_bits().to_le_bytes());
+        w.put(&v.to_bits().to_le_bytes())?;
     }
     let l = &c.learning;
     for v in [l.evals_per_tick, l.min_samples, l.em_max_passes, l.entry_dwell_ticks] {
-        w.put(&v.to_le_bytes());
+        w.put(&v.to_le_bytes())?;
     }
     for v in [
         l.em_tolerance_nats,
@@ -322,31 +316,31 @@ fn encode_config(c: &ControllerConfig, w: &mut Writer<'_>) {
         l.region_move_tolerance_rad,
         l.departure_margin_rad,
     ] {
-        w.put(&v.to_bits().to_le_bytes());
+        w.put(&v.to_bits().to_le_bytes())?;
     }
-    w.put(&c.frozen_after_ticks.to_le_bytes());
-    w.put(&c.explore_ticks.to_le_bytes());
+    w.put(&c.frozen_after_ticks.to_le_bytes())?;
+    w.put(&c.explore_ticks.to_le_bytes())?;
     let k = &c.consolidation;
-    w.put(&k.contribution.to_bits().to_le_bytes());
+    w.put(&k.contribution.to_bits().to_le_bytes())?;
     w.put(&[match k.convention {
         WeightConvention::Magnitude => 0,
         WeightConvention::Signed => 1,
-    }]);
-    w.put(&k.fisher.shrinkage.to_bits().to_le_bytes());
-    w.put(&k.fisher.discriminant_shrinkage.to_bits().to_le_bytes());
-    w.put(&[k.min_successes, k.min_failures]);
-    w.put(&k.rest_command.to_bits().to_le_bytes());
-    w.put(&c.consolidation_ops_per_tick.to_le_bytes());
+    }])?;
+    w.put(&k.fisher.shrinkage.to_bits().to_le_bytes())?;
+    w.put(&k.fisher.discriminant_shrinkage.to_bits().to_le_bytes())?;
+    w.put(&[k.min_successes, k.min_failures])?;
+    w.put(&k.rest_command.to_bits().to_le_bytes())?;
+    w.put(&c.consolidation_ops_per_tick.to_le_bytes())?;
     let e = &c.executor;
     for v in
         [e.start_dwell_ticks, e.target_dwell_ticks, e.start_timeout_ticks, e.step_timeout_ticks]
     {
-        w.put(&v.to_le_bytes());
+        w.put(&v.to_le_bytes())?;
     }
-    w.put(&[e.after_window as u8]);
+    w.put(&[e.after_window as u8])
 }
 
-fn decode_config(r: &mut Reader<'_>, version: u16) -> Result<ControllerConfig, &'static str> {
+fn decode_config(r: &mut ByteReader<'_>, version: u16) -> Result<ControllerConfig, &'static str> {
     // The header's length was checked with its checksum, so a short read cannot happen here.
     const SHORT: &str = "length";
     let seed = r.u64().ok_or(SHORT)?;
@@ -520,35 +514,6 @@ impl core::fmt::Display for TraceError {
 
 impl core::error::Error for TraceError {}
 
-/// Little-endian reads from a slice; `None` past its end.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
-        let b = self.bytes.get(self.pos..self.pos + N)?;
-        self.pos += N;
-        b.try_into().ok()
-    }
-    fn u8(&mut self) -> Option<u8> {
-        self.take::<1>().map(|b| b[0])
-    }
-    fn u16(&mut self) -> Option<u16> {
-        self.take().map(u16::from_le_bytes)
-    }
-    fn u32(&mut self) -> Option<u32> {
-        self.take().map(u32::from_le_bytes)
-    }
-    fn u64(&mut self) -> Option<u64> {
-        self.take().map(u64::from_le_bytes)
-    }
-    fn f32(&mut self) -> Option<f32> {
-        self.u32().map(f32::from_bits)
-    }
-}
-
 /// Where a [`TraceReader`] stands in a trace, without its bytes: the offset of the next
 /// record and what the cross-checks remember. Taken by [`TraceReader::cursor`], given back to
 /// [`TraceReader::resume`] with the next window of the bytes.
@@ -652,7 +617,7 @@ pub struct TraceReader<'a> {
 impl<'a> TraceReader<'a> {
     /// Checks the header and returns it with a reader positioned at the first record.
     pub fn new(bytes: &'a [u8]) -> Result<(TraceHeader, Self), TraceError> {
-        let mut r = Reader { bytes, pos: 0 };
+        let mut r = ByteReader::at(bytes, 0);
         match r.take::<8>() {
             Some(m) if m == MAGIC => {}
             Some(_) => return Err(TraceError::NotATrace),
@@ -766,7 +731,7 @@ impl<'a> TraceReader<'a> {
         if CRC32.checksum(body) != stored {
             return Err(corrupt);
         }
-        let mut r = Reader { bytes: body, pos: 2 };
+        let mut r = ByteReader::at(body, 2);
         let record = match tag {
             TAG_TICK => {
                 let seq = r.u32().ok_or(corrupt)?;
