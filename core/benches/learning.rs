@@ -11,7 +11,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rollover_core::config::{MAX_COMPONENTS, MUSCLES};
-use rollover_core::density::{Component, DensityLearner, LearningConfig, Mixture, Phase};
+use rollover_core::density::{Component, DensityLearner, Mixture, Phase};
+use rollover_core::learning::LearningConfig;
 use rollover_core::memory::TransitionMemory;
 use rollover_core::rng::{open_unit_f32, rng_from_seed, standard_normal};
 use rollover_core::states::StableStates;

@@ -26,9 +26,10 @@
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
 use crate::config::{MAX_CHAIN_STEPS, TICK_US};
 use crate::consolidate::{Consolidation, ConsolidationConfig, ConsolidationError};
-use crate::density::{DensityLearner, LearningConfig, LearningError};
+use crate::density::DensityLearner;
 use crate::executor::{ExecError, Executor, ExecutorConfig, Sensed};
 use crate::fisher::FisherWorkspace;
+use crate::learning::{LearningConfig, LearningError};
 use crate::memory::TransitionMemory;
 use crate::sense::{Fault, FaultCounters, OVERRUN_TOLERANCE_US, SensorFrame, head_direction};
 use crate::states::StableStates;

@@ -516,7 +516,7 @@ mod tests {
     /// fault aborts a third step (CtoB) while it waits.
     #[test]
     fn chain_on_a_theta_stream() {
-        use crate::density::LearningConfig;
+        use crate::learning::LearningConfig;
         use crate::states::{Region, StableStates};
         let mut st = StableStates::new(&LearningConfig::default());
         let r = |p: f32, l: f32, u: f32| Region {

@@ -47,6 +47,7 @@ pub mod density;
 pub mod digest;
 pub mod executor;
 pub mod fisher;
+pub mod learning;
 pub mod math;
 pub mod memory;
 pub mod primitive;

@@ -59,7 +59,8 @@ use crate::config::{
     MAX_STATES, SNAPSHOT_RING, SNAPSHOT_STRIDE, TRANSITIONS, TRIAL_BANKS, TRIAL_BEFORE, TRIAL_LEN,
     TRIALS_IN_FLIGHT, TRIALS_PER_OUTCOME,
 };
-use crate::density::{LearningConfig, wrapped_residual};
+use crate::density::wrapped_residual;
+use crate::learning::LearningConfig;
 use crate::states::{StableState, StableStates};
 
 /// The result of a trial (paper, Fig. 10).

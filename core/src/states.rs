@@ -20,7 +20,8 @@
 //! anything else relabels from scratch and increments the [`epoch`](StableStates::epoch).
 
 use crate::config::{HIST_BINS, MAX_STATES};
-use crate::density::{BIN_WIDTH_RAD, LearningConfig, Mixture, wrapped_residual};
+use crate::density::{BIN_WIDTH_RAD, Mixture, wrapped_residual};
+use crate::learning::LearningConfig;
 use crate::tagged::Tagged;
 use core::f32::consts::TAU;
 

@@ -431,7 +431,7 @@ pub fn analyse(thetas: &[f32], k_max: usize) -> BatchResult {
     let hist = histogram(thetas);
     let coarse = coarse_histogram(&hist);
     let n: u64 = hist.iter().sum();
-    let learning = rollover_core::density::LearningConfig::default();
+    let learning = rollover_core::learning::LearningConfig::default();
     let tau = correlation_time(thetas).unwrap_or(f64::from(learning.default_tau_ticks));
     // The same cap as the streaming model (rollover_core::density, "MDL and correlated samples").
     let n_eff = (n as f64 / tau.min(f64::from(learning.max_tau_ticks))).max(1.0);

@@ -26,7 +26,7 @@ use crate::run_trace;
 use anyhow::{Context, Result, anyhow, bail};
 use rollover_core::command::RandomWalkDrift;
 use rollover_core::config::MAX_COMPONENTS;
-use rollover_core::density::LearningConfig;
+use rollover_core::learning::LearningConfig;
 use rollover_core::memory::TransitionMemory;
 use rollover_core::replay::replay;
 use rollover_core::states::Region;

@@ -35,7 +35,8 @@ use crate::trace_file::read_trace;
 use anyhow::{Context, Result, bail};
 use plotters::style::RGBColor;
 use rollover_core::config::{HIST_BINS, MAX_COMPONENTS};
-use rollover_core::density::{DensityLearner, LearningConfig};
+use rollover_core::density::DensityLearner;
+use rollover_core::learning::LearningConfig;
 use rollover_core::memory::{
     Direction, MemoryCounters, Outcome, SegmentEvent, Segmenter, TransitionMemory,
 };

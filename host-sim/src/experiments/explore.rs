@@ -835,7 +835,7 @@ pub fn run(args: &Args) -> Result<()> {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use rollover_core::density::LearningConfig;
+    use rollover_core::learning::LearningConfig;
     use rollover_core::memory::Direction;
     use rollover_core::states::{Region, StableStates};
 

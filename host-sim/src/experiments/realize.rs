@@ -1182,7 +1182,7 @@ fn success_figure(path: &Path, transitions: &[TransitionOut]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rollover_core::density::LearningConfig;
+    use rollover_core::learning::LearningConfig;
     use rollover_core::memory::Direction;
     use rollover_core::states::Region;
 
