@@ -856,7 +856,7 @@ mod tests {
         use crate::config::{TRIAL_BEFORE, TRIAL_LEN};
         use crate::memory::{Direction, Outcome};
         let mut c = controller();
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let mut sent: Vec<[u32; 16]> = Vec::with_capacity(thetas.len());
         for (i, &t) in thetas.iter().enumerate() {
             let g = if i % 7919 == 7000 {
@@ -896,7 +896,7 @@ mod tests {
     /// the states and the stored trials exactly as without them.
     #[test]
     fn faults_do_not_touch_the_density() {
-        let thetas = crate::density::tests::correlated_stream(8, 6_000);
+        let thetas = crate::test_support::correlated_stream(8, 6_000);
         let mut clean = controller();
         let mut faulty = controller();
         let mut seq = 0u32;
@@ -923,7 +923,7 @@ mod tests {
     fn tick_into_is_tick_in_every_mode() {
         let mut a = Box::new(controller());
         let mut b = Box::new(controller());
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let mut seq = 0u32;
         let mut both = |a: &mut Controller<16>, b: &mut Controller<16>, theta: f32| {
             let mut g = [libm::cosf(theta), libm::sinf(theta), 0.0];
@@ -974,7 +974,7 @@ mod tests {
         let mut slot = Box::new(core::mem::MaybeUninit::<Controller<16>>::uninit());
         let used = ControllerConfig { seed: 7, ..ControllerConfig::default() };
         let c = Controller::new_in(&mut slot, used).unwrap();
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let gravity = |t: f32| [libm::cosf(t), libm::sinf(t), 0.0];
         for (i, &t) in thetas.iter().enumerate() {
             c.tick(&frame(i as u32, gravity(t)));
@@ -993,7 +993,7 @@ mod tests {
 
         let again = Controller::new_in(&mut slot, ControllerConfig::default()).unwrap();
         let mut fresh = Box::new(controller());
-        let stream = crate::density::tests::correlated_stream(3, 30_000);
+        let stream = crate::test_support::correlated_stream(3, 30_000);
         for (i, &t) in stream.iter().enumerate() {
             let f = frame(i as u32, gravity(t));
             let a = again.tick(&f).activation.map(f32::to_bits);
@@ -1023,7 +1023,7 @@ mod tests {
     fn modes_explore_consolidate_rest_execute() {
         use crate::executor::StepOutcome;
         let mut c = Box::new(controller());
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let mut seq = 0u32;
         let mut feed = |c: &mut Controller<16>, theta: f32| {
             let out = *c.tick(&frame(seq, [libm::cosf(theta), libm::sinf(theta), 0.0]));

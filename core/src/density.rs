@@ -913,21 +913,13 @@ impl DensityLearner {
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
     use crate::rng::{CoreRng, open_unit_f32, rng_from_seed, standard_normal};
-
-    pub(crate) fn deg(x: f32) -> f32 {
-        x * PI / 180.0
-    }
-
-    /// Circular distance in degrees.
-    pub(crate) fn dist_deg(a: f32, b: f32) -> f32 {
-        libm::fabsf(wrapped_residual(a, b)) * 180.0 / PI
-    }
+    use crate::test_support::{correlated_stream, deg, dist_deg};
 
     /// i.i.d. draw from a mixture given as (weight, mean_deg, sigma_deg).
-    pub(crate) fn draw(rng: &mut CoreRng, mix: &[(f32, f32, f32)]) -> f32 {
+    fn draw(rng: &mut CoreRng, mix: &[(f32, f32, f32)]) -> f32 {
         let u = open_unit_f32(rng);
         let mut acc = 0.0;
         let mut pick = mix.len() - 1;
@@ -1021,7 +1013,7 @@ pub(crate) mod tests {
 
     /// Streams `n` samples tick by tick with the default budget, then lets the state machine
     /// finish a fresh cycle. Returns the learner.
-    pub(crate) fn stream(samples: impl Iterator<Item = f32>) -> DensityLearner {
+    fn stream(samples: impl Iterator<Item = f32>) -> DensityLearner {
         let mut d = DensityLearner::new(LearningConfig::default()).unwrap();
         let budget = d.config().evals_per_tick;
         for t in samples {
@@ -1085,27 +1077,6 @@ pub(crate) mod tests {
         let mut rng = rng_from_seed(13);
         let d = stream((0..40_000).map(|_| draw(&mut rng, &truth)));
         assert_peaks(&streamed_peaks(&d), &[10.0, 85.0, 180.0, 280.0], 2.0, "four unequal");
-    }
-
-    /// A Markov switching process: AR(1) within a state (rho = 0.98, tau ~ 100 ticks), a jump
-    /// to another state with probability 1/400 per tick. Raw n would overstate the evidence
-    /// a hundredfold; the batch-means n_eff must keep K honest.
-    pub(crate) fn correlated_stream(seed: u64, n: usize) -> Vec<f32> {
-        let centres = [(40.0f32, 10.0f32), (160.0, 12.0), (270.0, 8.0)];
-        let mut rng = rng_from_seed(seed);
-        let rho = 0.98f32;
-        let q = libm::sqrtf(1.0 - rho * rho);
-        let (mut state, mut z) = (0usize, 0.0f32);
-        (0..n)
-            .map(|_| {
-                if open_unit_f32(&mut rng) < 1.0 / 400.0 {
-                    state = (state + 1 + (open_unit_f32(&mut rng) < 0.5) as usize) % 3;
-                }
-                z = rho * z + q * standard_normal(&mut rng);
-                let (m, s) = centres[state];
-                crate::sense::wrap_angle(deg(m) + deg(s) * z)
-            })
-            .collect()
     }
 
     #[test]

@@ -56,6 +56,8 @@ pub mod rng;
 pub mod sense;
 pub mod states;
 mod tagged;
+#[cfg(test)]
+mod test_support;
 pub mod trace;
 
 pub use command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};

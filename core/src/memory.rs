@@ -947,8 +947,8 @@ const _: () = assert!(MAX_STATES * 2 == TRANSITIONS);
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
-    use crate::density::tests::deg;
     use crate::states::{Region, label_char};
+    use crate::test_support::deg;
 
     fn states(regions: &[(f32, f32, f32)]) -> StableStates {
         let mut s = StableStates::new(&LearningConfig::default());

@@ -556,7 +556,7 @@ fn scan_point(scan: &mut Scan, theta: f32, p: f32, dp: f32) {
 mod tests {
     use super::*;
     use crate::density::Component;
-    use crate::density::tests::{deg, dist_deg};
+    use crate::test_support::{deg, dist_deg};
 
     fn mix(c: &[(f32, f32, f32)]) -> Mixture {
         let comps: Vec<Component> = c
