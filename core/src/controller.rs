@@ -4,10 +4,11 @@
 //! controller owns decisions, the plant owns physics and time: there is no clock in here.
 //!
 //! A tick, in order:
-//! 1. check the frame's sequence number and gravity vector ([`crate::sense`]); a bad frame is
-//!    counted, answered with the safe command (every muscle at 0, relaxed) and changes nothing
-//!    else: the generator does not advance, so exploration resumes where it stopped;
-//! 2. compute theta, the head direction;
+//! 1. the frame passes the [`FrameGate`] (sequence number, schedule, gravity vector, frozen
+//!    sensor); a bad frame is counted, answered with the safe command (every muscle at 0,
+//!    relaxed) and changes nothing else: the generator does not advance, so exploration
+//!    resumes where it stopped;
+//! 2. the gate's theta, the head direction, is the tick's sense;
 //! 3. the transition memory sees theta against the current stable states (departures,
 //!    outcomes) and, every [`SNAPSHOT_STRIDE`](crate::config::SNAPSHOT_STRIDE) ticks, keeps a
 //!    snapshot of the generator before it steps ([`crate::memory`]);
@@ -24,14 +25,14 @@
 //! measured cost).
 
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
-use crate::config::{MAX_CHAIN_STEPS, TICK_US};
+use crate::config::MAX_CHAIN_STEPS;
 use crate::consolidate::{Consolidation, ConsolidationConfig, ConsolidationError};
 use crate::density::DensityLearner;
 use crate::executor::{ExecError, Executor, ExecutorConfig, Sensed};
 use crate::fisher::FisherWorkspace;
 use crate::learning::{LearningConfig, LearningError};
 use crate::memory::TransitionMemory;
-use crate::sense::{Fault, FaultCounters, OVERRUN_TOLERANCE_US, SensorFrame, head_direction};
+use crate::sense::{Fault, FaultCounters, FrameGate, SensorFrame};
 use crate::states::StableStates;
 
 /// Everything a controller is built from. Checked once by [`Controller::new`].
@@ -280,16 +281,8 @@ pub struct Controller<const M: usize> {
     /// Ticks spent exploring (valid frames), for [`ControllerConfig::explore_ticks`].
     explored: u64,
     output: CommandFrame<M>,
-    faults: FaultCounters,
-    /// Sequence number of the last frame that was not a repeat.
-    last_seq: Option<u32>,
-    /// (seq, time) of the last punctual frame: the schedule frames are judged against.
-    anchor: (u32, u64),
-    /// (seq, time) of the previous frame if it was off the schedule.
-    off_schedule: Option<(u32, u64)>,
-    /// Gravity bits of the last valid-looking frame, and how many frames in a row had them.
-    last_gravity_bits: [u32; 3],
-    unchanged: u32,
+    /// The frame checks, their state and the fault counters.
+    gate: FrameGate,
     theta: Option<f32>,
     ticks: u64,
     mode: Mode,
@@ -350,12 +343,7 @@ impl<const M: usize> Controller<M> {
         explored: 0,
         // `Some`: `None` is a non-zero niche value.
         output: CommandFrame::safe(0, Some(Fault::NonFinite)),
-        faults: FaultCounters::ZERO,
-        last_seq: None,
-        anchor: (0, 0),
-        off_schedule: None,
-        last_gravity_bits: [0; 3],
-        unchanged: 0,
+        gate: FrameGate::PARKED,
         theta: None,
         ticks: 0,
         mode: Mode::Explore,
@@ -376,12 +364,7 @@ impl<const M: usize> Controller<M> {
         self.consolidated = false;
         self.explored = 0;
         self.output = CommandFrame::safe(0, None);
-        self.faults = FaultCounters::ZERO;
-        self.last_seq = None;
-        self.anchor = (0, 0);
-        self.off_schedule = None;
-        self.last_gravity_bits = [u32::MAX; 3];
-        self.unchanged = 0;
+        self.gate = FrameGate::new(config.frozen_after_ticks);
         self.theta = None;
         self.ticks = 0;
         self.mode = Mode::Explore;
@@ -409,7 +392,7 @@ impl<const M: usize> Controller<M> {
     /// The tick; the commands go to `out`, or to the output frame.
     fn run(&mut self, frame: &SensorFrame, mut out: Option<&mut [f32; M]>) {
         self.ticks = self.ticks.wrapping_add(1);
-        match self.accept(frame) {
+        match self.gate.check(frame) {
             Ok(theta) => {
                 self.theta = Some(theta);
                 self.output.fault = None;
@@ -427,7 +410,6 @@ impl<const M: usize> Controller<M> {
                 if self.mode == Mode::Explore {
                     self.memory.fault(self.ticks, &self.states);
                 }
-                self.faults.record(fault);
                 log::warn!("tick {}: frame {} rejected: {}", self.ticks, frame.seq, fault);
                 self.theta = None;
                 if self.mode == Mode::Execute {
@@ -562,69 +544,6 @@ impl<const M: usize> Controller<M> {
         }
     }
 
-    /// Sequence check, then the gravity vector. Updates the expected sequence number.
-    fn accept(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
-        let Some(last_seq) = self.last_seq else {
-            self.last_seq = Some(frame.seq);
-            self.anchor = (frame.seq, frame.time_us);
-            return self.check_gravity(frame);
-        };
-        if last_seq == frame.seq {
-            return Err(Fault::SequenceRepeat);
-        }
-        // Any non-repeated frame moves the expectation on: after a gap the controller
-        // resynchronises on it, so one incident costs one tick.
-        self.last_seq = Some(frame.seq);
-        let on_time = self.on_schedule(frame);
-        if frame.seq.wrapping_sub(last_seq) != 1 {
-            return Err(Fault::SequenceGap);
-        }
-        if !on_time {
-            return Err(Fault::Overrun);
-        }
-        self.check_gravity(frame)
-    }
-
-    /// Whether the frame is within [`OVERRUN_TOLERANCE_US`] of its slot on the schedule of
-    /// the last punctual frame (the anchor). One late frame does not move the schedule, so
-    /// the punctual frame after it is accepted; two consecutive frames that agree with each
-    /// other but not with the anchor mean the plant's clock moved, and the schedule follows.
-    fn on_schedule(&mut self, frame: &SensorFrame) -> bool {
-        let (anchor_seq, anchor_time) = self.anchor;
-        let steps = frame.seq.wrapping_sub(anchor_seq) as u64;
-        let slot = anchor_time.wrapping_add(steps.wrapping_mul(TICK_US));
-        let punctual = frame.time_us.abs_diff(slot) <= OVERRUN_TOLERANCE_US;
-        let clock_moved = self.off_schedule.is_some_and(|(seq, time)| {
-            frame.seq.wrapping_sub(seq) == 1
-                && frame.time_us.abs_diff(time.wrapping_add(TICK_US)) <= OVERRUN_TOLERANCE_US
-        });
-        if punctual || clock_moved {
-            self.anchor = (frame.seq, frame.time_us);
-            self.off_schedule = None;
-            true
-        } else {
-            self.off_schedule = Some((frame.seq, frame.time_us));
-            false
-        }
-    }
-
-    /// theta of the frame, or why its gravity vector is unusable (including a stuck sensor).
-    fn check_gravity(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
-        let theta = head_direction(frame.gravity_head)?;
-        let bits = frame.gravity_head.map(f32::to_bits);
-        if bits == self.last_gravity_bits {
-            self.unchanged = self.unchanged.saturating_add(1);
-        } else {
-            self.last_gravity_bits = bits;
-            self.unchanged = 1;
-        }
-        let limit = self.config.frozen_after_ticks;
-        if limit > 0 && self.unchanged >= limit {
-            return Err(Fault::Frozen);
-        }
-        Ok(theta)
-    }
-
     /// The configuration it was built with.
     pub fn config(&self) -> &ControllerConfig {
         &self.config
@@ -647,7 +566,7 @@ impl<const M: usize> Controller<M> {
 
     /// Rejected frames per kind since construction.
     pub fn faults(&self) -> &FaultCounters {
-        &self.faults
+        self.gate.faults()
     }
 
     /// Ticks since construction, rejected frames included.
@@ -691,6 +610,7 @@ impl<const M: usize> Controller<M> {
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
+    use crate::config::TICK_US;
 
     const FACE_UP: [f32; 3] = [-9.81, 0.0, 0.0];
 

@@ -9,9 +9,10 @@
 //!
 //! ## One tick, in data order
 //! Everything happens in [`Controller::tick`], once per 20 ms sensor frame:
-//! - [`sense`]: the [`SensorFrame`] (sequence number, gravity in the head frame) is checked;
-//!   a bad one becomes a [`Fault`], is counted, and is answered with the safe command;
-//! - [`sense::head_direction`]: theta, the floor direction seen from the face, in [0, 2 pi);
+//! - [`sense`]: the [`SensorFrame`] (sequence number, time, gravity in the head frame) passes
+//!   the [`sense::FrameGate`]; a bad one becomes a [`Fault`], is counted, and is answered with
+//!   the safe command; a good one gives theta ([`sense::head_direction`]), the floor direction
+//!   seen from the face, in [0, 2 pi);
 //! - [`command`]: the [`RandomWalkDrift`] generator (eq. 1-3) gives the M muscle commands,
 //!   drawn with [`rng`]'s f32 ziggurat so that the bits are the same on every target;
 //! - [`memory`]: departures from stable states become trials (success or failure, Fig. 10),

@@ -1,4 +1,5 @@
-//! `SensorFrame`, its validation into a [`Fault`], and the head direction theta.
+//! `SensorFrame`, its checks ([`FrameGate`]: a bad frame becomes a [`Fault`]), and the head
+//! direction theta.
 //!
 //! The only sense of the scenario is vestibular: the gravity vector measured in the head frame
 //! (what an IMU fixed to a robot's head gives). The head frame is right-handed:
@@ -11,6 +12,7 @@
 //! 0 = face down (prone), pi/2 = the left side of the head towards the floor (lying on the
 //! left side), pi = face up (supine), 3 pi/2 = lying on the right side.
 
+use crate::config::TICK_US;
 use core::f32::consts::TAU;
 
 /// Smallest transverse part of the gravity vector, relative to its largest component, for
@@ -152,6 +154,127 @@ impl FaultCounters {
     /// All faults together.
     pub fn total(&self) -> u64 {
         self.counts.iter().map(|&c| c as u64).sum()
+    }
+}
+
+/// The checks every [`SensorFrame`] passes before its theta is used, the state they keep from
+/// frame to frame, and the count of the frames they rejected. In the order of [`Fault`]'s
+/// docs: the sequence number (a repeat, then a gap), the schedule (a late frame), the
+/// gravity vector ([`head_direction`]: non-finite, zero, axis-aligned), a frozen sensor.
+/// [`Controller::tick`](crate::Controller::tick) calls [`check`](Self::check) once per frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameGate {
+    /// Identical gravity vectors in a row that make a frozen sensor (0: never).
+    frozen_after_ticks: u32,
+    /// Sequence number of the last frame that was not a repeat.
+    last_seq: Option<u32>,
+    /// (seq, time) of the last punctual frame: the schedule frames are judged against.
+    anchor: (u32, u64),
+    /// (seq, time) of the previous frame if it was off the schedule.
+    off_schedule: Option<(u32, u64)>,
+    /// Gravity bits of the last valid-looking frame, and how many frames in a row had them.
+    last_gravity_bits: [u32; 3],
+    unchanged: u32,
+    faults: FaultCounters,
+}
+
+impl FrameGate {
+    /// All bytes 0: the placeholder of a parked controller (`Controller::new_in`), replaced by
+    /// [`new`](Self::new) before the first frame.
+    pub(crate) const PARKED: Self = Self {
+        frozen_after_ticks: 0,
+        last_seq: None,
+        anchor: (0, 0),
+        off_schedule: None,
+        last_gravity_bits: [0; 3],
+        unchanged: 0,
+        faults: FaultCounters::ZERO,
+    };
+
+    /// A gate that has seen no frame. A gravity vector bit-for-bit identical for
+    /// `frozen_after_ticks` frames in a row is [`Fault::Frozen`]; 0 disables that check (1
+    /// would reject every frame: [`ControllerConfig`](crate::ControllerConfig) refuses it).
+    pub const fn new(frozen_after_ticks: u32) -> Self {
+        Self { frozen_after_ticks, last_gravity_bits: [u32::MAX; 3], ..Self::PARKED }
+    }
+
+    /// theta of the frame in radians, [0, 2 pi), or the first [`Fault`] it has (counted in
+    /// [`faults`](Self::faults)).
+    pub fn check(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
+        let checked = self.sequence(frame);
+        if let Err(fault) = checked {
+            self.faults.record(fault);
+        }
+        checked
+    }
+
+    /// Rejected frames per kind so far.
+    pub fn faults(&self) -> &FaultCounters {
+        &self.faults
+    }
+
+    /// Sequence check, then the schedule, then the gravity vector. Updates the expected
+    /// sequence number.
+    fn sequence(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
+        let Some(last_seq) = self.last_seq else {
+            self.last_seq = Some(frame.seq);
+            self.anchor = (frame.seq, frame.time_us);
+            return self.gravity(frame);
+        };
+        if last_seq == frame.seq {
+            return Err(Fault::SequenceRepeat);
+        }
+        // Any non-repeated frame moves the expectation on: after a gap the gate
+        // resynchronises on it, so one incident costs one tick.
+        self.last_seq = Some(frame.seq);
+        let on_time = self.on_schedule(frame);
+        if frame.seq.wrapping_sub(last_seq) != 1 {
+            return Err(Fault::SequenceGap);
+        }
+        if !on_time {
+            return Err(Fault::Overrun);
+        }
+        self.gravity(frame)
+    }
+
+    /// Whether the frame is within [`OVERRUN_TOLERANCE_US`] of its slot on the schedule of
+    /// the last punctual frame (the anchor). One late frame does not move the schedule, so
+    /// the punctual frame after it is accepted; two consecutive frames that agree with each
+    /// other but not with the anchor mean the plant's clock moved, and the schedule follows.
+    fn on_schedule(&mut self, frame: &SensorFrame) -> bool {
+        let (anchor_seq, anchor_time) = self.anchor;
+        let steps = frame.seq.wrapping_sub(anchor_seq) as u64;
+        let slot = anchor_time.wrapping_add(steps.wrapping_mul(TICK_US));
+        let punctual = frame.time_us.abs_diff(slot) <= OVERRUN_TOLERANCE_US;
+        let clock_moved = self.off_schedule.is_some_and(|(seq, time)| {
+            frame.seq.wrapping_sub(seq) == 1
+                && frame.time_us.abs_diff(time.wrapping_add(TICK_US)) <= OVERRUN_TOLERANCE_US
+        });
+        if punctual || clock_moved {
+            self.anchor = (frame.seq, frame.time_us);
+            self.off_schedule = None;
+            true
+        } else {
+            self.off_schedule = Some((frame.seq, frame.time_us));
+            false
+        }
+    }
+
+    /// theta of the frame, or why its gravity vector is unusable (including a stuck sensor).
+    fn gravity(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
+        let theta = head_direction(frame.gravity_head)?;
+        let bits = frame.gravity_head.map(f32::to_bits);
+        if bits == self.last_gravity_bits {
+            self.unchanged = self.unchanged.saturating_add(1);
+        } else {
+            self.last_gravity_bits = bits;
+            self.unchanged = 1;
+        }
+        let limit = self.frozen_after_ticks;
+        if limit > 0 && self.unchanged >= limit {
+            return Err(Fault::Frozen);
+        }
+        Ok(theta)
     }
 }
 
