@@ -261,6 +261,31 @@ impl<const M: usize> CommandFrame<M> {
     }
 }
 
+/// Where a tick's M commands go: [`Controller::tick`] writes them into the controller's own
+/// [`CommandFrame`], [`Controller::tick_into`] into the caller's buffer (no copy either way).
+enum CommandOut<'a, const M: usize> {
+    /// The controller's output frame. The tick's methods borrow the whole controller, so the
+    /// frame cannot be borrowed in here: [`target`](Self::target) is given it.
+    Frame,
+    /// The caller's buffer.
+    Caller(&'a mut [f32; M]),
+}
+
+impl<const M: usize> CommandOut<'_, M> {
+    /// The buffer to write this tick's commands into; `frame` is the controller's output.
+    fn target<'s>(&'s mut self, frame: &'s mut [f32; M]) -> &'s mut [f32; M] {
+        match self {
+            Self::Frame => frame,
+            Self::Caller(out) => out,
+        }
+    }
+
+    /// Writes the safe command: every muscle relaxed (0).
+    fn relax(&mut self, frame: &mut [f32; M]) {
+        *self.target(frame) = [0.0; M];
+    }
+}
+
 /// The rollover controller for `M` muscles.
 ///
 /// About 325 KB at M = 146: the transition memory (133 KB, [`crate::memory`]) and the Fisher
@@ -376,7 +401,7 @@ impl<const M: usize> Controller<M> {
     /// Never panics and never fails: a bad frame yields the safe command with
     /// [`CommandFrame::fault`] set, and is counted in [`faults`](Self::faults).
     pub fn tick(&mut self, frame: &SensorFrame) -> &CommandFrame<M> {
-        self.run(frame, None);
+        self.run(frame, CommandOut::Frame);
         &self.output
     }
 
@@ -385,25 +410,22 @@ impl<const M: usize> Controller<M> {
     /// the frame's fault. [`output`](Self::output) then has this tick's `seq` and `fault`,
     /// but not its activation.
     pub fn tick_into(&mut self, frame: &SensorFrame, activation: &mut [f32; M]) -> Option<Fault> {
-        self.run(frame, Some(activation));
+        self.run(frame, CommandOut::Caller(activation));
         self.output.fault
     }
 
-    /// The tick; the commands go to `out`, or to the output frame.
-    fn run(&mut self, frame: &SensorFrame, mut out: Option<&mut [f32; M]>) {
+    /// The tick; the commands go where `out` says.
+    fn run(&mut self, frame: &SensorFrame, mut out: CommandOut<'_, M>) {
         self.ticks = self.ticks.wrapping_add(1);
         match self.gate.check(frame) {
             Ok(theta) => {
                 self.theta = Some(theta);
                 self.output.fault = None;
                 match self.mode {
-                    Mode::Explore => self.explore(theta, out),
-                    Mode::Consolidate => self.consolidate(out),
-                    Mode::Rest => match out {
-                        Some(o) => *o = [0.0; M],
-                        None => self.output.activation = [0.0; M],
-                    },
-                    Mode::Execute => self.execute(Some(theta), out),
+                    Mode::Explore => self.explore(theta, &mut out),
+                    Mode::Consolidate => self.consolidate(&mut out),
+                    Mode::Rest => out.relax(&mut self.output.activation),
+                    Mode::Execute => self.execute(Some(theta), &mut out),
                 }
             }
             Err(fault) => {
@@ -414,12 +436,9 @@ impl<const M: usize> Controller<M> {
                 self.theta = None;
                 if self.mode == Mode::Execute {
                     // A fault aborts the chain (reported as such); then rest.
-                    self.execute(None, out.as_deref_mut());
+                    self.execute(None, &mut out);
                 }
-                match out {
-                    Some(o) => *o = [0.0; M],
-                    None => self.output.activation = [0.0; M],
-                }
+                out.relax(&mut self.output.activation);
                 self.output.fault = Some(fault);
             }
         }
@@ -468,14 +487,10 @@ impl<const M: usize> Controller<M> {
 
     /// Explore mode: memory, generator, learning; consolidation when the exploration time of
     /// the configuration is over.
-    fn explore(&mut self, theta: f32, out: Option<&mut [f32; M]>) {
+    fn explore(&mut self, theta: f32, out: &mut CommandOut<'_, M>) {
         self.memory.observe(self.ticks, theta, &self.states, &self.generator);
         // The generator writes straight into the frame (no copy of the M commands).
-        let activation = match out {
-            Some(o) => o,
-            None => &mut self.output.activation,
-        };
-        self.generator.step_into(activation);
+        self.generator.step_into(out.target(&mut self.output.activation));
         self.learn(theta);
         self.explored += 1;
         if self.config.explore_ticks > 0 && self.explored >= self.config.explore_ticks {
@@ -484,11 +499,8 @@ impl<const M: usize> Controller<M> {
     }
 
     /// Consolidate mode: one bounded slice; Rest when every transition is done (or on error).
-    fn consolidate(&mut self, out: Option<&mut [f32; M]>) {
-        match out {
-            Some(o) => *o = [0.0; M],
-            None => self.output.activation = [0.0; M],
-        }
+    fn consolidate(&mut self, out: &mut CommandOut<'_, M>) {
+        out.relax(&mut self.output.activation);
         let budget = self.config.consolidation_ops_per_tick;
         match self.consolidation.work(&mut self.workspace, &self.memory, &self.states, budget) {
             Ok(p) if p.done => {
@@ -509,13 +521,9 @@ impl<const M: usize> Controller<M> {
     }
 
     /// Execute mode: the executor's commands; Rest when the chain is over.
-    fn execute(&mut self, theta: Option<f32>, out: Option<&mut [f32; M]>) {
+    fn execute(&mut self, theta: Option<f32>, out: &mut CommandOut<'_, M>) {
         let sensed = Sensed::from_theta(&self.states, theta);
-        let activation = match out {
-            Some(o) => o,
-            None => &mut self.output.activation,
-        };
-        if let Some(r) = self.executor.tick(sensed, activation) {
+        if let Some(r) = self.executor.tick(sensed, out.target(&mut self.output.activation)) {
             log::info!("tick {}: step {} {:?}", self.ticks, r.step, r.outcome);
         }
         if self.executor.is_finished() {
