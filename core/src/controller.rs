@@ -24,6 +24,7 @@
 //! most [`LearningConfig::evals_per_tick`] component evaluations (see BENCHMARKS.md for the
 //! measured cost).
 
+use crate::bounded::Bounded;
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
 use crate::config::MAX_CHAIN_STEPS;
 use crate::consolidate::{Consolidation, ConsolidationConfig, ConsolidationError};
@@ -183,25 +184,22 @@ impl Mode {
 /// then BtoC. 2 to [`MAX_CHAIN_STEPS`] + 1 labels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Chain {
-    labels: [u8; MAX_CHAIN_STEPS + 1],
-    len: u8,
+    labels: Bounded<u8, { MAX_CHAIN_STEPS + 1 }>,
 }
 
 impl Chain {
     /// The chain visiting `labels` in order, or `None` for fewer than 2 or more than
     /// [`MAX_CHAIN_STEPS`] + 1 labels.
     pub fn new(labels: &[u8]) -> Option<Self> {
-        if labels.len() < 2 || labels.len() > MAX_CHAIN_STEPS + 1 {
+        if labels.len() < 2 {
             return None;
         }
-        let mut c = Self { labels: [0; MAX_CHAIN_STEPS + 1], len: labels.len() as u8 };
-        c.labels.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
-        Some(c)
+        Some(Self { labels: Bounded::from_slice(0, labels)? })
     }
 
     /// The labels.
     pub fn labels(&self) -> &[u8] {
-        self.labels.get(..self.len as usize).unwrap_or(&[])
+        self.labels.as_slice()
     }
 }
 

@@ -73,6 +73,7 @@
 //! peaks (the paper's A-D); capped at one window, each 2 s of movement counts once and the
 //! 4 peaks are found (BENCHMARKS.md, "Stable states and n_eff").
 
+use crate::bounded::Bounded;
 use crate::config::{EM_BIN_GROUP, EM_BINS, HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS};
 #[cfg(not(test))]
 use crate::learning::LearningConfig;
@@ -176,8 +177,7 @@ impl core::error::Error for MixtureError {}
 /// A mixture of 1..=[`MAX_COMPONENTS`] wrapped normals on [0, 2 pi).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mixture {
-    k: usize,
-    components: [Component; MAX_COMPONENTS],
+    components: Bounded<Component, MAX_COMPONENTS>,
 }
 
 /// The wrapped residual theta - mu in [-pi, pi) for theta, mu in [0, 2 pi) (or any two
@@ -216,9 +216,10 @@ impl Mixture {
         if components.is_empty() || components.len() > MAX_COMPONENTS {
             return Err(MixtureError::BadCount);
         }
-        let mut out = [Component::ZERO; MAX_COMPONENTS];
+        let mut out =
+            Bounded::from_slice(Component::ZERO, components).ok_or(MixtureError::BadCount)?;
         let mut total = 0.0f32;
-        for (o, c) in out.iter_mut().zip(components) {
+        for c in out.as_slice() {
             let ok = c.weight.is_finite()
                 && c.weight > 0.0
                 && (0.0..TAU).contains(&c.mean_rad)
@@ -226,26 +227,25 @@ impl Mixture {
             if !ok {
                 return Err(MixtureError::BadComponent);
             }
-            *o = *c;
             total += c.weight;
         }
         if !(total.is_finite() && total > 0.0) {
             return Err(MixtureError::BadComponent);
         }
-        for o in out.iter_mut().take(components.len()) {
+        for o in out.as_mut_slice() {
             o.weight /= total;
         }
-        Ok(Self { k: components.len(), components: out })
+        Ok(Self { components: out })
     }
 
     /// Number of components K.
     pub fn k(&self) -> usize {
-        self.k
+        self.components.len()
     }
 
     /// The K components.
     pub fn components(&self) -> &[Component] {
-        self.components.get(..self.k).unwrap_or(&[])
+        self.components.as_slice()
     }
 
     /// Probability density at theta (radians), per radian.

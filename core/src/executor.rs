@@ -22,6 +22,7 @@
 //! Work per tick: O(M) (one generator step of all M muscles while playing, so that the kept
 //! muscles regenerate bit for bit, and one pass over the output).
 
+use crate::bounded::Bounded;
 use crate::command::ParamError;
 use crate::config::MAX_CHAIN_STEPS;
 use crate::primitive::{
@@ -176,9 +177,10 @@ pub enum ExecPhase {
 #[derive(Clone, Debug)]
 pub struct Executor<const M: usize> {
     config: ExecutorConfig,
+    /// The chain's primitives: step k's in slot k, for k below the chain's length.
     steps: [Primitive<M>; MAX_CHAIN_STEPS],
-    reports: [StepReport; MAX_CHAIN_STEPS],
-    len: usize,
+    /// A report per step: its length is the chain's.
+    reports: Bounded<StepReport, MAX_CHAIN_STEPS>,
     phase: ExecPhase,
     player: Option<PrimitivePlayer<M>>,
     dwell: u32,
@@ -198,8 +200,8 @@ impl<const M: usize> Executor<M> {
     pub(crate) const PARKED: Self = Self {
         config: ExecutorConfig::ZEROED,
         steps: [Primitive::EMPTY; MAX_CHAIN_STEPS],
-        reports: [StepReport { outcome: StepOutcome::Reached, ..NOT_RUN }; MAX_CHAIN_STEPS],
-        len: 0,
+        // `Reached`: the code of `NotRun` is not 0.
+        reports: Bounded::new(StepReport { outcome: StepOutcome::Reached, ..NOT_RUN }),
         phase: ExecPhase::Idle,
         player: None,
         dwell: 0,
@@ -207,15 +209,14 @@ impl<const M: usize> Executor<M> {
 
     /// An idle executor.
     pub const fn new(config: ExecutorConfig) -> Self {
-        Self { config, reports: [NOT_RUN; MAX_CHAIN_STEPS], ..Self::PARKED }
+        Self { config, ..Self::PARKED }
     }
 
     /// Back to idle with `config`, in place (the stored chain is not cleared: it is never
     /// read before a [`start`](Self::start) writes it).
     pub fn reset(&mut self, config: ExecutorConfig) {
         self.config = config;
-        self.reports = [NOT_RUN; MAX_CHAIN_STEPS];
-        self.len = 0;
+        self.reports.clear();
         self.phase = ExecPhase::Idle;
         self.player = None;
         self.dwell = 0;
@@ -264,11 +265,13 @@ impl<const M: usize> Executor<M> {
         Ok(())
     }
 
+    /// A chain of the first `n` steps, none run yet; waiting for the first.
     fn begin(&mut self, n: usize) {
-        for (k, (r, p)) in self.reports.iter_mut().zip(self.steps.iter()).enumerate() {
-            *r = StepReport { step: k as u8, from: p.from, to: p.to, ..NOT_RUN };
+        self.reports.clear();
+        for (k, p) in self.steps.iter().enumerate().take(n) {
+            let _ =
+                self.reports.push(StepReport { step: k as u8, from: p.from, to: p.to, ..NOT_RUN });
         }
-        self.len = n;
         self.phase = ExecPhase::Waiting(0);
         self.player = None;
         self.dwell = 0;
@@ -295,7 +298,7 @@ impl<const M: usize> Executor<M> {
 
     /// The reports of the chain's steps (complete once finished).
     pub fn reports(&self) -> &[StepReport] {
-        self.reports.get(..self.len).unwrap_or(&[])
+        self.reports.as_slice()
     }
 
     /// One tick: what the detector says, and the commands to send (written to `out`).
@@ -369,8 +372,11 @@ impl<const M: usize> Executor<M> {
     fn next(&mut self, k: usize, outcome: StepOutcome) -> Option<StepReport> {
         self.player = None;
         self.dwell = 0;
-        self.phase =
-            if k + 1 < self.len { ExecPhase::Waiting(k as u8 + 1) } else { ExecPhase::Finished };
+        self.phase = if k + 1 < self.reports.len() {
+            ExecPhase::Waiting(k as u8 + 1)
+        } else {
+            ExecPhase::Finished
+        };
         self.end(k, outcome)
     }
 

@@ -54,6 +54,7 @@
 //! when a departure is recorded and one when a trial is stored; at a relabelling, at most
 //! 12 x 6 region tests and 128 label rewrites.
 
+use crate::bounded::Bounded;
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
 use crate::config::{
     MAX_STATES, SNAPSHOT_RING, SNAPSHOT_STRIDE, TRANSITIONS, TRIAL_BANKS, TRIAL_BEFORE, TRIAL_LEN,
@@ -399,6 +400,10 @@ impl MemoryCounters {
     };
 }
 
+/// The stored trials of one transition and outcome: a ring, not a
+/// [`Bounded`](crate::bounded::Bounded) list, since once full each trial overwrites the oldest
+/// (a `Bounded` with the ring's index beside it would add its padding to each of the 16
+/// banks, RAM the Cortex-M4F budget does not have).
 #[derive(Clone, Copy, Debug)]
 struct Bank<const M: usize> {
     trials: [Trial<M>; TRIALS_PER_OUTCOME],
@@ -418,6 +423,24 @@ impl<const M: usize> Bank<M> {
         self.next = (self.next + 1) % TRIALS_PER_OUTCOME;
         self.len = (self.len + 1).min(TRIALS_PER_OUTCOME);
         overwrote
+    }
+
+    /// Forgets its trials; returns how many it held.
+    fn empty(&mut self) -> u32 {
+        let n = self.len as u32;
+        self.len = 0;
+        self.next = 0;
+        n
+    }
+
+    /// The stored trials, in storage order.
+    fn trials(&self) -> &[Trial<M>] {
+        self.trials.get(..self.len).unwrap_or(&[])
+    }
+
+    /// The stored trials, mutable.
+    fn trials_mut(&mut self) -> &mut [Trial<M>] {
+        self.trials.get_mut(..self.len).unwrap_or(&mut [])
     }
 }
 
@@ -450,9 +473,7 @@ impl<const M: usize> TrialBanks<M> {
     fn empty(&mut self, b: usize) -> u32 {
         let mut n = 0u32;
         for k in self.banks.get_mut(b).into_iter().flatten() {
-            n = n.saturating_add(k.len as u32);
-            k.len = 0;
-            k.next = 0;
+            n = n.saturating_add(k.empty());
         }
         n
     }
@@ -491,8 +512,7 @@ impl<const M: usize> TrialBanks<M> {
         self.find(s)
             .and_then(|b| self.banks.get(b))
             .and_then(|b| b.get(outcome as usize))
-            .and_then(|b| b.trials.get(..b.len))
-            .unwrap_or(&[])
+            .map_or(&[], |b| b.trials())
     }
 }
 
@@ -550,8 +570,7 @@ pub struct TransitionMemory<const M: usize> {
     last_fault_step: Option<u64>,
     epoch: u32,
     /// The states of the current epoch as last seen (their peaks map trials at a relabelling).
-    known: [StableState; MAX_STATES],
-    known_n: u8,
+    known: Bounded<StableState, MAX_STATES>,
     known_generation: u32,
     last_relabel: RelabelReport,
 }
@@ -629,8 +648,7 @@ impl<const M: usize> TransitionMemory<M> {
         steps: 0,
         last_fault_step: None,
         epoch: 0,
-        known: [KNOWN_ZERO; MAX_STATES],
-        known_n: 0,
+        known: Bounded::new(KNOWN_ZERO),
         known_generation: 0,
         last_relabel: RelabelReport::ZERO,
     };
@@ -659,8 +677,7 @@ impl<const M: usize> TransitionMemory<M> {
         self.steps = 0;
         self.last_fault_step = None;
         self.epoch = 0;
-        self.known = [KNOWN_ZERO; MAX_STATES];
-        self.known_n = 0;
+        self.known.clear();
         self.known_generation = 0;
         self.last_relabel = RelabelReport::ZERO;
     }
@@ -715,8 +732,7 @@ impl<const M: usize> TransitionMemory<M> {
             return;
         }
         self.epoch = states.epoch();
-        let old = self.known.get(..self.known_n as usize).unwrap_or(&[]);
-        let map = relabel_map(old, states);
+        let map = relabel_map(&self.known, states);
         let new_slot = |s: usize| map.get(s).copied().unwrap_or(0).checked_sub(1);
         let (mut kept, mut lost) = (0u32, 0u32);
         let mut taken = [false; TRANSITIONS];
@@ -736,8 +752,9 @@ impl<const M: usize> TransitionMemory<M> {
             }
             let (from, to) = slot_labels(t as usize, states);
             for k in banks.iter_mut() {
-                kept = kept.saturating_add(k.len as u32);
-                for trial in k.trials.iter_mut().take(k.len) {
+                let trials = k.trials_mut();
+                kept = kept.saturating_add(trials.len() as u32);
+                for trial in trials {
                     trial.departure.from = from;
                     trial.departure.to = to;
                 }
@@ -775,7 +792,7 @@ impl<const M: usize> TransitionMemory<M> {
             count: self.last_relabel.count.saturating_add(1),
             tick,
             epoch: self.epoch,
-            states_before: self.known_n,
+            states_before: self.known.len() as u8,
             states_after: states.len() as u8,
             kept,
             lost,
@@ -785,10 +802,9 @@ impl<const M: usize> TransitionMemory<M> {
 
     fn remember(&mut self, states: &StableStates) {
         self.known_generation = states.generation();
-        self.known_n = states.len() as u8;
-        for (k, s) in self.known.iter_mut().zip(states.states()) {
-            *k = *s;
-        }
+        self.known.clear();
+        // At most MAX_STATES states, the capacity.
+        let _ = self.known.extend_from_slice(states.states());
     }
 
     fn apply(&mut self, e: SegmentEvent, step: u64) {

@@ -49,6 +49,7 @@
 //! than the library). Encoded size at M = 146: 16 + 12 x 651 + 4 = 7,832 bytes for 12
 //! primitives.
 
+use crate::bounded::Bounded;
 use crate::bytes::{ByteReader, ByteWriter};
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
 use crate::config::{MASK_CAPACITY, MASK_WORDS, MAX_PRIMITIVES, TRIAL_LEN};
@@ -651,8 +652,7 @@ impl core::error::Error for FormatError {}
 /// A fixed-capacity library of primitives (one per transition, [`MAX_PRIMITIVES`]).
 #[derive(Clone, Debug)]
 pub struct PrimitiveLibrary<const M: usize> {
-    items: [Primitive<M>; MAX_PRIMITIVES],
-    len: usize,
+    items: Bounded<Primitive<M>, MAX_PRIMITIVES>,
 }
 
 impl<const M: usize> Default for PrimitiveLibrary<M> {
@@ -664,39 +664,32 @@ impl<const M: usize> Default for PrimitiveLibrary<M> {
 impl<const M: usize> PrimitiveLibrary<M> {
     /// An empty library.
     pub const fn new() -> Self {
-        Self { items: [Primitive::EMPTY; MAX_PRIMITIVES], len: 0 }
+        Self { items: Bounded::new(Primitive::EMPTY) }
     }
 
     /// The primitives, in insertion order.
     pub fn as_slice(&self) -> &[Primitive<M>] {
-        self.items.get(..self.len).unwrap_or(&[])
+        self.items.as_slice()
     }
 
     /// Number of primitives.
     pub fn len(&self) -> usize {
-        self.len
+        self.items.len()
     }
 
     /// Whether it is empty.
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.items.is_empty()
     }
 
     /// Removes every primitive.
     pub fn clear(&mut self) {
-        self.len = 0;
+        self.items.clear();
     }
 
     /// Adds a primitive; when full, hands it back.
     pub fn push(&mut self, p: Primitive<M>) -> Result<(), Primitive<M>> {
-        match self.items.get_mut(self.len) {
-            Some(slot) => {
-                *slot = p;
-                self.len += 1;
-                Ok(())
-            }
-            None => Err(p),
-        }
+        self.items.push(p)
     }
 
     /// The first primitive from state `from` to state `to` (labels).
@@ -706,7 +699,7 @@ impl<const M: usize> PrimitiveLibrary<M> {
 
     /// Bytes of [`encode`](Self::encode)'s output.
     pub fn encoded_len(&self) -> usize {
-        encoded_len(M, self.len)
+        encoded_len(M, self.len())
     }
 
     /// Encodes the library into `buf` (module docs); returns the bytes written.
@@ -725,7 +718,7 @@ impl<const M: usize> PrimitiveLibrary<M> {
         w.put(&MAGIC)?;
         w.put(&FORMAT_VERSION.to_le_bytes())?;
         w.put(&(M as u16).to_le_bytes())?;
-        w.put(&(self.len as u16).to_le_bytes())?;
+        w.put(&(self.len() as u16).to_le_bytes())?;
         w.put(&(record_len(M) as u16).to_le_bytes())?;
         for p in self.as_slice() {
             w.put(&[p.from, p.to, p.direction as u8, 0])?;
@@ -762,7 +755,17 @@ impl<const M: usize> PrimitiveLibrary<M> {
     /// Replaces the contents by the library encoded in `bytes` (module docs for the checks);
     /// returns the bytes consumed. On error the library is left empty.
     pub fn decode(&mut self, bytes: &[u8]) -> Result<usize, FormatError> {
-        self.len = 0;
+        self.clear();
+        let decoded = self.decode_records(bytes);
+        if decoded.is_err() {
+            self.clear();
+        }
+        decoded
+    }
+
+    /// [`decode`](Self::decode) into the empty library; on error it may hold the records
+    /// before the bad one.
+    fn decode_records(&mut self, bytes: &[u8]) -> Result<usize, FormatError> {
         let got = bytes.len();
         let short = FormatError::Truncated { needed: HEADER_LEN, got };
         if got < HEADER_LEN {
@@ -800,11 +803,9 @@ impl<const M: usize> PrimitiveLibrary<M> {
             let p = read_record(&mut r)
                 .ok_or(short)?
                 .map_err(|field| FormatError::BadRecord { index, field })?;
-            if let Some(slot) = self.items.get_mut(index as usize) {
-                *slot = p;
-            }
+            // count <= MAX_PRIMITIVES was checked above, so every record fits.
+            let _ = self.push(p);
         }
-        self.len = count as usize;
         Ok(needed)
     }
 }

@@ -19,6 +19,7 @@
 //! label (so "A" stays on its peak even when the peak drifts across 0 and sorts last);
 //! anything else relabels from scratch and increments the [`epoch`](StableStates::epoch).
 
+use crate::bounded::Bounded;
 use crate::config::{HIST_BINS, MAX_STATES};
 use crate::density::{BIN_WIDTH_RAD, Mixture, wrapped_residual};
 use crate::learning::LearningConfig;
@@ -133,16 +134,14 @@ struct Scan {
     prev_dp: f32,
     prev_p: f32,
     current: Option<Run>,
-    runs: [Run; MAX_RUNS],
-    n_runs: usize,
+    runs: Bounded<Run, MAX_RUNS>,
     overflow: bool,
 }
 
 /// The stable states and the sliced scan that refreshes them.
 #[derive(Clone, Debug)]
 pub struct StableStates {
-    states: [StableState; MAX_STATES],
-    n: usize,
+    states: Bounded<StableState, MAX_STATES>,
     generation: u32,
     epoch: u32,
     /// `Tagged`: an `Option<Scan>` would keep `None` in the niche of `Scan::overflow`.
@@ -156,12 +155,13 @@ pub struct StableStates {
 const STATE_ZERO: StableState =
     StableState { label: 0, peak_rad: 0.0, lower_rad: 0.0, upper_rad: 0.0, weight: 0.0 };
 
+const REGION_ZERO: Region = Region { peak_rad: 0.0, lower_rad: 0.0, upper_rad: 0.0, weight: 0.0 };
+
 impl StableStates {
     /// No states yet; labels persist within `config.label_tolerance_rad`.
     pub const fn new(config: &LearningConfig) -> Self {
         Self {
-            states: [STATE_ZERO; MAX_STATES],
-            n: 0,
+            states: Bounded::new(STATE_ZERO),
             generation: 0,
             epoch: 0,
             scan: Tagged::None,
@@ -174,17 +174,17 @@ impl StableStates {
 
     /// The states, sorted by peak theta.
     pub fn states(&self) -> &[StableState] {
-        self.states.get(..self.n).unwrap_or(&[])
+        self.states.as_slice()
     }
 
     /// Number of states.
     pub fn len(&self) -> usize {
-        self.n
+        self.states.len()
     }
 
     /// Whether there are no states yet.
     pub fn is_empty(&self) -> bool {
-        self.n == 0
+        self.states.is_empty()
     }
 
     /// Incremented every time the states are replaced (a scan completed or
@@ -228,12 +228,14 @@ impl StableStates {
     /// The neighbour of index i towards increasing theta (wraps: the last state's next is the
     /// first).
     pub fn next(&self, i: usize) -> usize {
-        if self.n == 0 { 0 } else { (i + 1) % self.n }
+        let n = self.len();
+        if n == 0 { 0 } else { (i + 1) % n }
     }
 
     /// The neighbour of index i towards decreasing theta (wraps).
     pub fn prev(&self, i: usize) -> usize {
-        if self.n == 0 { 0 } else { (i + self.n - 1) % self.n }
+        let n = self.len();
+        if n == 0 { 0 } else { (i + n - 1) % n }
     }
 
     /// Starts a scan of `mixture` (abandoning any scan in progress).
@@ -245,8 +247,7 @@ impl StableStates {
             prev_dp: 0.0,
             prev_p: 0.0,
             current: None,
-            runs: [Run::ZERO; MAX_RUNS],
-            n_runs: 0,
+            runs: Bounded::new(Run::ZERO),
             overflow: false,
         });
     }
@@ -286,12 +287,11 @@ impl StableStates {
     fn finish(&mut self, scan: &Scan) {
         self.scans = self.scans.wrapping_add(1);
         let mut runs = scan.runs;
-        let mut n = scan.n_runs;
         let mut overflow = scan.overflow;
         let total = scan.cum;
         if let Some(mut last) = scan.current {
-            match runs.first_mut() {
-                Some(first) if n > 0 && first.positive == last.positive => {
+            match runs.as_mut_slice().first_mut() {
+                Some(first) if first.positive == last.positive => {
                     // The last run continues into the first across 0.
                     if last.ext > first.ext {
                         first.ext = last.ext;
@@ -310,13 +310,8 @@ impl StableStates {
                         first_dp(scan),
                     ));
                     last.end_density = scan.prev_p;
-                    if n > 0 {
-                        if let Some(r) = runs.get_mut(n) {
-                            *r = last;
-                            n += 1;
-                        } else {
-                            overflow = true;
-                        }
+                    if !runs.is_empty() && runs.push(last).is_err() {
+                        overflow = true;
                     }
                 }
             }
@@ -325,12 +320,11 @@ impl StableStates {
             self.scans_discarded = self.scans_discarded.wrapping_add(1);
             return;
         }
-        let runs = runs.get(..n).unwrap_or(&[]);
-        // Peaks: an ascent followed by a descent.
-        let mut found =
-            [Region { peak_rad: 0.0, lower_rad: 0.0, upper_rad: 0.0, weight: 0.0 }; MAX_RUNS];
-        let mut heights = [0.0f32; MAX_RUNS];
-        let mut count = 0usize;
+        let runs = runs.as_slice();
+        let n = runs.len();
+        // Peaks: an ascent followed by a descent, with their heights.
+        let mut found = Bounded::<Region, MAX_RUNS>::new(REGION_ZERO);
+        let mut heights = Bounded::<f32, MAX_RUNS>::new(0.0);
         // The highest peak is always a state (the prominence test below is local).
         let highest =
             runs.iter().filter(|r| r.positive).map(|r| r.end_density).fold(0.0, libm::fmaxf);
@@ -356,38 +350,32 @@ impl StableStates {
                 mass += total;
             }
             let weight = if total > 0.0 { libm::fminf(mass / total, 1.0) } else { 0.0 };
-            if let (Some(f), Some(h)) = (found.get_mut(count), heights.get_mut(count)) {
-                *f = Region {
-                    peak_rad: r.end_pos,
-                    lower_rad: r.ext_pos,
-                    upper_rad: next.ext_pos,
-                    weight,
-                };
-                *h = r.end_density;
-                count += 1;
+            // At most one peak per run: both have room.
+            let region = Region {
+                peak_rad: r.end_pos,
+                lower_rad: r.ext_pos,
+                upper_rad: next.ext_pos,
+                weight,
+            };
+            if found.push(region).is_ok() {
+                let _ = heights.push(r.end_density);
             }
         }
         // Keep the MAX_STATES highest peaks.
-        while count > MAX_STATES {
+        while found.len() > MAX_STATES {
             let mut lowest = 0;
-            for i in 1..count {
-                if heights.get(i) < heights.get(lowest) {
+            for (i, h) in heights.iter().enumerate().skip(1) {
+                if Some(h) < heights.get(lowest) {
                     lowest = i;
                 }
             }
-            for i in lowest..count - 1 {
-                if let (Some(&f), Some(&h)) = (found.get(i + 1), heights.get(i + 1)) {
-                    found[i] = f;
-                    heights[i] = h;
-                }
-            }
-            count -= 1;
+            found.remove(lowest);
+            heights.remove(lowest);
             self.peaks_dropped = self.peaks_dropped.wrapping_add(1);
         }
-        let regions = found.get(..count).unwrap_or(&[]);
         // Regions from a scan are valid by construction; an error leaves the states as they
         // were.
-        let _ = self.set_regions(regions);
+        let _ = self.set_regions(found.as_slice());
     }
 
     /// Replaces the states by these regions (any order), with the label persistence rule.
@@ -397,12 +385,12 @@ impl StableStates {
         if regions.len() > MAX_STATES {
             return Err(StatesError::TooMany);
         }
-        let mut new = [STATE_ZERO; MAX_STATES];
-        for (s, r) in new.iter_mut().zip(regions) {
+        let mut new = Bounded::<StableState, MAX_STATES>::new(STATE_ZERO);
+        for r in regions {
             let ok = [r.peak_rad, r.lower_rad, r.upper_rad]
                 .iter()
                 .all(|v| v.is_finite() && (0.0..TAU).contains(v));
-            *s = StableState {
+            let s = StableState {
                 label: 0,
                 peak_rad: r.peak_rad,
                 lower_rad: r.lower_rad,
@@ -412,14 +400,17 @@ impl StableStates {
             if !ok || !s.contains(r.peak_rad) {
                 return Err(StatesError::BadRegion);
             }
+            new.push(s).map_err(|_| StatesError::TooMany)?;
         }
-        let n = regions.len();
+        // One slice for every access below (each deref of a `Bounded` checks its length).
+        let sorted = new.as_mut_slice();
+        let n = sorted.len();
         // Sort by peak (insertion sort; n <= MAX_STATES).
         for i in 1..n {
             let mut j = i;
             while j > 0 {
-                match (new.get(j - 1), new.get(j)) {
-                    (Some(a), Some(b)) if a.peak_rad > b.peak_rad => new.swap(j - 1, j),
+                match (sorted.get(j - 1), sorted.get(j)) {
+                    (Some(a), Some(b)) if a.peak_rad > b.peak_rad => sorted.swap(j - 1, j),
                     _ => break,
                 }
                 j -= 1;
@@ -427,12 +418,13 @@ impl StableStates {
         }
         // Label persistence: the same count, matched after a cyclic rotation.
         let mut kept = false;
-        if n == self.n && n > 0 {
+        let old_states = self.states.as_slice();
+        if n == old_states.len() && n > 0 {
             let mut best: Option<(usize, f32)> = None;
             for r in 0..n {
                 let mut worst = 0.0f32;
-                for (i, old) in self.states().iter().enumerate() {
-                    if let Some(s) = new.get((i + r) % n) {
+                for (i, old) in old_states.iter().enumerate() {
+                    if let Some(s) = sorted.get((i + r) % n) {
                         let d = libm::fabsf(wrapped_residual(s.peak_rad, old.peak_rad));
                         worst = libm::fmaxf(worst, d);
                     }
@@ -444,25 +436,23 @@ impl StableStates {
             if let Some((r, worst)) = best
                 && worst < self.label_tolerance_rad
             {
-                for i in 0..n {
-                    let label = self.states.get(i).map_or(0, |s| s.label);
-                    if let Some(s) = new.get_mut((i + r) % n) {
-                        s.label = label;
+                for (i, old) in old_states.iter().enumerate() {
+                    if let Some(s) = sorted.get_mut((i + r) % n) {
+                        s.label = old.label;
                     }
                 }
                 kept = true;
             }
         }
         if !kept {
-            for (i, s) in new.iter_mut().enumerate().take(n) {
+            for (i, s) in sorted.iter_mut().enumerate() {
                 s.label = i as u8;
             }
-            if n > 0 || self.n > 0 {
+            if n > 0 || !old_states.is_empty() {
                 self.epoch = self.epoch.wrapping_add(1);
             }
         }
         self.states = new;
-        self.n = n;
         self.generation = self.generation.wrapping_add(1);
         Ok(())
     }
@@ -521,10 +511,7 @@ fn scan_point(scan: &mut Scan, theta: f32, p: f32, dp: f32) {
             } else {
                 libm::fminf(scan.prev_p, p)
             };
-            if let Some(slot) = scan.runs.get_mut(scan.n_runs) {
-                *slot = done;
-                scan.n_runs += 1;
-            } else {
+            if scan.runs.push(done).is_err() {
                 scan.overflow = true;
             }
             *run = Run {
