@@ -26,6 +26,13 @@
 //! ## Guarantees
 //! - No heap, no `unsafe`, no panics on the tick path: every size is a constant in [`config`]
 //!   or the const generic `M`.
+//! - Why the code reads `.get(i)` and `.get(..n).unwrap_or(..)`, never `x[i]`: an index the
+//!   optimiser cannot prove in bounds keeps a bounds-check panic, and the Cortex-M4F image
+//!   is linked with a panic handler that calls a symbol defined nowhere
+//!   (`firmware-api/m4f/src/semihosting.rs`), so any panic path left reachable from a tick,
+//!   the C ABI or the trace reader fails the link of the image. Slice methods that assert
+//!   (`swap`, `copy_from_slice`) are used only where the operands were just checked; tests
+//!   may index freely. `Bounded` (bounded.rs) writes the checked bounded list once.
 //! - f32 only. Every square root, rounding and transcendental function (sqrtf, hypotf,
 //!   floorf, roundf, atan2f, expf, logf, ...) is called as `libm::name`, by path; the one
 //!   exception is exp, ln and sincos in the density's hot loops, which are [`math`]'s f32

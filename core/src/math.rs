@@ -9,7 +9,8 @@
 //! libm is involved), and their error against libm is pinned by a test
 //! ([`EXP_F32_MAX_REL_ERROR`], [`LN_F32_MAX_ABS_ERROR`], [`SINCOS_F32_MAX_ABS_ERROR`]).
 //!
-//! exp has one polynomial, in [`exp_neg`]; [`exp_f32`] is its range checks around it.
+//! exp has one polynomial, in `exp_neg` (the unchecked exp(-a) of the EM's inner loop);
+//! [`exp_f32`] is its range checks around it.
 
 /// exp(-a) for a in [0, 87], without range checks: -a = n ln 2 + r (Cody-Waite, |r| <=
 /// ln 2 / 2), a degree-5 minimax polynomial for e^r (Cephes `expf`), 2^n from the exponent
@@ -37,7 +38,7 @@ pub(crate) fn exp_neg(a: f32) -> f32 {
     y * f32::from_bits(((n + 127) as u32 & 0xff) << 23)
 }
 
-/// exp(x) for x in [-87, 0], in f32 only ([`exp_neg`] of -x). Relative error against
+/// exp(x) for x in [-87, 0], in f32 only (`exp_neg` of -x). Relative error against
 /// `libm::expf` below [`EXP_F32_MAX_REL_ERROR`] on [-87, 0] (a test sweeps it); x above 0 is
 /// treated as 0, and x below -87 or NaN gives 0.
 #[inline]
