@@ -4,10 +4,11 @@
 //! controller owns decisions, the plant owns physics and time: there is no clock in here.
 //!
 //! A tick, in order:
-//! 1. check the frame's sequence number and gravity vector ([`crate::sense`]); a bad frame is
-//!    counted, answered with the safe command (every muscle at 0, relaxed) and changes nothing
-//!    else: the generator does not advance, so exploration resumes where it stopped;
-//! 2. compute theta, the head direction;
+//! 1. the frame passes the [`FrameGate`] (sequence number, schedule, gravity vector, frozen
+//!    sensor); a bad frame is counted, answered with the safe command (every muscle at 0,
+//!    relaxed) and changes nothing else: the generator does not advance, so exploration
+//!    resumes where it stopped;
+//! 2. the gate's theta, the head direction, is the tick's sense;
 //! 3. the transition memory sees theta against the current stable states (departures,
 //!    outcomes) and, every [`SNAPSHOT_STRIDE`](crate::config::SNAPSHOT_STRIDE) ticks, keeps a
 //!    snapshot of the generator before it steps ([`crate::memory`]);
@@ -23,14 +24,16 @@
 //! most [`LearningConfig::evals_per_tick`] component evaluations (see BENCHMARKS.md for the
 //! measured cost).
 
+use crate::bounded::Bounded;
 use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
-use crate::config::{MAX_CHAIN_STEPS, TICK_US};
+use crate::config::MAX_CHAIN_STEPS;
 use crate::consolidate::{Consolidation, ConsolidationConfig, ConsolidationError};
-use crate::density::{DensityLearner, LearningConfig, LearningError};
+use crate::density::DensityLearner;
 use crate::executor::{ExecError, Executor, ExecutorConfig, Sensed};
 use crate::fisher::FisherWorkspace;
+use crate::learning::{LearningConfig, LearningError};
 use crate::memory::TransitionMemory;
-use crate::sense::{Fault, FaultCounters, OVERRUN_TOLERANCE_US, SensorFrame, head_direction};
+use crate::sense::{Fault, FaultCounters, FrameGate, SensorFrame};
 use crate::states::StableStates;
 
 /// Everything a controller is built from. Checked once by [`Controller::new`].
@@ -181,25 +184,22 @@ impl Mode {
 /// then BtoC. 2 to [`MAX_CHAIN_STEPS`] + 1 labels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Chain {
-    labels: [u8; MAX_CHAIN_STEPS + 1],
-    len: u8,
+    labels: Bounded<u8, { MAX_CHAIN_STEPS + 1 }>,
 }
 
 impl Chain {
     /// The chain visiting `labels` in order, or `None` for fewer than 2 or more than
     /// [`MAX_CHAIN_STEPS`] + 1 labels.
     pub fn new(labels: &[u8]) -> Option<Self> {
-        if labels.len() < 2 || labels.len() > MAX_CHAIN_STEPS + 1 {
+        if labels.len() < 2 {
             return None;
         }
-        let mut c = Self { labels: [0; MAX_CHAIN_STEPS + 1], len: labels.len() as u8 };
-        c.labels.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
-        Some(c)
+        Some(Self { labels: Bounded::from_slice(0, labels)? })
     }
 
     /// The labels.
     pub fn labels(&self) -> &[u8] {
-        self.labels.get(..self.len as usize).unwrap_or(&[])
+        self.labels.as_slice()
     }
 }
 
@@ -259,6 +259,31 @@ impl<const M: usize> CommandFrame<M> {
     }
 }
 
+/// Where a tick's M commands go: [`Controller::tick`] writes them into the controller's own
+/// [`CommandFrame`], [`Controller::tick_into`] into the caller's buffer (no copy either way).
+enum CommandOut<'a, const M: usize> {
+    /// The controller's output frame. The tick's methods borrow the whole controller, so the
+    /// frame cannot be borrowed in here: [`target`](Self::target) is given it.
+    Frame,
+    /// The caller's buffer.
+    Caller(&'a mut [f32; M]),
+}
+
+impl<const M: usize> CommandOut<'_, M> {
+    /// The buffer to write this tick's commands into; `frame` is the controller's output.
+    fn target<'s>(&'s mut self, frame: &'s mut [f32; M]) -> &'s mut [f32; M] {
+        match self {
+            Self::Frame => frame,
+            Self::Caller(out) => out,
+        }
+    }
+
+    /// Writes the safe command: every muscle relaxed (0).
+    fn relax(&mut self, frame: &mut [f32; M]) {
+        *self.target(frame) = [0.0; M];
+    }
+}
+
 /// The rollover controller for `M` muscles.
 ///
 /// About 325 KB at M = 146: the transition memory (133 KB, [`crate::memory`]) and the Fisher
@@ -279,16 +304,8 @@ pub struct Controller<const M: usize> {
     /// Ticks spent exploring (valid frames), for [`ControllerConfig::explore_ticks`].
     explored: u64,
     output: CommandFrame<M>,
-    faults: FaultCounters,
-    /// Sequence number of the last frame that was not a repeat.
-    last_seq: Option<u32>,
-    /// (seq, time) of the last punctual frame: the schedule frames are judged against.
-    anchor: (u32, u64),
-    /// (seq, time) of the previous frame if it was off the schedule.
-    off_schedule: Option<(u32, u64)>,
-    /// Gravity bits of the last valid-looking frame, and how many frames in a row had them.
-    last_gravity_bits: [u32; 3],
-    unchanged: u32,
+    /// The frame checks, their state and the fault counters.
+    gate: FrameGate,
     theta: Option<f32>,
     ticks: u64,
     mode: Mode,
@@ -349,12 +366,7 @@ impl<const M: usize> Controller<M> {
         explored: 0,
         // `Some`: `None` is a non-zero niche value.
         output: CommandFrame::safe(0, Some(Fault::NonFinite)),
-        faults: FaultCounters::ZERO,
-        last_seq: None,
-        anchor: (0, 0),
-        off_schedule: None,
-        last_gravity_bits: [0; 3],
-        unchanged: 0,
+        gate: FrameGate::PARKED,
         theta: None,
         ticks: 0,
         mode: Mode::Explore,
@@ -375,12 +387,7 @@ impl<const M: usize> Controller<M> {
         self.consolidated = false;
         self.explored = 0;
         self.output = CommandFrame::safe(0, None);
-        self.faults = FaultCounters::ZERO;
-        self.last_seq = None;
-        self.anchor = (0, 0);
-        self.off_schedule = None;
-        self.last_gravity_bits = [u32::MAX; 3];
-        self.unchanged = 0;
+        self.gate = FrameGate::new(config.frozen_after_ticks);
         self.theta = None;
         self.ticks = 0;
         self.mode = Mode::Explore;
@@ -392,7 +399,7 @@ impl<const M: usize> Controller<M> {
     /// Never panics and never fails: a bad frame yields the safe command with
     /// [`CommandFrame::fault`] set, and is counted in [`faults`](Self::faults).
     pub fn tick(&mut self, frame: &SensorFrame) -> &CommandFrame<M> {
-        self.run(frame, None);
+        self.run(frame, CommandOut::Frame);
         &self.output
     }
 
@@ -401,42 +408,35 @@ impl<const M: usize> Controller<M> {
     /// the frame's fault. [`output`](Self::output) then has this tick's `seq` and `fault`,
     /// but not its activation.
     pub fn tick_into(&mut self, frame: &SensorFrame, activation: &mut [f32; M]) -> Option<Fault> {
-        self.run(frame, Some(activation));
+        self.run(frame, CommandOut::Caller(activation));
         self.output.fault
     }
 
-    /// The tick; the commands go to `out`, or to the output frame.
-    fn run(&mut self, frame: &SensorFrame, mut out: Option<&mut [f32; M]>) {
+    /// The tick; the commands go where `out` says.
+    fn run(&mut self, frame: &SensorFrame, mut out: CommandOut<'_, M>) {
         self.ticks = self.ticks.wrapping_add(1);
-        match self.accept(frame) {
+        match self.gate.check(frame) {
             Ok(theta) => {
                 self.theta = Some(theta);
                 self.output.fault = None;
                 match self.mode {
-                    Mode::Explore => self.explore(theta, out),
-                    Mode::Consolidate => self.consolidate(out),
-                    Mode::Rest => match out {
-                        Some(o) => *o = [0.0; M],
-                        None => self.output.activation = [0.0; M],
-                    },
-                    Mode::Execute => self.execute(Some(theta), out),
+                    Mode::Explore => self.explore(theta, &mut out),
+                    Mode::Consolidate => self.consolidate(&mut out),
+                    Mode::Rest => out.relax(&mut self.output.activation),
+                    Mode::Execute => self.execute(Some(theta), &mut out),
                 }
             }
             Err(fault) => {
                 if self.mode == Mode::Explore {
                     self.memory.fault(self.ticks, &self.states);
                 }
-                self.faults.record(fault);
                 log::warn!("tick {}: frame {} rejected: {}", self.ticks, frame.seq, fault);
                 self.theta = None;
                 if self.mode == Mode::Execute {
                     // A fault aborts the chain (reported as such); then rest.
-                    self.execute(None, out.as_deref_mut());
+                    self.execute(None, &mut out);
                 }
-                match out {
-                    Some(o) => *o = [0.0; M],
-                    None => self.output.activation = [0.0; M],
-                }
+                out.relax(&mut self.output.activation);
                 self.output.fault = Some(fault);
             }
         }
@@ -485,14 +485,10 @@ impl<const M: usize> Controller<M> {
 
     /// Explore mode: memory, generator, learning; consolidation when the exploration time of
     /// the configuration is over.
-    fn explore(&mut self, theta: f32, out: Option<&mut [f32; M]>) {
+    fn explore(&mut self, theta: f32, out: &mut CommandOut<'_, M>) {
         self.memory.observe(self.ticks, theta, &self.states, &self.generator);
         // The generator writes straight into the frame (no copy of the M commands).
-        let activation = match out {
-            Some(o) => o,
-            None => &mut self.output.activation,
-        };
-        self.generator.step_into(activation);
+        self.generator.step_into(out.target(&mut self.output.activation));
         self.learn(theta);
         self.explored += 1;
         if self.config.explore_ticks > 0 && self.explored >= self.config.explore_ticks {
@@ -501,11 +497,8 @@ impl<const M: usize> Controller<M> {
     }
 
     /// Consolidate mode: one bounded slice; Rest when every transition is done (or on error).
-    fn consolidate(&mut self, out: Option<&mut [f32; M]>) {
-        match out {
-            Some(o) => *o = [0.0; M],
-            None => self.output.activation = [0.0; M],
-        }
+    fn consolidate(&mut self, out: &mut CommandOut<'_, M>) {
+        out.relax(&mut self.output.activation);
         let budget = self.config.consolidation_ops_per_tick;
         match self.consolidation.work(&mut self.workspace, &self.memory, &self.states, budget) {
             Ok(p) if p.done => {
@@ -526,13 +519,9 @@ impl<const M: usize> Controller<M> {
     }
 
     /// Execute mode: the executor's commands; Rest when the chain is over.
-    fn execute(&mut self, theta: Option<f32>, out: Option<&mut [f32; M]>) {
+    fn execute(&mut self, theta: Option<f32>, out: &mut CommandOut<'_, M>) {
         let sensed = Sensed::from_theta(&self.states, theta);
-        let activation = match out {
-            Some(o) => o,
-            None => &mut self.output.activation,
-        };
-        if let Some(r) = self.executor.tick(sensed, activation) {
+        if let Some(r) = self.executor.tick(sensed, out.target(&mut self.output.activation)) {
             log::info!("tick {}: step {} {:?}", self.ticks, r.step, r.outcome);
         }
         if self.executor.is_finished() {
@@ -561,69 +550,6 @@ impl<const M: usize> Controller<M> {
         }
     }
 
-    /// Sequence check, then the gravity vector. Updates the expected sequence number.
-    fn accept(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
-        let Some(last_seq) = self.last_seq else {
-            self.last_seq = Some(frame.seq);
-            self.anchor = (frame.seq, frame.time_us);
-            return self.check_gravity(frame);
-        };
-        if last_seq == frame.seq {
-            return Err(Fault::SequenceRepeat);
-        }
-        // Any non-repeated frame moves the expectation on: after a gap the controller
-        // resynchronises on it, so one incident costs one tick.
-        self.last_seq = Some(frame.seq);
-        let on_time = self.on_schedule(frame);
-        if frame.seq.wrapping_sub(last_seq) != 1 {
-            return Err(Fault::SequenceGap);
-        }
-        if !on_time {
-            return Err(Fault::Overrun);
-        }
-        self.check_gravity(frame)
-    }
-
-    /// Whether the frame is within [`OVERRUN_TOLERANCE_US`] of its slot on the schedule of
-    /// the last punctual frame (the anchor). One late frame does not move the schedule, so
-    /// the punctual frame after it is accepted; two consecutive frames that agree with each
-    /// other but not with the anchor mean the plant's clock moved, and the schedule follows.
-    fn on_schedule(&mut self, frame: &SensorFrame) -> bool {
-        let (anchor_seq, anchor_time) = self.anchor;
-        let steps = frame.seq.wrapping_sub(anchor_seq) as u64;
-        let slot = anchor_time.wrapping_add(steps.wrapping_mul(TICK_US));
-        let punctual = frame.time_us.abs_diff(slot) <= OVERRUN_TOLERANCE_US;
-        let clock_moved = self.off_schedule.is_some_and(|(seq, time)| {
-            frame.seq.wrapping_sub(seq) == 1
-                && frame.time_us.abs_diff(time.wrapping_add(TICK_US)) <= OVERRUN_TOLERANCE_US
-        });
-        if punctual || clock_moved {
-            self.anchor = (frame.seq, frame.time_us);
-            self.off_schedule = None;
-            true
-        } else {
-            self.off_schedule = Some((frame.seq, frame.time_us));
-            false
-        }
-    }
-
-    /// theta of the frame, or why its gravity vector is unusable (including a stuck sensor).
-    fn check_gravity(&mut self, frame: &SensorFrame) -> Result<f32, Fault> {
-        let theta = head_direction(frame.gravity_head)?;
-        let bits = frame.gravity_head.map(f32::to_bits);
-        if bits == self.last_gravity_bits {
-            self.unchanged = self.unchanged.saturating_add(1);
-        } else {
-            self.last_gravity_bits = bits;
-            self.unchanged = 1;
-        }
-        let limit = self.config.frozen_after_ticks;
-        if limit > 0 && self.unchanged >= limit {
-            return Err(Fault::Frozen);
-        }
-        Ok(theta)
-    }
-
     /// The configuration it was built with.
     pub fn config(&self) -> &ControllerConfig {
         &self.config
@@ -646,7 +572,7 @@ impl<const M: usize> Controller<M> {
 
     /// Rejected frames per kind since construction.
     pub fn faults(&self) -> &FaultCounters {
-        &self.faults
+        self.gate.faults()
     }
 
     /// Ticks since construction, rejected frames included.
@@ -690,6 +616,7 @@ impl<const M: usize> Controller<M> {
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
+    use crate::config::TICK_US;
 
     const FACE_UP: [f32; 3] = [-9.81, 0.0, 0.0];
 
@@ -855,7 +782,7 @@ mod tests {
         use crate::config::{TRIAL_BEFORE, TRIAL_LEN};
         use crate::memory::{Direction, Outcome};
         let mut c = controller();
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let mut sent: Vec<[u32; 16]> = Vec::with_capacity(thetas.len());
         for (i, &t) in thetas.iter().enumerate() {
             let g = if i % 7919 == 7000 {
@@ -895,7 +822,7 @@ mod tests {
     /// the states and the stored trials exactly as without them.
     #[test]
     fn faults_do_not_touch_the_density() {
-        let thetas = crate::density::tests::correlated_stream(8, 6_000);
+        let thetas = crate::test_support::correlated_stream(8, 6_000);
         let mut clean = controller();
         let mut faulty = controller();
         let mut seq = 0u32;
@@ -922,7 +849,7 @@ mod tests {
     fn tick_into_is_tick_in_every_mode() {
         let mut a = Box::new(controller());
         let mut b = Box::new(controller());
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let mut seq = 0u32;
         let mut both = |a: &mut Controller<16>, b: &mut Controller<16>, theta: f32| {
             let mut g = [libm::cosf(theta), libm::sinf(theta), 0.0];
@@ -973,7 +900,7 @@ mod tests {
         let mut slot = Box::new(core::mem::MaybeUninit::<Controller<16>>::uninit());
         let used = ControllerConfig { seed: 7, ..ControllerConfig::default() };
         let c = Controller::new_in(&mut slot, used).unwrap();
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let gravity = |t: f32| [libm::cosf(t), libm::sinf(t), 0.0];
         for (i, &t) in thetas.iter().enumerate() {
             c.tick(&frame(i as u32, gravity(t)));
@@ -992,7 +919,7 @@ mod tests {
 
         let again = Controller::new_in(&mut slot, ControllerConfig::default()).unwrap();
         let mut fresh = Box::new(controller());
-        let stream = crate::density::tests::correlated_stream(3, 30_000);
+        let stream = crate::test_support::correlated_stream(3, 30_000);
         for (i, &t) in stream.iter().enumerate() {
             let f = frame(i as u32, gravity(t));
             let a = again.tick(&f).activation.map(f32::to_bits);
@@ -1022,7 +949,7 @@ mod tests {
     fn modes_explore_consolidate_rest_execute() {
         use crate::executor::StepOutcome;
         let mut c = Box::new(controller());
-        let thetas = crate::density::tests::correlated_stream(5, 40_000);
+        let thetas = crate::test_support::correlated_stream(5, 40_000);
         let mut seq = 0u32;
         let mut feed = |c: &mut Controller<16>, theta: f32| {
             let out = *c.tick(&frame(seq, [libm::cosf(theta), libm::sinf(theta), 0.0]));

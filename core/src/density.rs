@@ -43,8 +43,8 @@
 //! removes the variance the binning adds; a pass costs 10x fewer evaluations than on the
 //! 3600 bins. Why f32 transcendentals: libm's `expf`/`logf`/`sinf`/`cosf` compute in f64,
 //! which the Cortex-M4F emulates in software (hundreds of instructions each); the f32
-//! versions here are bit-identical on every IEEE-754 target and within [`EXP_F32_MAX_REL_ERROR`],
-//! [`LN_F32_MAX_ABS_ERROR`] and [`SINCOS_F32_MAX_ABS_ERROR`] of libm (pinned by a test).
+//! versions of [`crate::math`] are bit-identical on every IEEE-754 target and within their
+//! pinned error bounds of libm.
 //!
 //! Worst case per tick: `budget` units (default [`LearningConfig::evals_per_tick`] = 12: one
 //! occupied bin at K = 6 plus a few words, up to 6 bins at K = 1) plus, at most once, one
@@ -73,7 +73,17 @@
 //! peaks (the paper's A-D); capped at one window, each 2 s of movement counts once and the
 //! 4 peaks are found (BENCHMARKS.md, "Stable states and n_eff").
 
-use crate::config::{EM_BIN_GROUP, EM_BINS, HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS, TRIAL_LEN};
+use crate::bounded::Bounded;
+use crate::config::{EM_BIN_GROUP, EM_BINS, HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS};
+#[cfg(not(test))]
+use crate::learning::LearningConfig;
+// MERGE: fisher.rs's tests still import `crate::density::LearningConfig` (fisher.rs is being
+// split by another helper); once that import is `crate::learning::LearningConfig`, delete
+// this `pub(crate)` and the `cfg(not(test))` above.
+#[cfg(test)]
+pub(crate) use crate::learning::LearningConfig;
+use crate::learning::LearningError;
+use crate::math::{exp_f32, exp_neg, ln_f32, sincos_f32};
 use core::f32::consts::{PI, TAU};
 
 /// Width of one histogram bin in radians (2 pi / 3600, 0.1 degree).
@@ -167,8 +177,7 @@ impl core::error::Error for MixtureError {}
 /// A mixture of 1..=[`MAX_COMPONENTS`] wrapped normals on [0, 2 pi).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mixture {
-    k: usize,
-    components: [Component; MAX_COMPONENTS],
+    components: Bounded<Component, MAX_COMPONENTS>,
 }
 
 /// The wrapped residual theta - mu in [-pi, pi) for theta, mu in [0, 2 pi) (or any two
@@ -201,128 +210,16 @@ fn images(theta: f32, mean: f32, inv_two_var: f32) -> ([f32; 3], [f32; 3]) {
     (x, e)
 }
 
-// ---- Bounded-error f32 transcendentals for the hot loops ----
-//
-// libm's `expf`, `logf`, `sinf` and `cosf` evaluate in f64 (musl's algorithms), which the
-// Cortex-M4F emulates in software: hundreds of instructions each. These f32-only versions
-// (Cephes' polynomials, range reduction by exact bit manipulation) take 20-40 instructions,
-// are bit-identical on every IEEE-754 target (no FMA contraction in Rust, no platform libm),
-// and their error against libm is pinned by tests.
-
-/// exp(x) for x in [-87, 0], in f32 only: x = n ln 2 + r (Cody-Waite, |r| <= ln 2 / 2), a
-/// degree-5 minimax polynomial for e^r (Cephes `expf`), 2^n from the exponent bits. Relative
-/// error against `libm::expf` below [`EXP_F32_MAX_REL_ERROR`] on [-87, 0] (a test sweeps it);
-/// x above 0 is treated as 0 and below -87 gives 0.
-#[inline]
-pub fn exp_f32(x: f32) -> f32 {
-    const LOG2E: f32 = core::f32::consts::LOG2_E;
-    // ln 2 split so that n * LN2_HI is exact for |n| < 2^10.
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    if x.is_nan() || x < -87.0 {
-        return 0.0;
-    }
-    let x = if x > 0.0 { 0.0 } else { x };
-    // Round to nearest (x <= 0: subtracting 0.5 and truncating towards zero).
-    let n = (x * LOG2E - 0.5) as i32;
-    let nf = n as f32;
-    let r = (x - nf * LN2_HI) - nf * LN2_LO;
-    let z = r * r;
-    let p = ((((1.987_569_2e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
-        + 1.666_666_5e-1)
-        * r
-        + 0.5;
-    let y = p * z + r + 1.0;
-    // 2^n for n in [-126, 0]: the exponent field n + 127 >= 1.
-    let scale = f32::from_bits(((n + 127).clamp(1, 254) as u32) << 23);
-    y * scale
-}
-
-/// exp(-a) for a in [0, [`EXP_CUTOFF`]] (the EM's hot loop, after its cutoff test): the
-/// body of [`exp_f32`] without its range checks (2^n stays a normal number for n >= -58).
-#[inline(always)]
-fn exp_neg_within_cutoff(a: f32) -> f32 {
-    const LOG2E: f32 = core::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    let n = (-a * LOG2E - 0.5) as i32;
-    let nf = n as f32;
-    let r = (-a - nf * LN2_HI) - nf * LN2_LO;
-    let z = r * r;
-    let p = ((((1.987_569_2e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
-        + 1.666_666_5e-1)
-        * r
-        + 0.5;
-    let y = p * z + r + 1.0;
-    y * f32::from_bits(((n + 127) as u32 & 0xff) << 23)
-}
-
-/// Relative error bound of [`exp_f32`] against `libm::expf` on [-87, 0].
-pub const EXP_F32_MAX_REL_ERROR: f32 = 5.0e-7;
-
-/// ln(x) for finite x > 0 in f32 only: x = 2^e m with m in [sqrt(1/2), sqrt(2)), ln m =
-/// 2 atanh(s), s = (m - 1) / (m + 1), |s| <= 0.172, by its odd series to s^9 (truncation
-/// below 2e-9). Absolute error against `libm::logf` below [`LN_F32_MAX_ABS_ERROR`] for
-/// x in [1e-30, 1e30] (pinned by a test). Returns -104 for x <= 0 or subnormal x, and
-/// treats non-finite x as the largest f32.
-#[inline]
-pub fn ln_f32(x: f32) -> f32 {
-    const LN2: f32 = core::f32::consts::LN_2;
-    const SQRT_HALF_BITS: u32 = 0x3f35_04f3;
-    if x.is_nan() || x < f32::MIN_POSITIVE {
-        return -104.0;
-    }
-    let x = if x > f32::MAX { f32::MAX } else { x };
-    let bits = x.to_bits();
-    // Exponent relative to m in [sqrt(1/2), sqrt(2)).
-    let e = (bits.wrapping_sub(SQRT_HALF_BITS) as i32) >> 23;
-    let m = f32::from_bits(bits.wrapping_sub((e << 23) as u32));
-    let s = (m - 1.0) / (m + 1.0);
-    let z = s * s;
-    let series = (((z * (1.0 / 9.0) + 1.0 / 7.0) * z + 1.0 / 5.0) * z + 1.0 / 3.0) * z;
-    let ln_m = 2.0 * s + 2.0 * s * series;
-    e as f32 * LN2 + ln_m
-}
-
-/// Absolute error bound of [`ln_f32`] against `libm::logf` on [1e-30, 1e30].
-pub const LN_F32_MAX_ABS_ERROR: f32 = 1.0e-5;
-
-/// (sin theta, cos theta) for theta in [0, 2 pi) (any finite theta within a few turns), in
-/// f32 only: quadrant reduction by multiples of pi / 2 (Cody-Waite), Cephes' `sinf`/`cosf`
-/// polynomials on [-pi/4, pi/4]. Absolute error against `libm::sinf`/`cosf` below
-/// [`SINCOS_F32_MAX_ABS_ERROR`] on [0, 2 pi) (pinned by a test).
-#[inline]
-pub fn sincos_f32(theta: f32) -> (f32, f32) {
-    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
-    const PIO2_HI: f32 = 1.570_312_5;
-    const PIO2_LO: f32 = 4.838_268e-4;
-    let k = (theta * TWO_OVER_PI + if theta < 0.0 { -0.5 } else { 0.5 }) as i32;
-    let kf = k as f32;
-    let r = (theta - kf * PIO2_HI) - kf * PIO2_LO;
-    let z = r * r;
-    let sin_r = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
-    let cos_r =
-        ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
-    match k & 3 {
-        0 => (sin_r, cos_r),
-        1 => (cos_r, -sin_r),
-        2 => (-sin_r, -cos_r),
-        _ => (-cos_r, sin_r),
-    }
-}
-
-/// Absolute error bound of [`sincos_f32`] against `libm::sinf`/`libm::cosf` on [0, 2 pi).
-pub const SINCOS_F32_MAX_ABS_ERROR: f32 = 1.0e-6;
-
 impl Mixture {
     /// A checked mixture; the weights are renormalised to sum to 1.
     pub fn new(components: &[Component]) -> Result<Self, MixtureError> {
         if components.is_empty() || components.len() > MAX_COMPONENTS {
             return Err(MixtureError::BadCount);
         }
-        let mut out = [Component::ZERO; MAX_COMPONENTS];
+        let mut out =
+            Bounded::from_slice(Component::ZERO, components).ok_or(MixtureError::BadCount)?;
         let mut total = 0.0f32;
-        for (o, c) in out.iter_mut().zip(components) {
+        for c in out.as_slice() {
             let ok = c.weight.is_finite()
                 && c.weight > 0.0
                 && (0.0..TAU).contains(&c.mean_rad)
@@ -330,26 +227,25 @@ impl Mixture {
             if !ok {
                 return Err(MixtureError::BadComponent);
             }
-            *o = *c;
             total += c.weight;
         }
         if !(total.is_finite() && total > 0.0) {
             return Err(MixtureError::BadComponent);
         }
-        for o in out.iter_mut().take(components.len()) {
+        for o in out.as_mut_slice() {
             o.weight /= total;
         }
-        Ok(Self { k: components.len(), components: out })
+        Ok(Self { components: out })
     }
 
     /// Number of components K.
     pub fn k(&self) -> usize {
-        self.k
+        self.components.len()
     }
 
     /// The K components.
     pub fn components(&self) -> &[Component] {
-        self.components.get(..self.k).unwrap_or(&[])
+        self.components.as_slice()
     }
 
     /// Probability density at theta (radians), per radian.
@@ -372,178 +268,6 @@ impl Mixture {
             }
         }
         (p, dp)
-    }
-}
-
-/// Learning parameters of the streaming density and of the trial segmentation. Every field
-/// has a documented default ([`LearningConfig::default`]) and range, checked by
-/// [`LearningConfig::validate`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LearningConfig {
-    /// Work budget per tick, in units (module docs, "Streaming": K + 2 per occupied coarse
-    /// bin, 1 per 32 empty ones). Default 12 (about 660 Cortex-M4F instructions: one bin at
-    /// K_max = 6, six at K = 1); a refit cycle then takes 550 to 16,100 ticks on a body run
-    /// (mean 4,900). Range 8..=1_000_000.
-    pub evals_per_tick: u32,
-    /// Samples in the histogram before the first refit starts. Default 1000 (20 s).
-    /// Range >= 1.
-    pub min_samples: u32,
-    /// Largest number of EM passes per K in a refit. Default 150. Range 1..=10_000.
-    pub em_max_passes: u32,
-    /// EM stops for a K when a pass improves the mean log-likelihood per sample by less than
-    /// this, in nats. Default 2e-6 (a few f32 ulps of the mean, about -8 nats): tight enough
-    /// that a sharp peak's sigma converges like the batch reference's (a looser test scaled by
-    /// n_eff stopped 0.6 degrees short on a body run). Must be finite and > 0.
-    pub em_tolerance_nats: f32,
-    /// Prior correlation time of theta in ticks, used until two batches of
-    /// [`TAU_BATCH_TICKS`] exist. Default 50 (1 s). Must be finite and >= 1.
-    pub default_tau_ticks: f32,
-    /// Largest correlation time used for n_eff, in ticks (module docs, "MDL and correlated
-    /// samples"). Default 101 (one trial window, 2.02 s). Must be finite and >= 1.
-    pub max_tau_ticks: f32,
-    /// Consecutive ticks theta must stay in a state's region for the entry to count (the
-    /// trial outcome and the start of a new trial); 1 is the paper's literal rule. Default 5
-    /// (100 ms), which keeps chatter across a boundary from splitting one movement into many
-    /// trials. Range 1..=1000.
-    pub entry_dwell_ticks: u32,
-    /// A refined peak keeps its label when it moved less than this, in radians. Default 20
-    /// degrees. Must be finite and in (0, pi).
-    pub label_tolerance_rad: f32,
-    /// An in-flight trial is dropped when a refit moves a bound of its start region by more
-    /// than this, in radians. Default 2 degrees. Must be finite and >= 0.
-    pub region_move_tolerance_rad: f32,
-    /// A departure counts once theta is this far outside its state's region, in radians
-    /// (hysteresis: t_d is the first tick outside the region widened by this on both sides;
-    /// the outcome still needs an entry into a region proper). 0 is the paper's literal rule,
-    /// under which every wobble across a band's edge is a trial. Default
-    /// [`DEPARTURE_MARGIN_RAD`]. Must be finite and in [0, pi/2).
-    pub departure_margin_rad: f32,
-}
-
-/// Default [`LearningConfig::departure_margin_rad`]: 10 degrees. Why this value: the supine
-/// band of a body run is about 6 degrees wide and theta wobbles a few degrees across its
-/// edges with the random walk's tremor; a real roll leaves by tens of degrees. BENCHMARKS.md
-/// ("Departures") has the measured effect on the trial counts.
-pub const DEPARTURE_MARGIN_RAD: f32 = 10.0 * PI / 180.0;
-
-impl LearningConfig {
-    /// Every field 0: not a valid configuration, only the placeholder of a parked
-    /// controller (all of whose bytes are 0, so that a `static` holding one is in `.bss`).
-    pub const ZEROED: Self = Self {
-        evals_per_tick: 0,
-        min_samples: 0,
-        em_max_passes: 0,
-        em_tolerance_nats: 0.0,
-        default_tau_ticks: 0.0,
-        max_tau_ticks: 0.0,
-        entry_dwell_ticks: 0,
-        label_tolerance_rad: 0.0,
-        region_move_tolerance_rad: 0.0,
-        departure_margin_rad: 0.0,
-    };
-
-    /// The documented defaults of every field, as a constant (what [`Default`] gives).
-    pub const DEFAULT: Self = Self {
-        evals_per_tick: 12,
-        min_samples: 1000,
-        em_max_passes: 150,
-        em_tolerance_nats: 2.0e-6,
-        default_tau_ticks: 50.0,
-        max_tau_ticks: TRIAL_LEN as f32,
-        entry_dwell_ticks: 5,
-        label_tolerance_rad: 20.0 * PI / 180.0,
-        region_move_tolerance_rad: 2.0 * PI / 180.0,
-        departure_margin_rad: DEPARTURE_MARGIN_RAD,
-    };
-}
-
-impl Default for LearningConfig {
-    fn default() -> Self {
-        Self::DEFAULT
-    }
-}
-
-/// Why a [`LearningConfig`] was rejected (the field that is out of range).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LearningError {
-    /// `evals_per_tick` outside 8..=1_000_000.
-    EvalsPerTick,
-    /// `min_samples` is 0.
-    MinSamples,
-    /// `em_max_passes` outside 1..=10_000.
-    EmMaxPasses,
-    /// `em_tolerance_nats` not finite or <= 0.
-    EmTolerance,
-    /// `default_tau_ticks` not finite or < 1.
-    DefaultTau,
-    /// `max_tau_ticks` not finite or < 1.
-    MaxTau,
-    /// `entry_dwell_ticks` outside 1..=1000.
-    EntryDwell,
-    /// `label_tolerance_rad` not finite or outside (0, pi).
-    LabelTolerance,
-    /// `region_move_tolerance_rad` not finite or < 0.
-    RegionMoveTolerance,
-    /// `departure_margin_rad` not finite or outside [0, pi/2).
-    DepartureMargin,
-}
-
-impl core::fmt::Display for LearningError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(match self {
-            Self::EvalsPerTick => "evals_per_tick must be in 8..=1000000",
-            Self::MinSamples => "min_samples must be >= 1",
-            Self::EmMaxPasses => "em_max_passes must be in 1..=10000",
-            Self::EmTolerance => "em_tolerance_nats must be finite and > 0",
-            Self::DefaultTau => "default_tau_ticks must be finite and >= 1",
-            Self::MaxTau => "max_tau_ticks must be finite and >= 1",
-            Self::EntryDwell => "entry_dwell_ticks must be in 1..=1000",
-            Self::LabelTolerance => "label_tolerance_rad must be in (0, pi)",
-            Self::RegionMoveTolerance => "region_move_tolerance_rad must be finite and >= 0",
-            Self::DepartureMargin => "departure_margin_rad must be in [0, pi/2)",
-        })
-    }
-}
-
-impl core::error::Error for LearningError {}
-
-impl LearningConfig {
-    /// Checks every field's range.
-    pub fn validate(&self) -> Result<(), LearningError> {
-        if !(8..=1_000_000).contains(&self.evals_per_tick) {
-            return Err(LearningError::EvalsPerTick);
-        }
-        if self.min_samples == 0 {
-            return Err(LearningError::MinSamples);
-        }
-        if !(1..=10_000).contains(&self.em_max_passes) {
-            return Err(LearningError::EmMaxPasses);
-        }
-        if !(self.em_tolerance_nats.is_finite() && self.em_tolerance_nats > 0.0) {
-            return Err(LearningError::EmTolerance);
-        }
-        if !(self.default_tau_ticks.is_finite() && self.default_tau_ticks >= 1.0) {
-            return Err(LearningError::DefaultTau);
-        }
-        if !(self.max_tau_ticks.is_finite() && self.max_tau_ticks >= 1.0) {
-            return Err(LearningError::MaxTau);
-        }
-        if !(1..=1000).contains(&self.entry_dwell_ticks) {
-            return Err(LearningError::EntryDwell);
-        }
-        let t = self.label_tolerance_rad;
-        if !(t.is_finite() && t > 0.0 && t < PI) {
-            return Err(LearningError::LabelTolerance);
-        }
-        let r = self.region_move_tolerance_rad;
-        if !(r.is_finite() && r >= 0.0) {
-            return Err(LearningError::RegionMoveTolerance);
-        }
-        let d = self.departure_margin_rad;
-        if !(d.is_finite() && (0.0..0.5 * PI).contains(&d)) {
-            return Err(LearningError::DepartureMargin);
-        }
-        Ok(())
     }
 }
 
@@ -786,7 +510,7 @@ impl Pass {
             let mut add = |x: f32| {
                 let a = x * x * itv;
                 if a <= EXP_CUTOFF {
-                    let q = norm * exp_neg_within_cutoff(a);
+                    let q = norm * exp_neg(a);
                     let qx = q * x;
                     *s0 += q;
                     *s1 += qx;
@@ -1189,21 +913,13 @@ impl DensityLearner {
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
     use crate::rng::{CoreRng, open_unit_f32, rng_from_seed, standard_normal};
-
-    pub(crate) fn deg(x: f32) -> f32 {
-        x * PI / 180.0
-    }
-
-    /// Circular distance in degrees.
-    pub(crate) fn dist_deg(a: f32, b: f32) -> f32 {
-        libm::fabsf(wrapped_residual(a, b)) * 180.0 / PI
-    }
+    use crate::test_support::{correlated_stream, deg, dist_deg};
 
     /// i.i.d. draw from a mixture given as (weight, mean_deg, sigma_deg).
-    pub(crate) fn draw(rng: &mut CoreRng, mix: &[(f32, f32, f32)]) -> f32 {
+    fn draw(rng: &mut CoreRng, mix: &[(f32, f32, f32)]) -> f32 {
         let u = open_unit_f32(rng);
         let mut acc = 0.0;
         let mut pick = mix.len() - 1;
@@ -1216,42 +932,6 @@ pub(crate) mod tests {
         }
         let (_, m, s) = mix[pick];
         crate::sense::wrap_angle(deg(m) + deg(s) * standard_normal(rng))
-    }
-
-    #[test]
-    fn fast_transcendentals_are_within_their_bounds() {
-        // exp on [-87, 0], relative, and on the EM's range [-40, 0] more densely.
-        let mut worst = 0f64;
-        for i in 0..=2_000_000u32 {
-            let x = -87.0 * i as f32 / 2_000_000.0;
-            let (got, want) = (exp_f32(x) as f64, libm::expf(x) as f64);
-            worst = worst.max(((got - want) / want).abs());
-        }
-        std::println!("exp_f32: max relative error {worst:.3e}");
-        assert!(worst < EXP_F32_MAX_REL_ERROR as f64, "{worst}");
-        assert_eq!(exp_f32(0.0), 1.0);
-        assert_eq!(exp_f32(-100.0), 0.0);
-        assert_eq!(exp_f32(f32::NAN), 0.0);
-        // ln on [1e-30, 1e30], absolute.
-        let mut worst = 0f64;
-        for i in 0..=2_000_000u32 {
-            let x = libm::powf(10.0, -30.0 + 60.0 * i as f32 / 2_000_000.0);
-            worst = worst.max((ln_f32(x) as f64 - libm::logf(x) as f64).abs());
-        }
-        std::println!("ln_f32: max absolute error {worst:.3e}");
-        assert!(worst < LN_F32_MAX_ABS_ERROR as f64, "{worst}");
-        assert_eq!(ln_f32(1.0), 0.0);
-        assert_eq!(ln_f32(0.0), -104.0);
-        // sin and cos on [0, 2 pi), absolute.
-        let mut worst = 0f64;
-        for i in 0..2_000_000u32 {
-            let t = TAU * i as f32 / 2_000_000.0;
-            let (s, c) = sincos_f32(t);
-            worst = worst.max((s as f64 - libm::sinf(t) as f64).abs());
-            worst = worst.max((c as f64 - libm::cosf(t) as f64).abs());
-        }
-        std::println!("sincos_f32: max absolute error {worst:.3e}");
-        assert!(worst < SINCOS_F32_MAX_ABS_ERROR as f64, "{worst}");
     }
 
     #[test]
@@ -1333,7 +1013,7 @@ pub(crate) mod tests {
 
     /// Streams `n` samples tick by tick with the default budget, then lets the state machine
     /// finish a fresh cycle. Returns the learner.
-    pub(crate) fn stream(samples: impl Iterator<Item = f32>) -> DensityLearner {
+    fn stream(samples: impl Iterator<Item = f32>) -> DensityLearner {
         let mut d = DensityLearner::new(LearningConfig::default()).unwrap();
         let budget = d.config().evals_per_tick;
         for t in samples {
@@ -1397,27 +1077,6 @@ pub(crate) mod tests {
         let mut rng = rng_from_seed(13);
         let d = stream((0..40_000).map(|_| draw(&mut rng, &truth)));
         assert_peaks(&streamed_peaks(&d), &[10.0, 85.0, 180.0, 280.0], 2.0, "four unequal");
-    }
-
-    /// A Markov switching process: AR(1) within a state (rho = 0.98, tau ~ 100 ticks), a jump
-    /// to another state with probability 1/400 per tick. Raw n would overstate the evidence
-    /// a hundredfold; the batch-means n_eff must keep K honest.
-    pub(crate) fn correlated_stream(seed: u64, n: usize) -> Vec<f32> {
-        let centres = [(40.0f32, 10.0f32), (160.0, 12.0), (270.0, 8.0)];
-        let mut rng = rng_from_seed(seed);
-        let rho = 0.98f32;
-        let q = libm::sqrtf(1.0 - rho * rho);
-        let (mut state, mut z) = (0usize, 0.0f32);
-        (0..n)
-            .map(|_| {
-                if open_unit_f32(&mut rng) < 1.0 / 400.0 {
-                    state = (state + 1 + (open_unit_f32(&mut rng) < 0.5) as usize) % 3;
-                }
-                z = rho * z + q * standard_normal(&mut rng);
-                let (m, s) = centres[state];
-                crate::sense::wrap_angle(deg(m) + deg(s) * z)
-            })
-            .collect()
     }
 
     #[test]

@@ -9,9 +9,10 @@
 //!
 //! ## One tick, in data order
 //! Everything happens in [`Controller::tick`], once per 20 ms sensor frame:
-//! - [`sense`]: the [`SensorFrame`] (sequence number, gravity in the head frame) is checked;
-//!   a bad one becomes a [`Fault`], is counted, and is answered with the safe command;
-//! - [`sense::head_direction`]: theta, the floor direction seen from the face, in [0, 2 pi);
+//! - [`sense`]: the [`SensorFrame`] (sequence number, time, gravity in the head frame) passes
+//!   the [`sense::FrameGate`]; a bad one becomes a [`Fault`], is counted, and is answered with
+//!   the safe command; a good one gives theta ([`sense::head_direction`]), the floor direction
+//!   seen from the face, in [0, 2 pi);
 //! - [`command`]: the [`RandomWalkDrift`] generator (eq. 1-3) gives the M muscle commands,
 //!   drawn with [`rng`]'s f32 ziggurat so that the bits are the same on every target;
 //! - [`memory`]: departures from stable states become trials (success or failure, Fig. 10),
@@ -25,9 +26,19 @@
 //! ## Guarantees
 //! - No heap, no `unsafe`, no panics on the tick path: every size is a constant in [`config`]
 //!   or the const generic `M`.
-//! - f32 only; every transcendental goes through `libm` by path, so the same inputs give the
-//!   same output bits on x86_64 and on a Cortex-M4F (checked under QEMU by the workspace
-//!   tests).
+//! - Why the code reads `.get(i)` and `.get(..n).unwrap_or(..)`, never `x[i]`: an index the
+//!   optimiser cannot prove in bounds keeps a bounds-check panic, and the Cortex-M4F image
+//!   is linked with a panic handler that calls a symbol defined nowhere
+//!   (`firmware-api/m4f/src/semihosting.rs`), so any panic path left reachable from a tick,
+//!   the C ABI or the trace reader fails the link of the image. Slice methods that assert
+//!   (`swap`, `copy_from_slice`) are used only where the operands were just checked; tests
+//!   may index freely. `Bounded` (bounded.rs) writes the checked bounded list once.
+//! - f32 only. Every square root, rounding and transcendental function (sqrtf, hypotf,
+//!   floorf, roundf, atan2f, expf, logf, ...) is called as `libm::name`, by path; the one
+//!   exception is exp, ln and sincos in the density's hot loops, which are [`math`]'s f32
+//!   versions (Cephes polynomials in plain f32 arithmetic). Neither depends on a platform
+//!   libm or on FMA contraction (Rust never fuses), so the same inputs give the same output
+//!   bits on x86_64 and on a Cortex-M4F (checked under QEMU by the workspace tests).
 //! - Events (faults, mode changes) are logged through the `log` facade; the caller installs
 //!   whatever logger its platform has.
 #![cfg_attr(not(test), no_std)]
@@ -35,6 +46,8 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod bounded;
+mod bytes;
 pub mod command;
 pub mod config;
 pub mod consolidate;
@@ -43,6 +56,8 @@ pub mod density;
 pub mod digest;
 pub mod executor;
 pub mod fisher;
+pub mod learning;
+pub mod math;
 pub mod memory;
 pub mod primitive;
 pub mod replay;
@@ -50,6 +65,8 @@ pub mod rng;
 pub mod sense;
 pub mod states;
 mod tagged;
+#[cfg(test)]
+mod test_support;
 pub mod trace;
 
 pub use command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
