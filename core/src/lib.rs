@@ -17,11 +17,43 @@
 //!   drawn with [`rng`]'s f32 ziggurat so that the bits are the same on every target;
 //! - [`memory`]: departures from stable states become trials (success or failure, Fig. 10),
 //!   stored as generator snapshots that regenerate their 101 command columns bit for bit;
-//! - [`density`]: theta enters a 3600-bin histogram; a wrapped-normal mixture is refitted by
-//!   EM with MDL model order, a bounded slice per tick;
+//! - [`density`]: theta enters a 1-degree histogram (the paper's 3600 bins grouped by ten); a
+//!   wrapped-normal mixture is refitted by EM with MDL model order, a bounded slice per tick;
 //! - [`states`]: the mixture's peaks, regions and labels (A, B, C, ...), scanned in slices;
 //! - [`trace`]: outputs can be digested for bit-exact comparisons ([`digest`]: the learned
 //!   state too).
+//!
+//! The layers, the tick contract, the paper's sections by module and the reason for every
+//! capacity are in the project's `docs/DESIGN.md`.
+//!
+//! ## A tick, in code
+//! ```
+//! use rollover_core::{Controller, ControllerConfig, Fault, Mode, SensorFrame, MUSCLES};
+//!
+//! // A few hundred kilobytes: a firmware builds it in place in a `static` with
+//! // `Controller::new_in`; a host boxes it.
+//! let mut controller =
+//!     Box::new(Controller::<MUSCLES>::new(ControllerConfig::default()).expect("valid defaults"));
+//! for seq in 0..50u32 {
+//!     // Every 20 ms: gravity in the head frame (x anterior, y left, z cranial), here lying on
+//!     // the left side (theta = pi / 2) with a little sensor noise.
+//!     let noise = (seq % 3) as f32 * 1e-3;
+//!     let frame = SensorFrame { seq, time_us: u64::from(seq) * 20_000, gravity_head: [0.0, 9.8, noise] };
+//!     let out = controller.tick(&frame);
+//!     assert_eq!(out.fault, None);
+//!     // Hold out.activation (146 commands in [0, 1]) until the next frame.
+//!     assert!(out.activation.iter().all(|a| (0.0..=1.0).contains(a)));
+//! }
+//! assert_eq!(controller.mode(), Mode::Explore);
+//! assert!((controller.theta().unwrap() - core::f32::consts::FRAC_PI_2).abs() < 1e-3);
+//!
+//! // A bad frame is a fault: counted, answered with the safe command, learned from never.
+//! let bad = SensorFrame { seq: 50, time_us: 50 * 20_000, gravity_head: [f32::NAN, 9.8, 0.0] };
+//! let out = controller.tick(&bad);
+//! assert_eq!(out.fault, Some(Fault::NonFinite));
+//! assert!(out.activation.iter().all(|&a| a == 0.0));
+//! assert_eq!(controller.faults().get(Fault::NonFinite), 1);
+//! ```
 //!
 //! ## Guarantees
 //! - No heap, no `unsafe`, no panics on the tick path: every size is a constant in [`config`]
