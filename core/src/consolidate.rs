@@ -336,6 +336,10 @@ impl<const M: usize> Consolidation<M> {
     /// Does whole units of work until `budget_ops` are spent (at least one unit) or every
     /// transition is done. `memory` and `states` must be the controller's, unchanged between
     /// calls (module docs).
+    // Out of line: inlined into the controller's tick, its large frame (the copies of a map
+    // and of a primitive) would be on every mode's path and raise the stack peak
+    // (scripts/m4f-size.sh).
+    #[inline(never)]
     pub fn work(
         &mut self,
         ws: &mut FisherWorkspace<M>,
@@ -561,7 +565,7 @@ impl<const M: usize> Consolidation<M> {
 mod tests {
     use super::*;
     use crate::fisher::max_unit_ops;
-    use crate::fisher::tests::{recorded_memory, run};
+    use crate::fisher::test_support::{recorded_memory, run};
 
     #[test]
     fn consolidates_in_bounded_slices() {

@@ -386,7 +386,7 @@ impl<const M: usize> Executor<M> {
 mod tests {
     use super::*;
     use crate::command::DriftParams;
-    use crate::fisher::tests::random_trial;
+    use crate::fisher::test_support::random_trial;
     use crate::memory::Outcome;
     use crate::primitive::WeightConvention;
 

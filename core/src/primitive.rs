@@ -912,7 +912,7 @@ impl<const M: usize> PrimitiveLibrary<M> {
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
-    use crate::fisher::tests::random_trial;
+    use crate::fisher::test_support::random_trial;
     use crate::memory::Outcome;
 
     // The one-shot heap sort select_muscles was before it became a MuscleSelection.
