@@ -24,8 +24,9 @@ pub const TICKS_PER_SECOND: u32 = 1000 / TICK_MS;
 // ---- Learning while exploring (density, stable states, transition memory) ----
 
 /// Bins of the theta histogram over [0, 2 pi): the paper's 3600 (0.1 degree each, section
-/// 2 / Fig. 5). The streaming density keeps it incrementally as `u32` counts (14.4 KB), which
-/// holds 2.7 years of 50 Hz samples before a bin could saturate.
+/// 2 / Fig. 5). The host's batch reference (`rollover analyze`) fits on these bins; the
+/// controller's streaming density keeps the coarse [`EM_BINS`] only (the 3600 `u32` counts
+/// would cost 14,400 B of its RAM).
 pub const HIST_BINS: usize = 3600;
 
 /// Bins of the coarse histogram the EM refits run on: 360 (1 degree each), the 3600-bin
@@ -66,7 +67,8 @@ pub const TRIAL_LEN: usize = TRIAL_BEFORE + TRIAL_AFTER + 1;
 
 /// Stored trials per transition and outcome (success, failure). The paper's Table 1 has at
 /// most 17 trials of a kind in 3000 s; 8 + 8 per transition is enough for the shrunk Fisher
-/// map (DESIGN.md) and keeps the memory at 12 x 16 x 620 B = 119 KB for M = 146. When full,
+/// map (docs/DESIGN.md, "The science, as built"): a bank of 16 trials is 16 generator
+/// snapshots of about 4 M bytes each. When full,
 /// the oldest trial of that kind is overwritten (newer trials were segmented with a more
 /// refined density) and the overwrite is counted.
 pub const TRIALS_PER_OUTCOME: usize = 8;

@@ -24,10 +24,11 @@
 //!
 //! Work per call: at most `budget_ops + max_unit_ops::<M>()` plus N ops (see
 //! [`crate::fisher`] for the op); the muscle selection (a heap sort) runs in units of
-//! [`SELECT_UNIT_OPS`](crate::primitive::SELECT_UNIT_OPS) ops; measured by the tests and BENCHMARKS.md. The primitive's snapshot is moved
-//! to its window start one generator step per unit. RAM:
-//! `size_of::<Consolidation<146>>()` is about 19 KB (12 maps, 12 primitives), plus the
-//! 222 KB workspace the caller provides.
+//! [`SELECT_UNIT_OPS`](crate::primitive::SELECT_UNIT_OPS) ops; measured by the tests and
+//! BENCHMARKS.md. The primitive's snapshot is moved to its window start one generator step per
+//! unit. RAM: the consolidation holds one map and one primitive per transition, and the
+//! caller provides the [`FisherWorkspace`]; their sizes at
+//! M = 146 are in BENCHMARKS.md.
 
 use crate::command::{DriftParams, RandomWalkDrift};
 use crate::config::TRANSITIONS;

@@ -286,9 +286,10 @@ impl<const M: usize> CommandOut<'_, M> {
 
 /// The rollover controller for `M` muscles.
 ///
-/// About 325 KB at M = 146: the transition memory (133 KB, [`crate::memory`]) and the Fisher
-/// workspace (147 KB, [`crate::fisher`]) dominate. A firmware keeps it in a `static` (built
-/// there by [`Controller::new_in`]), a host in a `Box`, never on a small stack.
+/// A few hundred kilobytes at M = 146 (BENCHMARKS.md has the figure): the transition memory
+/// ([`crate::memory`]) and the Fisher workspace ([`crate::fisher`]) dominate. A firmware keeps
+/// it in a `static` (built there by [`Controller::new_in`]), a host in a `Box`, never on a
+/// small stack.
 #[derive(Clone, Debug)]
 pub struct Controller<const M: usize> {
     config: ControllerConfig,
@@ -314,7 +315,7 @@ pub struct Controller<const M: usize> {
 impl<const M: usize> Controller<M> {
     /// [`new`](Self::new), built directly in `slot` (a firmware's `static`): the slot is
     /// overwritten with a constant and every member is then configured in place, so no
-    /// temporary copy of the controller (about 325 KB at M = 146) is made on the stack.
+    /// temporary copy of the controller (a few hundred kilobytes) is made on the stack.
     /// Returns the controller in the slot. On an error the slot is left as it was.
     pub fn new_in(
         slot: &mut core::mem::MaybeUninit<Self>,
@@ -350,7 +351,7 @@ impl<const M: usize> Controller<M> {
 
     /// The value [`new_in`](Self::new_in) writes before configuring. Every byte of it is 0
     /// (placeholders are chosen so: zeroed configurations, `Some` where `None` would be a
-    /// non-zero niche), so writing it compiles to a memset, not a 325 KB constant in flash
+    /// non-zero niche), so writing it compiles to a memset, not a controller-sized constant in flash
     /// or a value on the stack; `tests/tests/on_target.rs` pins that. Never ticked:
     /// [`configure_checked`](Self::configure_checked) sets every field.
     const PARKED: Self = Self {

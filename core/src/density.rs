@@ -592,7 +592,8 @@ impl Pass {
 }
 
 /// The streaming density of theta: histogram, circular moments, and the refit state machine.
-/// 14.4 KB of histogram plus under 1 KB of state (`size_of` is pinned by a test).
+/// The coarse [`EM_BINS`] histogram with its occupancy bitmap, and the refit's state
+/// (`size_of` is pinned by a test).
 #[derive(Clone, Debug)]
 pub struct DensityLearner {
     config: LearningConfig,
@@ -647,8 +648,8 @@ impl DensityLearner {
         cycles: 0,
     };
 
-    /// Empties the learner in place (the histograms are cleared element by element, so no
-    /// 15 KB temporary is built on the stack) and takes the validated `config`.
+    /// Empties the learner in place (the histogram is cleared element by element, so no
+    /// learner-sized temporary is built on the stack) and takes the validated `config`.
     pub(crate) fn reset(&mut self, config: LearningConfig) {
         self.config = config;
         self.coarse.fill(0);
