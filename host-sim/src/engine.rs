@@ -13,10 +13,10 @@ use rollover_core::sense::head_direction;
 use rollover_core::{
     Controller, ControllerConfig, DriftParams, FaultCounters, RandomWalkDrift, SensorFrame,
 };
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What drives the body.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CommandKind {
     /// The controller's random walk with a drift (eq. 1-3).

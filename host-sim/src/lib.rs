@@ -12,6 +12,7 @@ pub mod logging;
 pub mod output;
 pub mod plant;
 pub mod report;
+pub mod results;
 pub mod run_memory;
 pub mod run_trace;
 pub mod trace_file;

@@ -2,8 +2,9 @@
 //! work), written atomically (write a temporary file, then rename) so an interrupted run never
 //! leaves a half-written result that looks complete.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -147,21 +148,71 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, &text)
 }
 
-/// Reads a file written by [`write_json`] and checks its checksum: a truncated, edited or
-/// corrupt file is an error naming the file.
-pub fn read_json(path: &Path) -> Result<serde_json::Value> {
+/// Reads a file written by [`write_json`], checks its checksum and deserialises it into `T`
+/// (one of [`crate::results`]): a truncated, edited or corrupt file is an error naming the
+/// file, and so is one that does not match `T` (naming the field too).
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    read_checked(path, true)
+}
+
+/// [`read_json`] that also takes a file without a checksum field (JSON written by hand or by
+/// another program), unverified; one with a checksum is verified.
+pub fn read_json_or_plain<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    read_checked(path, false)
+}
+
+fn read_checked<T: DeserializeOwned>(path: &Path, require_checksum: bool) -> Result<T> {
     let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut v: serde_json::Value = serde_json::from_slice(&bytes)
         .with_context(|| format!("{} is not valid JSON (truncated?)", path.display()))?;
-    let stored = v
-        .as_object_mut()
-        .and_then(|m| m.remove(CHECKSUM_FIELD))
-        .and_then(|s| s.as_str().map(str::to_owned))
-        .with_context(|| format!("{} has no checksum", path.display()))?;
-    if checksum_of(&v)? != stored {
-        bail!("{} is corrupt: its checksum does not match its contents", path.display());
+    let has_checksum = v.as_object().is_some_and(|m| m.contains_key(CHECKSUM_FIELD));
+    if require_checksum || has_checksum {
+        let stored = v
+            .as_object_mut()
+            .and_then(|m| m.remove(CHECKSUM_FIELD))
+            .and_then(|s| s.as_str().map(str::to_owned))
+            .with_context(|| format!("{} has no checksum", path.display()))?;
+        if checksum_of(&v)? != stored {
+            bail!("{} is corrupt: its checksum does not match its contents", path.display());
+        }
     }
-    Ok(v)
+    serde_json::from_value(v).map_err(|e| {
+        // The value's error has no position; the same error read from the text has its line,
+        // hence the field.
+        let e = serde_json::from_slice::<T>(&bytes).err().unwrap_or(e);
+        let field = field_at(&String::from_utf8_lossy(&bytes), e.line())
+            .map(|(k, own)| if own { format!("field `{k}`: ") } else { format!("in `{k}`: ") })
+            .unwrap_or_default();
+        anyhow!("{} does not match its format: {field}{e}", path.display())
+    })
+}
+
+/// The key of the field at 1-based `line` of pretty JSON `text` (`(key, true)`), or else of
+/// the innermost field that encloses the line (`(key, false)`: an array element, or the end
+/// of an object that misses a field).
+fn field_at(text: &str, line: usize) -> Option<(String, bool)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let here = *lines.get(line.checked_sub(1)?)?;
+    let indent = |l: &str| l.len() - l.trim_start().len();
+    let key = |l: &str| {
+        let (k, _) = l.trim_start().strip_prefix('"')?.split_once("\":")?;
+        Some(k.to_string())
+    };
+    if let Some(k) = key(here) {
+        return Some((k, true));
+    }
+    // A closing bracket is enclosed by its opening line, at the same indentation.
+    let closing = here.trim_start().starts_with(['}', ']']);
+    let mut below = indent(here) + usize::from(closing);
+    for l in lines[..line - 1].iter().rev() {
+        if !l.trim().is_empty() && indent(l) < below {
+            if let Some(k) = key(l) {
+                return Some((k, false));
+            }
+            below = indent(l);
+        }
+    }
+    None
 }
 
 /// An f32 parameter as the decimal it was written as (0.9f32 is 0.899999976... as f64): the
@@ -181,16 +232,58 @@ mod tests {
         let p = dir.join("a.json");
         write_json(&p, &serde_json::json!({"x": 1})).unwrap();
         write_json(&p, &serde_json::json!({"x": 2})).unwrap();
-        let v = read_json(&p).unwrap();
+        let v: serde_json::Value = read_json(&p).unwrap();
         assert_eq!(v["x"], 2);
         assert!(v.get(CHECKSUM_FIELD).is_none());
         // An edit that keeps the JSON valid is caught by the checksum; a cut by the parser.
         let text = fs::read_to_string(&p).unwrap();
         fs::write(&p, text.replace("2", "3")).unwrap();
-        assert!(read_json(&p).unwrap_err().to_string().contains("corrupt"));
+        assert!(read_json::<serde_json::Value>(&p).unwrap_err().to_string().contains("corrupt"));
         fs::write(&p, &text[..text.len() / 2]).unwrap();
-        assert!(read_json(&p).is_err());
+        assert!(read_json::<serde_json::Value>(&p).is_err());
         assert!(!dir.join(".a.json.partial").exists());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A file that verifies but does not match its type names the file and the field.
+    #[test]
+    fn a_mismatch_names_the_file_and_the_field() {
+        #[derive(serde::Deserialize, Debug)]
+        #[allow(dead_code)]
+        struct Level {
+            contribution: f64,
+            starts: u32,
+        }
+        #[derive(serde::Deserialize, Debug)]
+        #[allow(dead_code)]
+        struct Run {
+            levels: Vec<Level>,
+            seed: u64,
+        }
+        let dir = std::env::temp_dir().join(format!("rollover-typed-{}", std::process::id()));
+        prepare_dir(&dir).unwrap();
+        let p = dir.join("run.json");
+        let levels = serde_json::json!([{"contribution": 0.9, "starts": 5}]);
+        write_json(&p, &serde_json::json!({"levels": levels, "seed": 1})).unwrap();
+        assert_eq!(read_json::<Run>(&p).unwrap().levels[0].starts, 5);
+        // A retyped field, a renamed one, a missing one inside a list.
+        write_json(&p, &serde_json::json!({"levels": levels, "seed": "one"})).unwrap();
+        let e = read_json::<Run>(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("run.json does not match its format: field `seed`: invalid type"),
+            "{e}"
+        );
+        write_json(&p, &serde_json::json!({"levels": levels, "seeds": 1})).unwrap();
+        let e = read_json::<Run>(&p).unwrap_err().to_string();
+        assert!(e.contains("run.json") && e.contains("missing field `seed`"), "{e}");
+        let levels = serde_json::json!([{"contribution": 0.9, "started": 5}]);
+        write_json(&p, &serde_json::json!({"levels": levels, "seed": 1})).unwrap();
+        let e = read_json::<Run>(&p).unwrap_err().to_string();
+        assert!(e.contains("in `levels`: missing field `starts`"), "{e}");
+        // Without a checksum: refused, unless plain JSON is accepted.
+        fs::write(&p, br#"{"levels": [], "seed": 2}"#).unwrap();
+        assert!(read_json::<Run>(&p).unwrap_err().to_string().contains("has no checksum"));
+        assert_eq!(read_json_or_plain::<Run>(&p).unwrap().seed, 2);
         fs::remove_dir_all(&dir).unwrap();
     }
 

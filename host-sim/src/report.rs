@@ -6,7 +6,8 @@
 //! primitive.
 //!
 //! Layout of a demo directory DIR (every file optional; what is missing is reported as "not
-//! available", never an error):
+//! available", never an error; a file that does not verify or does not match its type in
+//! [`crate::results`] counts as missing, with a warning naming the file and the field):
 //! - `DIR/demo.json`: the demo's configuration, stages and their wall times;
 //! - `DIR/commands/`: `rollover commands` (summary.json, commands.png, command_distribution.png);
 //! - `DIR/explore/`: the random-walk run and everything derived from it (`explore`, `analyze`,
@@ -22,11 +23,15 @@
 use crate::body::segments::{LinkPose, Shape};
 use crate::body::{Body, BodyParams};
 use crate::output;
+use crate::results::analysis::{Analysis, StateOut};
+use crate::results::demo::{
+    ChainFacts, DemoRecord, LevelFacts, PrimitiveFacts, RunFacts, TrialCounts,
+};
+use crate::results::{commands, explore, primitives, realize};
 use crate::trace_file::read_trace;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use serde_json::Value;
-use std::collections::BTreeMap;
+use serde::de::DeserializeOwned;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -87,108 +92,6 @@ pub fn run(args: &Args) -> Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Facts of a run, read from its result files.
 
-/// Success and failure counts of one transition (Table 1).
-#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
-pub struct TrialCounts {
-    /// Online (the controller's streaming states) successes.
-    pub online_success: u64,
-    /// Online failures.
-    pub online_failure: u64,
-    /// Offline (batch states) successes.
-    pub offline_success: u64,
-    /// Offline failures.
-    pub offline_failure: u64,
-}
-
-/// Reached / started at one contribution, summed over the transitions.
-#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
-pub struct LevelFacts {
-    /// Accumulated contribution C.
-    pub contribution: f64,
-    /// Starts over every transition.
-    pub starts: u64,
-    /// Reached the target.
-    pub reached: u64,
-    /// Mean over transitions of reached / starts.
-    pub mean_success: Option<f64>,
-}
-
-/// One transition of primitives.json.
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct PrimitiveFacts {
-    /// "AtoB", ...
-    pub transition: String,
-    /// "built", "too_few_trials", ...
-    pub status: String,
-    /// Successful trials consolidated.
-    pub successes: u64,
-    /// Failed trials consolidated.
-    pub failures: u64,
-    /// (contribution, muscles kept) at 0.85 / 0.9 / 0.95.
-    pub kept: Vec<(f64, u64)>,
-}
-
-/// One chain's outcome.
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct ChainFacts {
-    /// The sequence of states.
-    pub sequence: String,
-    /// Contribution of its primitives.
-    pub contribution: f64,
-    /// Runs.
-    pub runs: u64,
-    /// Runs reaching every step.
-    pub complete: u64,
-    /// Steps reached / started, per step.
-    pub steps: Vec<(String, u64, u64)>,
-}
-
-/// What the report and the sweep need to know about a demo directory. Every field is `None`
-/// (or empty) when its file is missing.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct RunFacts {
-    /// Stationary mean command of `rollover commands` (paper 0.18).
-    pub mean_command: Option<f64>,
-    /// Fraction of commands at 0.
-    pub zero_fraction: Option<f64>,
-    /// Random walk: simulated seconds.
-    pub explore_seconds: Option<f64>,
-    /// Random walk: simulation speed.
-    pub real_time_factor: Option<f64>,
-    /// Random walk: peaks of the smoothed histogram (explore's detector), degrees.
-    pub peaks_deg: Option<Vec<f64>>,
-    /// Random walk: moves between peak regions.
-    pub region_transitions: Option<u64>,
-    /// Random walk: batch (EM + MDL) stable states, (label, peak deg).
-    pub stable_states: Option<Vec<(String, f64)>>,
-    /// Random walk: streaming stable states at the end of the run.
-    pub streaming_states: Option<Vec<(String, f64)>>,
-    /// Shuffled: peaks of the smoothed histogram.
-    pub shuffled_peaks_deg: Option<Vec<f64>>,
-    /// Shuffled: batch stable states.
-    pub shuffled_stable_states: Option<Vec<(String, f64)>>,
-    /// Table 1 of this run.
-    pub transitions: BTreeMap<String, TrialCounts>,
-    /// Online/offline label agreement.
-    pub label_agreement: Option<f64>,
-    /// Primitives in the library (`None`: primitives did not run).
-    pub primitives: Option<u64>,
-    /// Per transition of primitives.json.
-    pub primitive_transitions: Vec<PrimitiveFacts>,
-    /// Mean over the built transitions of the fraction of muscles kept at 90 %.
-    pub kept_fraction_90: Option<f64>,
-    /// Realisation per contribution (`None`: realize did not run).
-    pub realize_levels: Option<Vec<LevelFacts>>,
-    /// The control (every muscle at the stationary mean), reached / starts.
-    pub realize_control: Option<(u64, u64)>,
-    /// Per transition and contribution: (transition, contribution, reached, starts).
-    pub realize_rows: Vec<(String, f64, u64, u64)>,
-    /// Chains.
-    pub chains: Vec<ChainFacts>,
-    /// Requested chains the library could not play.
-    pub unavailable_chains: Vec<String>,
-}
-
 impl RunFacts {
     /// Number of batch stable states of the random walk.
     pub fn stable_state_count(&self) -> Option<usize> {
@@ -204,9 +107,9 @@ impl RunFacts {
     }
 }
 
-/// Reads a result file written by [`output::write_json`]; `None` when it is missing or does
-/// not verify (a warning names the file in the second case).
-pub fn read_optional(path: &Path) -> Option<Value> {
+/// Reads a result file written by [`output::write_json`] into `T`; `None` when it is missing
+/// or does not verify or match `T` (a warning names the file in those cases).
+pub fn read_optional<T: DeserializeOwned>(path: &Path) -> Option<T> {
     if !path.exists() {
         return None;
     }
@@ -219,90 +122,69 @@ pub fn read_optional(path: &Path) -> Option<Value> {
     }
 }
 
-fn f(v: &Value, key: &str) -> Option<f64> {
-    v.get(key).and_then(Value::as_f64)
+/// (label, peak deg) of every state.
+fn states_of(states: &[StateOut]) -> Vec<(String, f64)> {
+    states.iter().map(|s| (s.label.clone(), s.peak_deg)).collect()
 }
-fn u(v: &Value, key: &str) -> u64 {
-    v.get(key).and_then(Value::as_u64).unwrap_or(0)
-}
-fn states_of(v: &Value, key: &str) -> Option<Vec<(String, f64)>> {
-    let a = v.get(key)?.as_array()?;
-    Some(
-        a.iter()
-            .map(|s| {
-                (
-                    s.get("label").and_then(Value::as_str).unwrap_or("?").to_string(),
-                    f(s, "peak_deg").unwrap_or(f64::NAN),
-                )
-            })
-            .collect(),
-    )
-}
-fn peaks_of(v: &Value) -> Option<Vec<f64>> {
-    Some(v.get("peaks")?.as_array()?.iter().filter_map(|p| f(p, "center_deg")).collect())
+
+fn peaks_of(s: &explore::Summary) -> Vec<f64> {
+    s.peaks.iter().map(|p| p.center_deg).collect()
 }
 
 /// Reads every result file of the demo directory `dir`.
 pub fn facts(dir: &Path) -> RunFacts {
     let mut r = RunFacts::default();
-    if let Some(c) = read_optional(&dir.join(COMMANDS_DIR).join("summary.json")) {
-        r.mean_command = f(&c, "mean_command");
-        r.zero_fraction = f(&c, "zero_fraction");
+    if let Some(c) =
+        read_optional::<commands::Summary>(&dir.join(COMMANDS_DIR).join("summary.json"))
+    {
+        r.mean_command = Some(c.mean_command);
+        r.zero_fraction = Some(c.zero_fraction);
     }
     let ex = dir.join(EXPLORE_DIR);
-    if let Some(s) = read_optional(&ex.join("summary.json")) {
-        r.explore_seconds = f(&s, "seconds");
-        r.real_time_factor = f(&s, "real_time_factor");
-        r.peaks_deg = peaks_of(&s);
-        r.region_transitions = s.get("region_transitions").and_then(Value::as_u64);
+    if let Some(s) = read_optional::<explore::Summary>(&ex.join("summary.json")) {
+        r.explore_seconds = Some(s.seconds);
+        r.real_time_factor = Some(s.real_time_factor);
+        r.peaks_deg = Some(peaks_of(&s));
+        r.region_transitions = Some(s.region_transitions);
     }
-    if let Some(a) = read_optional(&ex.join("analysis.json")) {
-        r.stable_states = states_of(&a, "stable_states");
-        r.streaming_states = states_of(&a, "streaming_states");
-        r.label_agreement = f(&a, "label_agreement");
-        if let Some(t) = a.get("transitions").and_then(Value::as_object) {
-            for (name, c) in t {
-                let on = c.get("online").cloned().unwrap_or(Value::Null);
-                let off = c.get("offline").cloned().unwrap_or(Value::Null);
-                r.transitions.insert(
-                    name.clone(),
-                    TrialCounts {
-                        online_success: u(&on, "success"),
-                        online_failure: u(&on, "failure"),
-                        offline_success: u(&off, "success"),
-                        offline_failure: u(&off, "failure"),
-                    },
-                );
-            }
+    if let Some(a) = read_optional::<Analysis>(&ex.join("analysis.json")) {
+        r.stable_states = Some(states_of(&a.stable_states));
+        r.streaming_states = Some(states_of(&a.streaming_states));
+        r.label_agreement = a.label_agreement;
+        for (name, c) in &a.transitions {
+            r.transitions.insert(
+                name.clone(),
+                TrialCounts {
+                    online_success: c.online.success.into(),
+                    online_failure: c.online.failure.into(),
+                    offline_success: c.offline.success.into(),
+                    offline_failure: c.offline.failure.into(),
+                },
+            );
         }
     }
     let sh = dir.join(SHUFFLED_DIR);
-    if let Some(s) = read_optional(&sh.join("summary.json")) {
-        r.shuffled_peaks_deg = peaks_of(&s);
+    if let Some(s) = read_optional::<explore::Summary>(&sh.join("summary.json")) {
+        r.shuffled_peaks_deg = Some(peaks_of(&s));
     }
-    if let Some(a) = read_optional(&sh.join("analysis.json")) {
-        r.shuffled_stable_states = states_of(&a, "stable_states");
+    if let Some(a) = read_optional::<Analysis>(&sh.join("analysis.json")) {
+        r.shuffled_stable_states = Some(states_of(&a.stable_states));
     }
-    if let Some(p) = read_optional(&ex.join("primitives.json")) {
-        r.primitives = Some(u(&p, "primitives"));
+    if let Some(p) = read_optional::<primitives::Summary>(&ex.join("primitives.json")) {
+        r.primitives = Some(p.primitives as u64);
         let mut fractions = Vec::new();
-        for t in p.get("transitions").and_then(Value::as_array).into_iter().flatten() {
-            let kept: Vec<(f64, u64)> = t
-                .get("muscles_kept")
-                .and_then(Value::as_array)
-                .into_iter()
-                .flatten()
-                .map(|k| (f(k, "contribution").unwrap_or(f64::NAN), u(k, "muscles")))
-                .collect();
-            let total = u(t, "muscles_total").max(1) as f64;
+        for t in &p.transitions {
+            let kept: Vec<(f64, u64)> =
+                t.muscles_kept.iter().map(|k| (k.contribution, k.muscles.into())).collect();
+            let total = t.muscles_total.max(1) as f64;
             if let Some(&(_, m)) = kept.iter().find(|(c, _)| (c - 0.9).abs() < 1e-3) {
                 fractions.push(m as f64 / total);
             }
             r.primitive_transitions.push(PrimitiveFacts {
-                transition: t.get("transition").and_then(Value::as_str).unwrap_or("?").to_string(),
-                status: t.get("status").and_then(Value::as_str).unwrap_or("?").to_string(),
-                successes: u(t, "successes"),
-                failures: u(t, "failures"),
+                transition: t.transition.clone(),
+                status: t.status.clone(),
+                successes: t.successes.into(),
+                failures: t.failures.into(),
                 kept,
             });
         }
@@ -310,15 +192,14 @@ pub fn facts(dir: &Path) -> RunFacts {
             r.kept_fraction_90 = Some(fractions.iter().sum::<f64>() / fractions.len() as f64);
         }
     }
-    if let Some(z) = read_optional(&ex.join("realize.json")) {
+    if let Some(z) = read_optional::<realize::Summary>(&ex.join("realize.json")) {
         let mut levels: Vec<(LevelFacts, Vec<f64>)> = Vec::new();
         let (mut cs, mut cr) = (0, 0);
-        for t in z.get("transitions").and_then(Value::as_array).into_iter().flatten() {
-            let name = t.get("transition").and_then(Value::as_str).unwrap_or("?").to_string();
-            for l in t.get("levels").and_then(Value::as_array).into_iter().flatten() {
-                let c = f(l, "contribution").unwrap_or(f64::NAN);
-                let (starts, reached) = (u(l, "starts"), u(l, "reached"));
-                r.realize_rows.push((name.clone(), c, reached, starts));
+        for t in &z.transitions {
+            for l in &t.levels {
+                let c = l.contribution;
+                let (starts, reached) = (u64::from(l.counts.starts), u64::from(l.counts.reached));
+                r.realize_rows.push((t.transition.clone(), c, reached, starts));
                 let i = match levels.iter().position(|(x, _)| (x.contribution - c).abs() < 1e-4) {
                     Some(i) => i,
                     None => {
@@ -332,10 +213,8 @@ pub fn facts(dir: &Path) -> RunFacts {
                     levels[i].1.push(reached as f64 / starts as f64);
                 }
             }
-            if let Some(c) = t.get("control") {
-                cs += u(c, "starts");
-                cr += u(c, "reached");
-            }
+            cs += u64::from(t.control.starts);
+            cr += u64::from(t.control.reached);
         }
         r.realize_levels = Some(
             levels
@@ -349,34 +228,22 @@ pub fn facts(dir: &Path) -> RunFacts {
                 .collect(),
         );
         r.realize_control = Some((cr, cs));
-        for c in z.get("chains").and_then(Value::as_array).into_iter().flatten() {
+        for c in &z.chains {
             r.chains.push(ChainFacts {
-                sequence: c.get("sequence").and_then(Value::as_str).unwrap_or("?").to_string(),
-                contribution: f(c, "contribution").unwrap_or(f64::NAN),
-                runs: u(c, "runs"),
-                complete: u(c, "complete"),
+                sequence: c.sequence.clone(),
+                contribution: c.contribution,
+                runs: c.runs.into(),
+                complete: c.complete.into(),
                 steps: c
-                    .get("steps")
-                    .and_then(Value::as_array)
-                    .into_iter()
-                    .flatten()
+                    .steps
+                    .iter()
                     .map(|s| {
-                        (
-                            s.get("transition").and_then(Value::as_str).unwrap_or("?").to_string(),
-                            u(s, "reached"),
-                            u(s, "starts"),
-                        )
+                        (s.transition.clone(), s.counts.reached.into(), s.counts.starts.into())
                     })
                     .collect(),
             });
         }
-        r.unavailable_chains = z
-            .get("unavailable_chains")
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-            .map(|v| v.as_str().map(str::to_owned).unwrap_or_else(|| v.to_string()))
-            .collect();
+        r.unavailable_chains = z.unavailable_chains;
     }
     r
 }
@@ -550,15 +417,10 @@ fn figures(dir: &Path) -> Vec<Figure> {
          mean).",
     ));
     // The chains' figure names come from realize.json; fall back to the files present.
-    let realize = read_optional(&ex.join("realize.json"));
-    let named: Vec<(String, String)> = realize
-        .as_ref()
-        .and_then(|z| z.get("chains")?.as_array().cloned())
+    let named: Vec<(String, String)> = read_optional::<realize::Summary>(&ex.join("realize.json"))
         .into_iter()
-        .flatten()
-        .filter_map(|c| {
-            Some((c.get("sequence")?.as_str()?.to_string(), c.get("figure")?.as_str()?.to_string()))
-        })
+        .flat_map(|z| z.chains)
+        .map(|c| (c.sequence, c.figure))
         .collect();
     let chains: Vec<(String, String)> = if !named.is_empty() {
         named
@@ -742,9 +604,10 @@ const CLIP_PAD_S: f64 = 1.0;
 const CLIP_MAX_S: f64 = 40.0;
 
 fn body_of(dir: &Path) -> Option<Body> {
-    let s = read_optional(&dir.join(EXPLORE_DIR).join("summary.json"));
-    let age = s.as_ref().and_then(|s| f(s, "age_months")).unwrap_or(5.0) as f32;
-    let strength = s.as_ref().and_then(|s| f(s, "strength")).unwrap_or(1.0) as f32;
+    // Without the run's summary, the body of the demo's defaults.
+    let s = read_optional::<explore::Summary>(&dir.join(EXPLORE_DIR).join("summary.json"));
+    let age = s.as_ref().map_or(5.0, |s| s.age_months);
+    let strength = s.as_ref().map_or(1.0, |s| s.strength);
     Body::new(BodyParams { strength, ..BodyParams::at_age(age) }).ok()
 }
 
@@ -752,35 +615,23 @@ fn body_of(dir: &Path) -> Option<Body> {
 /// a departure to the entry into another stable state (analysis.json's batch regions).
 pub fn exploration_clip(dir: &Path, body: &Body) -> Result<Clip> {
     let ex = dir.join(EXPLORE_DIR);
-    let analysis = read_optional(&ex.join("analysis.json"))
+    let analysis = read_optional::<Analysis>(&ex.join("analysis.json"))
         .context("analysis.json is missing (rollover analyze has not run)")?;
     let mut regions: Vec<Region> = analysis
-        .get("stable_states")
-        .and_then(Value::as_array)
+        .stable_states
         .into_iter()
-        .flatten()
-        .filter_map(|s| {
-            Some(Region {
-                label: s.get("label")?.as_str()?.to_string(),
-                lower_deg: f(s, "lower_deg")?,
-                upper_deg: f(s, "upper_deg")?,
-            })
-        })
+        .map(|s| Region { label: s.label, lower_deg: s.lower_deg, upper_deg: s.upper_deg })
         .collect();
     let mut source = "stable states";
     if regions.len() < 2 {
         // Fewer than two MDL states: use the explore run's histogram peak regions instead.
-        let peaks: Vec<Region> = read_optional(&ex.join("summary.json"))
-            .and_then(|s| s.get("peaks")?.as_array().cloned())
+        let peaks: Vec<Region> = read_optional::<explore::Summary>(&ex.join("summary.json"))
             .into_iter()
-            .flatten()
-            .enumerate()
-            .filter_map(|(i, p)| {
-                Some(Region {
-                    label: format!("peak {:.0}°", f(&p, "center_deg").unwrap_or(i as f64)),
-                    lower_deg: f(&p, "lo_deg")?,
-                    upper_deg: f(&p, "hi_deg")?,
-                })
+            .flat_map(|s| s.peaks)
+            .map(|p| Region {
+                label: format!("peak {:.0}°", p.center_deg),
+                lower_deg: p.lo_deg,
+                upper_deg: p.hi_deg,
             })
             .collect();
         if peaks.len() < 2 {
@@ -840,28 +691,17 @@ pub fn realized_clips(dir: &Path, body: &Body) -> Result<Vec<Clip>> {
         bail!("realize_poses.json is missing (rollover realize did not record poses)");
     }
     // Verified when it carries a checksum (output::write_json); plain JSON is accepted too.
-    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    let plain: Value = serde_json::from_slice(&bytes)
-        .with_context(|| format!("{} is not valid JSON", path.display()))?;
-    let v =
-        if plain.get(output::CHECKSUM_FIELD).is_some() { output::read_json(&path)? } else { plain };
-    let dt = f(&v, "dt_s").unwrap_or(0.1);
+    let poses_file: realize::Poses = output::read_json_or_plain(&path)?;
+    let dt = f64::from(poses_file.dt_s);
     let mut out = Vec::new();
-    for c in v.get("clips").and_then(Value::as_array).into_iter().flatten() {
-        let title = c.get("title").and_then(Value::as_str).unwrap_or("realised primitive");
+    for c in poses_file.clips {
         let mut frames = Vec::new();
-        for fr in c.get("frames").and_then(Value::as_array).into_iter().flatten() {
+        for fr in &c.frames {
             let poses: Vec<LinkPose> = fr
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|l| {
-                    let a: Vec<f32> =
-                        l.as_array()?.iter().filter_map(|x| x.as_f64().map(|x| x as f32)).collect();
-                    (a.len() == 7).then(|| LinkPose {
-                        translation: [a[0], a[1], a[2]],
-                        rotation: [a[3], a[4], a[5], a[6]],
-                    })
+                .iter()
+                .map(|&[x, y, z, qx, qy, qz, qw]| LinkPose {
+                    translation: [x, y, z],
+                    rotation: [qx, qy, qz, qw],
                 })
                 .collect();
             if poses.len() != body.links.len() {
@@ -874,19 +714,12 @@ pub fn realized_clips(dir: &Path, body: &Body) -> Result<Vec<Clip>> {
             }
             frames.push(frame_shapes(body, &poses));
         }
-        let theta_deg: Vec<f32> = c
-            .get("theta_deg")
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-            .map(|x| x.as_f64().unwrap_or(f64::NAN) as f32)
-            .collect();
         if frames.len() >= 2 {
             out.push(Clip {
-                title: format!("Realised primitive: {title}"),
+                title: format!("Realised primitive: {}", c.title),
                 dt_s: dt,
                 frames,
-                theta_deg,
+                theta_deg: c.theta_deg,
             });
         }
     }
@@ -1046,16 +879,10 @@ fn animation(dir: &Path) -> (Vec<Clip>, Vec<String>) {
 
 /// Why a stage gave no result, from demo.json: `"not available (<stage> failed: <why>)"`.
 fn stage_note(dir: &Path, stage: &str) -> String {
-    let why = read_optional(&dir.join(DEMO_FILE)).and_then(|d| {
-        d.get("stages")?.as_array()?.iter().find_map(|s| {
-            let name = s.get("name")?.as_str()?;
-            let status = s.get("status")?.as_str()?;
-            (name.starts_with(stage) && status != "ok").then(|| {
-                format!(
-                    "{stage} {status}: {}",
-                    s.get("result").and_then(Value::as_str).unwrap_or("")
-                )
-            })
+    let why = read_optional::<DemoRecord>(&dir.join(DEMO_FILE)).and_then(|d| {
+        d.stages.into_iter().find_map(|s| {
+            (s.name.starts_with(stage) && s.status != "ok")
+                .then(|| format!("{stage} {}: {}", s.status, s.result))
         })
     });
     match why {
@@ -1241,7 +1068,7 @@ fn realize_table(r: &RunFacts) -> String {
 }
 
 fn config_html(dir: &Path) -> String {
-    let demo = read_optional(&dir.join(DEMO_FILE));
+    let demo = read_optional::<DemoRecord>(&dir.join(DEMO_FILE));
     let mut h = String::new();
     let commit = git_commit().unwrap_or_else(|| "unknown (no git checkout)".into());
     let _ = writeln!(
@@ -1251,49 +1078,46 @@ fn config_html(dir: &Path) -> String {
     );
     match demo {
         Some(d) => {
-            let g = |k: &str| d.get(k).map(|v| v.to_string()).unwrap_or_else(|| "?".into());
             let _ = writeln!(
                 h,
                 "<tr><th>run made by</th><td>rollover {}, git {}</td></tr>",
-                esc(d.get("version").and_then(Value::as_str).unwrap_or("?")),
-                esc(d.get("git_commit").and_then(Value::as_str).unwrap_or("unknown"))
+                esc(&d.version),
+                esc(d.git_commit.as_deref().unwrap_or("unknown"))
             );
-            if let Some(c) = d.get("config").and_then(Value::as_object) {
+            // Every field of the configuration, as demo.json has it.
+            if let Ok(serde_json::Value::Object(c)) = serde_json::to_value(&d.config) {
                 for (k, v) in c {
-                    let _ =
-                        writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v.to_string()));
-                }
-            }
-            let _ =
-                writeln!(h, "<tr><th>total wall time</th><td>{} s</td></tr>", esc(&g("wall_s")));
-            h.push_str("</table>\n");
-            if let Some(c) = d.get("command_line").and_then(Value::as_str) {
-                let _ = writeln!(h, "<p>Reproduce with:</p><pre>{}</pre>", esc(c));
-            }
-            if let Some(c) = d.get("equivalent_commands").and_then(Value::as_array) {
-                h.push_str("<p>which runs, in one process, the same as:</p><pre>");
-                for l in c.iter().filter_map(Value::as_str) {
-                    let _ = writeln!(h, "{}", esc(l));
-                }
-                h.push_str("</pre>\n");
-            }
-            if let Some(st) = d.get("stages").and_then(Value::as_array) {
-                h.push_str(
-                    "<table><tr><th>stage</th><th>status</th><th>wall time</th><th>result</th></tr>\n",
-                );
-                for s in st {
-                    let status = s.get("status").and_then(Value::as_str).unwrap_or("?");
                     let _ = writeln!(
                         h,
-                        "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.1} s</td><td>{}</td></tr>",
-                        esc(s.get("name").and_then(Value::as_str).unwrap_or("?")),
-                        esc(status),
-                        f(s, "wall_s").unwrap_or(0.0),
-                        esc(s.get("result").and_then(Value::as_str).unwrap_or(""))
+                        "<tr><th>{}</th><td>{}</td></tr>",
+                        esc(&k),
+                        esc(&v.to_string())
                     );
                 }
-                h.push_str("</table>\n");
             }
+            let wall = serde_json::Value::from(d.wall_s).to_string();
+            let _ = writeln!(h, "<tr><th>total wall time</th><td>{} s</td></tr>", esc(&wall));
+            h.push_str("</table>\n");
+            let _ = writeln!(h, "<p>Reproduce with:</p><pre>{}</pre>", esc(&d.command_line));
+            h.push_str("<p>which runs, in one process, the same as:</p><pre>");
+            for l in &d.equivalent_commands {
+                let _ = writeln!(h, "{}", esc(l));
+            }
+            h.push_str("</pre>\n");
+            h.push_str(
+                "<table><tr><th>stage</th><th>status</th><th>wall time</th><th>result</th></tr>\n",
+            );
+            for s in &d.stages {
+                let _ = writeln!(
+                    h,
+                    "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.1} s</td><td>{}</td></tr>",
+                    esc(&s.name),
+                    esc(&s.status),
+                    s.wall_s,
+                    esc(&s.result)
+                );
+            }
+            h.push_str("</table>\n");
         }
         None => {
             h.push_str(

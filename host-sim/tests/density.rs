@@ -6,6 +6,7 @@ use rollover_core::rng::{CoreRng, open_unit_f32, rng_from_seed, standard_normal}
 use rollover_core::sense::wrap_angle;
 use rollover_host_sim::batch;
 use rollover_host_sim::experiments::analyze;
+use rollover_host_sim::results::analysis::Analysis;
 use rollover_host_sim::trace_file::{TraceHeader, TraceWriter};
 
 fn draw(rng: &mut CoreRng, mix: &[(f32, f32, f32)]) -> f32 {
@@ -149,17 +150,16 @@ fn analyze_a_synthetic_run() {
     thetas[30_000] = f32::NAN; // a fault frame
     write_trace(&dir, &thetas);
     analyze::run(&analyze::Args { dir: dir.clone() }).unwrap();
-    let v: serde_json::Value =
-        rollover_host_sim::output::read_json(&dir.join("analysis.json")).unwrap();
-    assert_eq!(v["stable_states"].as_array().unwrap().len(), 3, "{v:#}");
-    assert_eq!(v["streaming_states"].as_array().unwrap().len(), 3, "{v:#}");
-    for d in v["peak_differences_deg"].as_array().unwrap() {
-        assert!(d.as_f64().unwrap() < 2.0, "{v:#}");
+    let v: Analysis = rollover_host_sim::output::read_json(&dir.join("analysis.json")).unwrap();
+    assert_eq!(v.stable_states.len(), 3, "{v:#?}");
+    assert_eq!(v.streaming_states.len(), 3, "{v:#?}");
+    for d in v.peak_differences_deg.as_deref().unwrap() {
+        assert!(*d < 2.0, "{v:#?}");
     }
-    let agreement = v["label_agreement"].as_f64().unwrap();
+    let agreement = v.label_agreement.unwrap();
     println!(
-        "label agreement {agreement} {}, states {} vs {}",
-        v["agreement_breakdown"], v["stable_states"], v["streaming_states"]
+        "label agreement {agreement} {:?}, states {:?} vs {:?}",
+        v.agreement_breakdown, v.stable_states, v.streaming_states
     );
     // This process leaves its +-sigma regions a third of the time (Gaussian states) and
     // steps 2 degrees per tick, so most of its ~1 trial per second are shallow boundary
@@ -167,8 +167,8 @@ fn analyze_a_synthetic_run() {
     // every few minutes vs the final batch fit) can add or remove: 0.949-0.952 measured. The
     // issue's 0.95 is checked on the host-sim body run (see the closing report).
     assert!(agreement >= 0.93, "{agreement}");
-    assert!(v["mixture"]["mdl_by_k"].as_array().unwrap().len() == 6);
-    assert!(v["transitions"]["AtoB"]["offline"]["success"].as_u64().unwrap() > 0);
+    assert!(v.mixture.mdl_by_k.len() == 6);
+    assert!(v.transitions["AtoB"].offline.success > 0);
     assert!(dir.join("theta_density.png").exists());
     // Corrupt and missing traces are one-line errors.
     let bytes = std::fs::read(dir.join("theta_trace.bin")).unwrap();

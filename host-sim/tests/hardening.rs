@@ -11,6 +11,7 @@
 use rollover_core::trace::{HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord};
 use rollover_core::trace::{TraceEncoder, TraceHeader};
 use rollover_core::{Controller, ControllerConfig, MUSCLES, SensorFrame};
+use rollover_host_sim::results::explore;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -331,9 +332,9 @@ fn f11_sigterm_stops_like_sigint_and_f13_primitives_record_the_interruption() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
     let k = dir.join("k");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(k.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["complete"], false);
+    let summary: explore::Summary =
+        rollover_host_sim::output::read_json(&k.join("summary.json")).unwrap();
+    assert!(!summary.complete);
     let partial: Vec<_> = std::fs::read_dir(&k)
         .unwrap()
         .filter_map(|e| e.ok())

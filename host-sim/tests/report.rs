@@ -15,12 +15,19 @@
 
 use rollover_host_sim::body::segments::LinkPose;
 use rollover_host_sim::body::{Body, BodyParams};
+use rollover_host_sim::engine::CommandKind;
 use rollover_host_sim::experiments::sweep;
 use rollover_host_sim::figures;
 use rollover_host_sim::output::{prepare_dir, write_json};
 use rollover_host_sim::report;
+use rollover_host_sim::results::analysis::{self, Agreement, Analysis, MixtureOut, StateOut};
+use rollover_host_sim::results::commands;
+use rollover_host_sim::results::demo::{Config, DemoRecord, RunFacts, StageRecord};
+use rollover_host_sim::results::explore::{self, FaultSummary, Peak};
+use rollover_host_sim::results::primitives::{self, Kept, SliceTiming};
+use rollover_host_sim::results::realize::{self, ChainOut, Clip, LevelOut, Poses, StepOut};
 use rollover_host_sim::trace_file::{TraceHeader, TraceWriter};
-use serde_json::json;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -52,36 +59,114 @@ fn rolled(body: &Body, phi: f32) -> Vec<LinkPose> {
         .collect()
 }
 
-/// A demo directory with every file the report reads.
+fn peak(center_deg: f64) -> Peak {
+    Peak {
+        center_deg,
+        density_per_deg: 0.01,
+        prominence_per_deg: 0.01,
+        lo_deg: center_deg - 10.0,
+        hi_deg: center_deg + 10.0,
+    }
+}
+
+fn explore_summary(commands: CommandKind, peaks: Vec<Peak>) -> explore::Summary {
+    explore::Summary {
+        complete: true,
+        error: None,
+        age_months: 5.0,
+        seconds: 10.0,
+        seed: 1,
+        commands,
+        ticks: 500,
+        wall_seconds: 3.3,
+        real_time_factor: 3.0,
+        faults: FaultSummary(BTreeMap::from([("total".to_string(), 0)])),
+        mass_kg: 7.0,
+        height_m: 0.62,
+        muscles: 146,
+        dof: 22,
+        physics_step_s: 0.005,
+        strength: 1.0,
+        peak_count: peaks.len(),
+        region_transitions: peaks.len().saturating_sub(1) as u64,
+        peaks,
+        max_joint_separation_m: 0.0,
+        max_link_speed_m_s: 1.0,
+        histogram_smoothing_deg: 4.0,
+        execution: None,
+    }
+}
+
+fn state(label: &str, peak_deg: f64, lower_deg: f64, upper_deg: f64, weight: f64) -> StateOut {
+    StateOut { label: label.into(), peak_deg, lower_deg, upper_deg, weight }
+}
+
+fn transition(online: (u32, u32), offline: (u32, u32)) -> analysis::TransitionOut {
+    analysis::TransitionOut {
+        online: analysis::Counts { success: online.0, failure: online.1 },
+        offline: analysis::Counts { success: offline.0, failure: offline.1 },
+        offline_success_transit_ticks: vec![200; offline.0 as usize],
+    }
+}
+
+fn analysis_of(states: Vec<StateOut>, transitions: &[(&str, analysis::TransitionOut)]) -> Analysis {
+    let mixture = MixtureOut { k: states.len(), components: Vec::new(), mdl_by_k: vec![Some(1.0)] };
+    Analysis {
+        ticks: 500,
+        undefined_ticks: 0,
+        tau_ticks: 10.0,
+        n_eff: 50.0,
+        streaming_states: states.clone(),
+        stable_states: states,
+        mixture: mixture.clone(),
+        streaming_mixture: mixture,
+        transitions: transitions.iter().map(|(k, t)| (k.to_string(), t.clone())).collect(),
+        online_trials: 6,
+        offline_trials: 7,
+        label_agreement: Some(0.9),
+        agreement_breakdown: Agreement::default(),
+        peak_differences_deg: None,
+        stored_trials: 0,
+        stored_agreement: Agreement::default(),
+        relabelings: Vec::new(),
+        memory_counters: BTreeMap::new(),
+    }
+}
+
+fn counts(starts: u32, reached: u32) -> realize::Counts {
+    realize::Counts { starts, reached, timed_out: starts - reached, ..Default::default() }
+}
+
+/// A demo directory with every file the report reads, written with the result types.
 fn fixture(dir: &Path) {
     let body = Body::new(BodyParams::at_age(5.0)).unwrap();
     let (cm, ex, sh) = (dir.join("commands"), dir.join("explore"), dir.join("shuffled"));
     for d in [&cm, &ex, &sh] {
         prepare_dir(d).unwrap();
     }
-    write_json(&cm.join("summary.json"), &json!({"mean_command": 0.1835, "zero_fraction": 0.255}))
-        .unwrap();
+    let commands = commands::Summary {
+        muscles: 146,
+        ticks: 500,
+        seconds: 10.0,
+        seed: 1,
+        interval_s: 0.02,
+        drift: 0.02,
+        sigma: 0.1,
+        mean_command: 0.1835,
+        zero_fraction: 0.255,
+        one_fraction: 0.004,
+    };
+    write_json(&cm.join("summary.json"), &commands).unwrap();
     png(&cm.join("commands.png"), "Fig. 3");
     png(&cm.join("command_distribution.png"), "Fig. 4");
-    let peaks = json!([{"center_deg": 80.0}, {"center_deg": 180.0}]);
-    write_json(
-        &ex.join("summary.json"),
-        &json!({"age_months": 5.0, "strength": 1.0, "seconds": 10.0, "real_time_factor": 3.0,
-                "commands": "random-walk", "peaks": peaks, "region_transitions": 1}),
-    )
-    .unwrap();
-    write_json(
-        &ex.join("analysis.json"),
-        &json!({
-            "stable_states": [
-                {"label": "A", "peak_deg": 80.0, "lower_deg": 60.0, "upper_deg": 100.0, "weight": 0.4},
-                {"label": "B", "peak_deg": 180.0, "lower_deg": 160.0, "upper_deg": 200.0, "weight": 0.6}],
-            "streaming_states": [{"label": "A", "peak_deg": 80.0}, {"label": "B", "peak_deg": 180.0}],
-            "transitions": {"AtoB": {"online": {"success": 1, "failure": 3}, "offline": {"success": 1, "failure": 4}},
-                            "BtoA": {"online": {"success": 0, "failure": 2}, "offline": {"success": 0, "failure": 2}}},
-            "label_agreement": 0.9}),
-    )
-    .unwrap();
+    let summary = explore_summary(CommandKind::RandomWalk, vec![peak(80.0), peak(180.0)]);
+    write_json(&ex.join("summary.json"), &summary).unwrap();
+    let states = vec![state("A", 80.0, 60.0, 100.0, 0.4), state("B", 180.0, 160.0, 200.0, 0.6)];
+    let analysis = analysis_of(
+        states,
+        &[("AtoB", transition((1, 3), (1, 4))), ("BtoA", transition((0, 2), (0, 2)))],
+    );
+    write_json(&ex.join("analysis.json"), &analysis).unwrap();
     // 10 s of theta: A (80 deg) for 2 s, a roll to B (180 deg) over 4 s, B for 4 s.
     let header = TraceHeader {
         links: body.links.len() as u16,
@@ -100,31 +185,85 @@ fn fixture(dir: &Path) {
         }
     }
     std::fs::write(ex.join("theta_trace.bin"), w.finish().unwrap()).unwrap();
-    write_json(
-        &ex.join("primitives.json"),
-        &json!({"primitives": 1, "transitions": [
-            {"transition": "AtoB", "status": "built", "successes": 1, "failures": 4, "muscles_total": 146,
-             "muscles_kept": [{"contribution": 0.85, "muscles": 80}, {"contribution": 0.9, "muscles": 95},
-                              {"contribution": 0.95, "muscles": 110}]}]}),
-    )
-    .unwrap();
-    let level = |c: f64, r: u32| {
-        json!({"contribution": c, "muscles_kept": 90, "starts": 5, "reached": r,
-                                         "timed_out": 5 - r, "start_timed_out": 0, "faulted": 0})
+    let kept = |contribution: f64, muscles: u32| Kept { contribution, muscles };
+    let stable_states = vec!["A at 80.0 deg".to_string(), "B at 180.0 deg".to_string()];
+    let primitives = primitives::Summary {
+        run: ex.display().to_string(),
+        complete: true,
+        incomplete_reason: None,
+        memory: "batch-states".into(),
+        stable_states: stable_states.clone(),
+        contribution: 0.9,
+        transitions: vec![primitives::TransitionOut {
+            transition: "AtoB".into(),
+            direction: "next".into(),
+            status: "built".into(),
+            successes: 1,
+            failures: 4,
+            lifetime_successes: 1,
+            lifetime_failures: 4,
+            muscles_total: 146,
+            muscles_active: 146,
+            muscles_kept: vec![kept(0.85, 80), kept(0.9, 95), kept(0.95, 110)],
+            eigenvalue: 1.0,
+            in_library: true,
+        }],
+        library: "primitives.bin".into(),
+        library_bytes: 100,
+        primitives: 1,
+        consolidation_calls: 1,
+        consolidation_max_call_ops: 4000,
+        consolidation_total_ops: 4000,
+        consolidation_wall_seconds: 0.001,
+        consolidation_ops_per_call: 4000,
+        consolidation_timing: SliceTiming {
+            total_s: 0.001,
+            median_call_us: 1.0,
+            p99_call_us: 1.0,
+            max_call_us: 1.0,
+        },
+        same_as_controller_library: None,
     };
-    write_json(
-        &ex.join("realize.json"),
-        &json!({"transitions": [{"transition": "AtoB",
-                  "levels": [level(0.85, 1), level(0.9, 4), level(0.95, 4), level(1.0, 5)],
-                  "control": {"starts": 5, "reached": 0}}],
-                "chains": [{"sequence": "A,B", "contribution": 0.9, "runs": 5, "complete": 3,
-                            "steps": [{"step": 0, "transition": "AtoB", "starts": 5, "reached": 3}],
-                            "figure": "chain_A,B.png"},
-                           {"sequence": "longest", "contribution": 0.9, "runs": 5, "complete": 2,
-                            "steps": [], "figure": "chain_longest.png"}],
-                "unavailable_chains": ["C,B,C"]}),
-    )
-    .unwrap();
+    write_json(&ex.join("primitives.json"), &primitives).unwrap();
+    let level = |contribution: f64, reached: u32| LevelOut {
+        contribution,
+        muscles_kept: 90,
+        counts: counts(5, reached),
+        median_ticks_to_target: (reached > 0).then_some(150),
+        random_masks: realize::Counts::default(),
+    };
+    let chain = |sequence: &str, complete: u32, steps: Vec<StepOut>| ChainOut {
+        sequence: sequence.into(),
+        contribution: 0.9,
+        runs: 5,
+        complete,
+        steps,
+        figure: format!("chain_{sequence}.png"),
+    };
+    let step = StepOut { step: 0, transition: "AtoB".into(), counts: counts(5, 3) };
+    let realize = realize::Summary {
+        run: ex.display().to_string(),
+        memory: "batch-states".into(),
+        after_window: "hold-last".into(),
+        random_masks_per_level: 0,
+        stable_states,
+        starts_requested: 5,
+        transitions: vec![realize::TransitionOut {
+            transition: "AtoB".into(),
+            representative_departure_tick: 100,
+            start_ticks: vec![50, 450],
+            levels: vec![level(0.85, 1), level(0.9, 4), level(0.95, 4), level(1.0, 5)],
+            control: counts(5, 0),
+            own_replay: None,
+            success_entry_ticks: vec![200],
+            representative_entry_ticks: Some(200),
+        }],
+        chains: vec![chain("A,B", 3, vec![step]), chain("longest", 2, Vec::new())],
+        unavailable_chains: vec!["C,B,C".into()],
+        resimulated_ticks: 500,
+        wall_seconds: 1.0,
+    };
+    write_json(&ex.join("realize.json"), &realize).unwrap();
     let frames: Vec<Vec<[f32; 7]>> = (0..12)
         .map(|k| {
             rolled(&body, k as f32 / 11.0 * std::f32::consts::PI)
@@ -137,13 +276,12 @@ fn fixture(dir: &Path) {
                 .collect()
         })
         .collect();
-    let names: Vec<&str> = body.links.iter().map(|l| l.name.as_str()).collect();
-    write_json(
-        &ex.join("realize_poses.json"),
-        &json!({"dt_s": 0.1, "links": names,
-                "clips": [{"title": "AtoB at 90 %", "frames": frames, "theta_deg": vec![90.0; 12]}]}),
-    )
-    .unwrap();
+    let poses = Poses {
+        dt_s: 0.1,
+        links: body.links.iter().map(|l| l.name.clone()).collect(),
+        clips: vec![Clip { title: "AtoB at 90 %".into(), frames, theta_deg: vec![90.0; 12] }],
+    };
+    write_json(&ex.join("realize_poses.json"), &poses).unwrap();
     for f in [
         "theta_density.png",
         "postures.png",
@@ -156,22 +294,43 @@ fn fixture(dir: &Path) {
     ] {
         png(&ex.join(f), f);
     }
-    write_json(&sh.join("summary.json"), &json!({"peaks": [{"center_deg": 180.0}]})).unwrap();
     write_json(
-        &sh.join("analysis.json"),
-        &json!({"stable_states": [{"label": "A", "peak_deg": 180.0, "lower_deg": 150.0, "upper_deg": 210.0}]}),
+        &sh.join("summary.json"),
+        &explore_summary(CommandKind::Shuffled, vec![peak(180.0)]),
     )
     .unwrap();
+    let shuffled = analysis_of(vec![state("A", 180.0, 150.0, 210.0, 1.0)], &[]);
+    write_json(&sh.join("analysis.json"), &shuffled).unwrap();
     png(&sh.join("theta_density.png"), "Fig. 8");
-    write_json(
-        &dir.join("demo.json"),
-        &json!({"finished": true, "version": "test", "git_commit": null,
-                "config": {"age_months": 5.0, "seconds": 10.0, "seed": 1},
-                "command_line": "rollover demo --seconds 10",
-                "stages": [{"name": "explore (random walk)", "status": "ok", "wall_s": 1.0, "result": "fixture"}],
-                "wall_s": 1.0}),
-    )
-    .unwrap();
+    let demo = DemoRecord {
+        finished: true,
+        version: "test".into(),
+        git_commit: None,
+        config: Config {
+            age_months: 5.0,
+            seconds: 10.0,
+            shuffled_seconds: Some(10.0),
+            commands_seconds: Some(10.0),
+            seed: 1,
+            quick: true,
+            starts: 5,
+            contributions: "0.85,0.9,0.95,1.0".into(),
+            sequences: vec!["A,B".into(), "longest".into()],
+            realize_jobs: 1,
+        },
+        command_line: "rollover demo --seconds 10".into(),
+        equivalent_commands: vec!["rollover explore --seconds 10".into()],
+        stages: vec![StageRecord {
+            name: "explore (random walk)".into(),
+            status: "ok".into(),
+            wall_s: 1.0,
+            result: "fixture".into(),
+            command: "rollover explore --seconds 10".into(),
+        }],
+        wall_s: 1.0,
+        facts: RunFacts::default(),
+    };
+    write_json(&dir.join("demo.json"), &demo).unwrap();
 }
 
 fn find_chromium() -> Option<PathBuf> {
@@ -234,8 +393,21 @@ fn chromium(bin: &Path, profile: &Path) -> Command {
 fn report_loads_in_chromium() {
     let dir = tmp("report-fixture");
     fixture(&dir);
+    // Every result file is read (none "not available").
+    let f = report::facts(&dir);
+    assert_eq!(
+        (f.mean_command, f.explore_seconds, f.peaks_deg.as_ref().map(Vec::len)),
+        (Some(0.1835), Some(10.0), Some(2))
+    );
+    assert_eq!(f.stable_state_count(), Some(2));
+    assert_eq!(f.transitions["AtoB"].offline_failure, 4);
+    assert_eq!(f.shuffled_stable_states.as_ref().map(Vec::len), Some(1));
+    assert_eq!((f.primitives, f.kept_fraction_90), (Some(1), Some(95.0 / 146.0)));
+    assert_eq!((f.success_at(0.9), f.realize_control), (Some(0.8), Some((0, 5))));
+    assert_eq!((f.chains.len(), f.unavailable_chains.len()), (2, 1));
     let path = report::write_report(&dir).unwrap();
     let html = std::fs::read_to_string(&path).unwrap();
+    assert!(html.contains("<pre>rollover demo --seconds 10</pre>"), "demo.json's configuration");
     // Self-contained: no network resource, figures inline.
     assert!(!html.contains("src=\"http") && !html.contains("href=\"http"));
     let imgs = html.matches("<img ").count();

@@ -31,6 +31,9 @@
 use crate::batch::{self, BatchResult};
 use crate::figures::{self, Band, Series};
 use crate::output;
+use crate::results::analysis::{
+    Agreement, Analysis, ComponentOut, MixtureOut, RelabelOut, StateOut, TransitionOut,
+};
 use crate::trace_file::read_trace;
 use anyhow::{Context, Result, bail};
 use plotters::style::RGBColor;
@@ -41,7 +44,6 @@ use rollover_core::memory::{
 };
 use rollover_core::states::{Region, StableStates, label_char};
 use rollover_core::{DriftParams, RandomWalkDrift};
-use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -50,74 +52,6 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// The explore run directory (holds theta_trace.bin).
     pub dir: PathBuf,
-}
-
-/// A state in analysis.json.
-#[derive(Clone, Debug, Serialize)]
-pub struct StateOut {
-    /// "A", "B", ...
-    pub label: String,
-    /// Peak, degrees.
-    pub peak_deg: f64,
-    /// Lower bound, degrees.
-    pub lower_deg: f64,
-    /// Upper bound, degrees.
-    pub upper_deg: f64,
-    /// Probability mass of the region.
-    pub weight: f64,
-}
-
-#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
-struct Counts {
-    success: u32,
-    failure: u32,
-}
-
-#[derive(Clone, Debug, Default, Serialize)]
-struct TransitionOut {
-    online: Counts,
-    offline: Counts,
-    /// Offline successes: ticks from departure to the first tick in the target region.
-    offline_success_transit_ticks: Vec<u64>,
-}
-
-#[derive(Serialize)]
-struct ComponentOut {
-    weight: f64,
-    mean_deg: f64,
-    sigma_deg: f64,
-}
-
-#[derive(Serialize)]
-struct MixtureOut {
-    k: usize,
-    components: Vec<ComponentOut>,
-    mdl_by_k: Vec<Option<f64>>,
-}
-
-#[derive(Serialize)]
-struct Analysis {
-    ticks: usize,
-    undefined_ticks: usize,
-    tau_ticks: f64,
-    n_eff: f64,
-    stable_states: Vec<StateOut>,
-    streaming_states: Vec<StateOut>,
-    mixture: MixtureOut,
-    streaming_mixture: MixtureOut,
-    transitions: BTreeMap<String, TransitionOut>,
-    online_trials: usize,
-    offline_trials: usize,
-    label_agreement: Option<f64>,
-    agreement_breakdown: Agreement,
-    peak_differences_deg: Option<Vec<f64>>,
-    /// The trials the online memory holds at the end, against the offline segmentation.
-    stored_trials: usize,
-    stored_agreement: Agreement,
-    /// Every relabelling and what the memory kept and lost.
-    relabelings: Vec<RelabelOut>,
-    /// The online memory's drop, overwrite, relabel and eviction counters.
-    memory_counters: BTreeMap<&'static str, u32>,
 }
 
 /// One resolved trial: departure tick, from and to labels, outcome.
@@ -153,21 +87,6 @@ pub struct Online {
     pub stored: Vec<TrialRecord>,
     /// The memory's counters at the end.
     pub counters: MemoryCounters,
-}
-
-/// One relabelling in analysis.json (`TransitionMemory::last_relabel`).
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct RelabelOut {
-    /// Tick of the relabelling.
-    pub tick: u64,
-    /// States before and after.
-    pub states_before: u8,
-    /// States after.
-    pub states_after: u8,
-    /// Stored trials re-assigned to the new labels.
-    pub kept: u32,
-    /// Stored trials lost.
-    pub lost: u32,
 }
 
 /// Replays the core's learning over a theta record (NaN = fault), exactly as the controller
@@ -329,22 +248,6 @@ pub fn agreement(
     a
 }
 
-/// How the online trials compare with the offline segmentation.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct Agreement {
-    /// Online trials labelled the same offline.
-    pub same: usize,
-    /// Online trials with no offline trial departing within 25 ticks.
-    pub no_offline_trial: usize,
-    /// No offline trial within 25 ticks agrees; the nearest has another start or target.
-    pub different_transition: usize,
-    /// No offline trial within 25 ticks agrees; the nearest has the same transition and the
-    /// other outcome.
-    pub different_outcome: usize,
-    /// same / online trials (`None` without online trials).
-    pub fraction: Option<f64>,
-}
-
 fn states_out_batch(b: &BatchResult) -> Vec<StateOut> {
     b.states
         .iter()
@@ -477,7 +380,7 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
         relabelings: online.relabelings.clone(),
         memory_counters: {
             let c = &online.counters;
-            BTreeMap::from([
+            [
                 ("dropped_fault", c.dropped_fault),
                 ("dropped_region_moved", c.dropped_region_moved),
                 ("dropped_relabel", c.dropped_relabel),
@@ -488,7 +391,10 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
                 ("kept_on_relabel", c.kept_on_relabel),
                 ("lost_on_relabel", c.lost_on_relabel),
                 ("evicted", c.evicted),
-            ])
+            ]
+            .into_iter()
+            .map(|(k, n)| (k.to_string(), n))
+            .collect()
         },
     };
     Ok((analysis, b, online))

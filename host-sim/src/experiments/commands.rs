@@ -15,10 +15,10 @@
 
 use crate::figures::{self, Series};
 use crate::output;
+use crate::results::commands::Summary;
 use anyhow::{Context, Result};
 use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
 use rollover_core::{DriftParams, RandomWalkDrift};
-use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -74,20 +74,6 @@ pub fn parse_seconds(s: &str) -> Result<f64, String> {
         return Err(format!("seconds must be at most 1e7, got {s}"));
     }
     Ok(v)
-}
-
-#[derive(Serialize)]
-struct Summary {
-    muscles: usize,
-    ticks: u64,
-    seconds: f64,
-    seed: u64,
-    interval_s: f32,
-    drift: f32,
-    sigma: f32,
-    mean_command: f64,
-    zero_fraction: f64,
-    one_fraction: f64,
 }
 
 /// Number of bins of the command distribution (Fig. 4): 0.01 wide over [0, 1], with the

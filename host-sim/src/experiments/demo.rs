@@ -28,9 +28,9 @@
 
 use crate::experiments::{analyze, commands, explore, primitives, realize};
 use crate::output;
-use crate::report::{self, COMMANDS_DIR, DEMO_FILE, EXPLORE_DIR, RunFacts, SHUFFLED_DIR};
+use crate::report::{self, COMMANDS_DIR, DEMO_FILE, EXPLORE_DIR, SHUFFLED_DIR};
+use crate::results::demo::{Config, DemoRecord, RunFacts, StageRecord};
 use anyhow::{Result, anyhow, bail};
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -72,31 +72,6 @@ pub struct Args {
     pub resume: bool,
 }
 
-/// The configuration actually run (defaults and --quick resolved).
-#[derive(Serialize, Clone, Debug)]
-pub struct Config {
-    /// Age, months.
-    pub age_months: f32,
-    /// Random walk, simulated s.
-    pub seconds: f64,
-    /// Shuffled control, simulated s (`None` with --skip-controls).
-    pub shuffled_seconds: Option<f64>,
-    /// Commands-only run, s (`None` with --skip-controls).
-    pub commands_seconds: Option<f64>,
-    /// Seed.
-    pub seed: u64,
-    /// --quick.
-    pub quick: bool,
-    /// Realize starts.
-    pub starts: u32,
-    /// Realize contributions.
-    pub contributions: String,
-    /// Chains.
-    pub sequences: Vec<String>,
-    /// Realize threads.
-    pub realize_jobs: u32,
-}
-
 impl Config {
     /// Resolves `args`.
     pub fn of(args: &Args) -> Self {
@@ -114,34 +89,6 @@ impl Config {
             realize_jobs: args.realize_jobs,
         }
     }
-}
-
-/// One stage's record in demo.json.
-#[derive(Serialize, Clone, Debug)]
-pub struct StageRecord {
-    /// Stage name.
-    pub name: String,
-    /// "ok", "failed" or "skipped".
-    pub status: String,
-    /// Wall time, s.
-    pub wall_s: f64,
-    /// Key figure (or the error / why it was skipped).
-    pub result: String,
-    /// The equivalent command line.
-    pub command: String,
-}
-
-#[derive(Serialize)]
-struct DemoRecord<'a> {
-    finished: bool,
-    version: &'static str,
-    git_commit: Option<String>,
-    config: &'a Config,
-    command_line: String,
-    equivalent_commands: Vec<String>,
-    stages: &'a [StageRecord],
-    wall_s: f64,
-    facts: RunFacts,
 }
 
 /// Parses a command's `Args` from its flags (without the command name), exactly as the
@@ -345,9 +292,7 @@ fn key_figure(kind: Kind, r: &RunFacts) -> String {
 
 /// Whether `dir` holds a finished demo (demo.json verifies and says so).
 pub fn is_finished(dir: &Path) -> bool {
-    report::read_optional(&dir.join(DEMO_FILE))
-        .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
-        .unwrap_or(false)
+    report::read_optional::<DemoRecord>(&dir.join(DEMO_FILE)).is_some_and(|d| d.finished)
 }
 
 fn command_line(c: &Config, args: &Args) -> String {
@@ -380,15 +325,15 @@ fn write_record(
 ) -> Result<()> {
     let rec = DemoRecord {
         finished,
-        version: report::VERSION,
+        version: report::VERSION.into(),
         git_commit: report::git_commit(),
-        config: c,
+        config: c.clone(),
         command_line: command_line(c, args),
         equivalent_commands: st
             .iter()
             .map(|s| format!("rollover {} {}", s.sub, s.argv.join(" ")))
             .collect(),
-        stages: recs,
+        stages: recs.to_vec(),
         wall_s: wall,
         facts: report::facts(dir),
     };

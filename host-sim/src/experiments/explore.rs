@@ -41,6 +41,7 @@ use crate::engine::{CommandKind, Explorer};
 use crate::figures::{self, Band, Series, Solid};
 use crate::output;
 use crate::plant::{LinkPose, PlantConfig};
+use crate::results::explore::{ExecutedStep, Execution, FaultSummary, Peak, Summary};
 use crate::run_trace::{self, RunTraceWriter};
 use crate::trace_file::{TraceHeader, TraceWriter};
 use anyhow::{Context, Result, anyhow};
@@ -51,7 +52,6 @@ use rollover_core::executor::StepOutcome;
 use rollover_core::primitive::Primitive;
 use rollover_core::states::label_char;
 use rollover_core::{Fault, FaultCounters, Mode};
-use serde::Serialize;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -109,22 +109,6 @@ pub const MIN_PEAK_SEPARATION_DEG: f64 = 30.0;
 pub const MIN_PEAK_HEIGHT_FRACTION: f64 = 0.25;
 /// Most postures drawn.
 pub const MAX_POSTURES: usize = 6;
-
-/// A detected peak of the theta density.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Peak {
-    /// Position, deg in [0, 360).
-    pub center_deg: f64,
-    /// Smoothed density at the peak, per degree.
-    pub density_per_deg: f64,
-    /// Prominence over the higher flanking minimum, per degree.
-    pub prominence_per_deg: f64,
-    /// Region: from `lo_deg` to `hi_deg` (going up, wrapping at 360): where the smoothed
-    /// density stays above half the peak, at most halfway to the neighbouring peaks.
-    pub lo_deg: f64,
-    /// Upper end of the region, deg.
-    pub hi_deg: f64,
-}
 
 /// Histogram of theta (rad) over `BINS` bins of [0, 2 pi); NaN samples are skipped.
 pub fn histogram(thetas: &[f32]) -> Vec<u64> {
@@ -278,76 +262,14 @@ pub fn region_transitions(thetas: &[f32], peaks: &[Peak]) -> u64 {
     n
 }
 
-/// `faults` of summary.json: `total` and one count per [`Fault`] kind, by its name.
-#[derive(Serialize)]
-struct FaultSummary(std::collections::BTreeMap<&'static str, u64>);
-
+/// `total` and one count per [`Fault`] kind, by its name.
 impl From<FaultCounters> for FaultSummary {
     fn from(f: FaultCounters) -> Self {
-        let mut m: std::collections::BTreeMap<&'static str, u64> =
-            Fault::ALL.iter().map(|&k| (k.name(), f.get(k) as u64)).collect();
-        m.insert("total", f.total());
+        let mut m: std::collections::BTreeMap<String, u64> =
+            Fault::ALL.iter().map(|&k| (k.name().to_string(), f.get(k) as u64)).collect();
+        m.insert("total".into(), f.total());
         Self(m)
     }
-}
-
-#[derive(Serialize)]
-struct Summary {
-    complete: bool,
-    error: Option<String>,
-    age_months: f32,
-    seconds: f64,
-    seed: u64,
-    commands: CommandKind,
-    ticks: u64,
-    wall_seconds: f64,
-    real_time_factor: f64,
-    faults: FaultSummary,
-    mass_kg: f32,
-    height_m: f32,
-    muscles: usize,
-    dof: usize,
-    physics_step_s: f32,
-    strength: f32,
-    peak_count: usize,
-    peaks: Vec<Peak>,
-    region_transitions: u64,
-    max_joint_separation_m: f32,
-    max_link_speed_m_s: f32,
-    histogram_smoothing_deg: f64,
-    /// The controller's own consolidation and execution (`--explore-seconds`).
-    execution: Option<Execution>,
-}
-
-/// What the controller did after exploring, in the same body run (summary.json).
-#[derive(Clone, Debug, Default, Serialize)]
-struct Execution {
-    /// Ticks of exploration before the controller consolidated.
-    explore_ticks: u64,
-    /// Tick its consolidation finished (`None`: it did not within the run).
-    consolidated_at_tick: Option<u64>,
-    /// The primitives it made ("AtoB", ...).
-    primitives: Vec<String>,
-    /// The chain asked for (`--then-execute`), or `None`.
-    requested: Option<String>,
-    /// The chain played: the route from the resting state, then the requested chain.
-    played: Option<String>,
-    /// Tick the chain started.
-    started_at_tick: Option<u64>,
-    /// Why the chain could not be played.
-    refused: Option<String>,
-    /// Every step: transition, outcome, ticks waiting and playing.
-    steps: Vec<ExecutedStep>,
-    /// Steps that reached their target, and steps played.
-    reached: usize,
-}
-
-#[derive(Clone, Debug, Serialize)]
-struct ExecutedStep {
-    transition: String,
-    outcome: &'static str,
-    wait_ticks: u32,
-    play_ticks: u32,
 }
 
 impl Execution {
@@ -394,7 +316,7 @@ impl Execution {
                 .iter()
                 .map(|r| ExecutedStep {
                     transition: output::transition_name(r.from, r.to),
-                    outcome: outcome_name(r.outcome),
+                    outcome: outcome_name(r.outcome).into(),
                     wait_ticks: r.wait_ticks,
                     play_ticks: r.play_ticks,
                 })

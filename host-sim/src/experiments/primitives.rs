@@ -19,13 +19,14 @@
 use crate::figures;
 use crate::output;
 use crate::output::transition_name as name;
+use crate::results::explore;
+use crate::results::primitives::{Kept, SliceTiming, Summary, TransitionOut};
 use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Result, anyhow};
 use rollover_core::MUSCLES;
 use rollover_core::consolidate::{Consolidation, ConsolidationConfig, TransitionStatus};
 use rollover_core::fisher::FisherWorkspace;
 use rollover_core::primitive::select_muscles;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `rollover primitives`.
@@ -56,73 +57,6 @@ pub const LEVELS: [f32; 3] = [0.85, 0.90, 0.95];
 pub const OPS_PER_CALL: u32 = 4_000;
 /// Library file name.
 pub const LIBRARY_FILE: &str = "primitives.bin";
-
-#[derive(Serialize)]
-struct Kept {
-    contribution: f64,
-    muscles: u32,
-}
-
-#[derive(Serialize)]
-struct TransitionOut {
-    transition: String,
-    /// The side the start state is left by: "next" (increasing theta) or "prev"; with two
-    /// states both sides lead to the other one.
-    direction: &'static str,
-    status: String,
-    successes: u8,
-    failures: u8,
-    lifetime_successes: u32,
-    lifetime_failures: u32,
-    muscles_total: usize,
-    muscles_active: u16,
-    muscles_kept: Vec<Kept>,
-    eigenvalue: f32,
-    in_library: bool,
-}
-
-#[derive(Serialize)]
-struct Summary {
-    run: String,
-    /// Whether the run finished: its trace has an end marker and its summary.json says
-    /// `"complete": true`. False for an interrupted run, whose primitives come from the
-    /// ticks it recorded.
-    complete: bool,
-    /// Why the run is not complete (absent when it is).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    incomplete_reason: Option<String>,
-    memory: &'static str,
-    stable_states: Vec<String>,
-    contribution: f32,
-    transitions: Vec<TransitionOut>,
-    library: String,
-    library_bytes: usize,
-    primitives: usize,
-    consolidation_calls: u64,
-    consolidation_max_call_ops: u32,
-    consolidation_total_ops: u64,
-    consolidation_wall_seconds: f64,
-    consolidation_ops_per_call: u32,
-    consolidation_timing: SliceTiming,
-    /// With `--memory online` on a run whose controller consolidated by itself
-    /// (`explore --explore-seconds`): whether its own library has the same bytes as this one
-    /// (`None`: it did not consolidate, or another contribution was asked for).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    same_as_controller_library: Option<bool>,
-}
-
-/// Wall time of a consolidation in the controller's slices.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct SliceTiming {
-    /// All calls, s.
-    pub total_s: f64,
-    /// Median call, us.
-    pub median_call_us: f64,
-    /// 99th percentile call, us.
-    pub p99_call_us: f64,
-    /// Slowest call, us (includes the scheduler preempting this process).
-    pub max_call_us: f64,
-}
 
 /// Every Fisher map and primitive of a run's memory at `contribution`, in the controller's
 /// slices ([`OPS_PER_CALL`] ops each); returns the consolidation and its timing.
@@ -167,12 +101,12 @@ pub fn incomplete_reason(dir: &Path, trace_complete: bool) -> Option<String> {
     if !trace_complete {
         return Some("run.trace has no end marker (the run was killed)".into());
     }
-    match output::read_json(&dir.join("summary.json")) {
+    match output::read_json::<explore::Summary>(&dir.join("summary.json")) {
         Err(_) => Some("summary.json is missing or unreadable (the run did not finish)".into()),
-        Ok(v) if v.get("complete").and_then(serde_json::Value::as_bool) == Some(true) => None,
-        Ok(v) => Some(format!(
+        Ok(s) if s.complete => None,
+        Ok(s) => Some(format!(
             "summary.json says the run is incomplete ({})",
-            v.get("error").and_then(serde_json::Value::as_str).unwrap_or("no reason given")
+            s.error.as_deref().unwrap_or("no reason given")
         )),
     }
 }
@@ -231,7 +165,8 @@ pub fn run(args: &Args) -> Result<()> {
             direction: match s.direction {
                 rollover_core::memory::Direction::Next => "next",
                 rollover_core::memory::Direction::Prev => "prev",
-            },
+            }
+            .into(),
             status: match s.status {
                 TransitionStatus::Built => "built".into(),
                 TransitionStatus::TooFewTrials => "too_few_trials".into(),
@@ -280,7 +215,7 @@ pub fn run(args: &Args) -> Result<()> {
         run: args.dir.display().to_string(),
         complete: incomplete.is_none(),
         incomplete_reason: incomplete,
-        memory: args.memory.name(),
+        memory: args.memory.name().into(),
         stable_states: run_memory::describe(run.states()),
         contribution: args.contribution,
         primitives: library.len(),

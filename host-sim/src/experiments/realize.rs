@@ -29,6 +29,7 @@
 //! chaining, Fig. 15-16).
 
 use crate::body::{Body, BodyParams};
+use crate::engine::CommandKind;
 use crate::engine::Explorer;
 use crate::engine::SplitMix64;
 use crate::experiments::primitives::{consolidate, parse_contribution};
@@ -36,6 +37,10 @@ use crate::figures::{self, Band, Series};
 use crate::output;
 use crate::output::transition_name as tname;
 use crate::plant::{InfantPlant, PlantConfig, PlantState};
+use crate::results::explore;
+use crate::results::realize::{
+    ChainOut, Clip, Counts, LevelOut, OwnOut, Poses, StepOut, Summary, TransitionOut,
+};
 use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Context, Result, anyhow, bail};
 use rollover_core::MUSCLES;
@@ -45,7 +50,6 @@ use rollover_core::memory::Outcome;
 use rollover_core::primitive::{AfterWindow, MuscleMask, Primitive, STATIONARY_MEAN_COMMAND};
 use rollover_core::sense::head_direction;
 use rollover_core::states::{StableStates, label_char};
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `rollover realize`.
@@ -147,15 +151,6 @@ pub const OWN_TRIAL_MARGIN_TICKS: u64 = 10 * TICKS_PER_SECOND as u64;
 /// Stack of a worker thread: a plant plus an executor with its chain.
 const WORKER_STACK_BYTES: usize = 32 << 20;
 
-#[derive(Serialize, Default, Clone, Copy)]
-struct Counts {
-    starts: u32,
-    reached: u32,
-    timed_out: u32,
-    start_timed_out: u32,
-    faulted: u32,
-}
-
 impl Counts {
     fn add(&mut self, outcome: StepOutcome) {
         self.starts += 1;
@@ -171,81 +166,6 @@ impl Counts {
     }
 }
 
-#[derive(Serialize)]
-struct LevelOut {
-    contribution: f64,
-    muscles_kept: u32,
-    #[serde(flatten)]
-    counts: Counts,
-    /// Median ticks from the start of playing to the target, over the reached starts.
-    median_ticks_to_target: Option<u32>,
-    /// Random masks of the same size from the same starts (`--random-masks` per level).
-    random_masks: Counts,
-}
-
-#[derive(Serialize)]
-struct TransitionOut {
-    transition: String,
-    representative_departure_tick: u64,
-    start_ticks: Vec<u64>,
-    levels: Vec<LevelOut>,
-    /// Every muscle at the stationary mean from the same starts, for as long as a step may
-    /// play.
-    control: Counts,
-    /// The representative replayed from its own start (the determinism check).
-    own_replay: Option<OwnOut>,
-    /// For each stored success: ticks from its departure to its entry into the target
-    /// region in the recorded run (the window covers
-    /// [`TRIAL_AFTER`](rollover_core::config::TRIAL_AFTER) of them).
-    success_entry_ticks: Vec<u32>,
-    /// The representative's entry, ticks after its departure.
-    representative_entry_ticks: Option<u32>,
-}
-
-#[derive(Serialize)]
-struct OwnOut {
-    /// Window ticks whose theta equals the recorded bits (all of them when the body and the
-    /// primitive reproduce the run).
-    theta_equal_ticks: u32,
-    window_ticks: u16,
-    /// Target reached with the rest command after the window.
-    reached: bool,
-}
-
-#[derive(Serialize)]
-struct StepOut {
-    step: u8,
-    transition: String,
-    #[serde(flatten)]
-    counts: Counts,
-}
-
-#[derive(Serialize)]
-struct ChainOut {
-    sequence: String,
-    contribution: f64,
-    runs: u32,
-    /// Runs that reached every step.
-    complete: u32,
-    steps: Vec<StepOut>,
-    figure: String,
-}
-
-#[derive(Serialize)]
-struct Clip {
-    title: String,
-    frames: Vec<Vec<[f32; 7]>>,
-    theta_deg: Vec<f32>,
-}
-
-/// DIR/realize_poses.json: the body's poses during a few realisations, for the animation.
-#[derive(Serialize)]
-struct Poses {
-    dt_s: f32,
-    links: Vec<String>,
-    clips: Vec<Clip>,
-}
-
 fn outcome_name(o: StepOutcome) -> &'static str {
     match o {
         StepOutcome::Reached => "reached",
@@ -254,22 +174,6 @@ fn outcome_name(o: StepOutcome) -> &'static str {
         StepOutcome::Faulted => "faulted",
         StepOutcome::NotRun => "not run",
     }
-}
-
-#[derive(Serialize)]
-struct Summary {
-    run: String,
-    memory: &'static str,
-    /// The executor's policy after a primitive's window.
-    after_window: &'static str,
-    random_masks_per_level: u32,
-    stable_states: Vec<String>,
-    starts_requested: u32,
-    transitions: Vec<TransitionOut>,
-    chains: Vec<ChainOut>,
-    unavailable_chains: Vec<String>,
-    resimulated_ticks: u64,
-    wall_seconds: f64,
 }
 
 /// One realisation to run: a chain of primitives (or none: the control) from a start.
@@ -346,13 +250,9 @@ fn poses_of(plant: &InfantPlant) -> Vec<[f32; 7]> {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let wall = std::time::Instant::now();
-    let summary_json = output::read_json(&args.dir.join("summary.json"))?;
-    let age = summary_json
-        .get("age_months")
-        .and_then(|v| v.as_f64())
-        .ok_or_else(|| anyhow!("{}: summary.json has no age_months", args.dir.display()))?;
-    let strength = summary_json.get("strength").and_then(|v| v.as_f64()).unwrap_or(1.0);
-    if summary_json.get("commands").and_then(|v| v.as_str()) != Some("random-walk") {
+    let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
+    let (age, strength) = (explored.age_months, explored.strength);
+    if explored.commands != CommandKind::RandomWalk {
         bail!("{}: only random-walk runs have primitives", args.dir.display());
     }
     let run = run_memory::load(&args.dir, args.memory)?;
@@ -471,9 +371,8 @@ pub fn run(args: &Args) -> Result<()> {
         start_sets.iter().flatten().chain(&own_windows).copied().collect();
     all_ticks.sort_unstable();
     all_ticks.dedup();
-    let body =
-        Body::new(BodyParams { strength: strength as f32, ..BodyParams::at_age(age as f32) })
-            .map_err(|e| anyhow!("{e}"))?;
+    let body = Body::new(BodyParams { strength, ..BodyParams::at_age(age) })
+        .map_err(|e| anyhow!("{e}"))?;
     let postures = resimulate(&body, &run, &all_ticks)?;
     let posture_of = |tick: usize| all_ticks.binary_search(&tick).unwrap_or(0);
 
@@ -682,8 +581,8 @@ pub fn run(args: &Args) -> Result<()> {
 
     let summary = Summary {
         run: args.dir.display().to_string(),
-        memory: args.memory.name(),
-        after_window: after_window_name(exec.after_window),
+        memory: args.memory.name().into(),
+        after_window: after_window_name(exec.after_window).into(),
         random_masks_per_level: args.random_masks,
         stable_states: run_memory::describe(&states),
         starts_requested: args.starts,

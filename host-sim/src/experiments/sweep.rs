@@ -22,7 +22,9 @@
 use crate::experiments::{commands, demo};
 use crate::figures;
 use crate::output;
-use crate::report::{self, RunFacts};
+use crate::report;
+use crate::results::demo::RunFacts;
+use crate::results::sweep::SweepRecord;
 use anyhow::{Context, Result, anyhow, bail};
 use plotters::prelude::*;
 use serde::Serialize;
@@ -148,26 +150,16 @@ fn cell_flags(args: &Args) -> Vec<String> {
     v
 }
 
-#[derive(Serialize)]
-struct SweepRecord<'a> {
-    ages: &'a [f32],
-    seeds: &'a [u64],
-    cells: Vec<String>,
-    cell_flags: Vec<String>,
-    version: &'static str,
-    git_commit: Option<String>,
-}
-
 fn write_record(dir: &Path, args: &Args) -> Result<()> {
     let cells = grid(&args.age_months, &args.seeds.0);
     output::write_json(
         &dir.join("sweep.json"),
         &SweepRecord {
-            ages: &args.age_months,
-            seeds: &args.seeds.0,
+            ages: args.age_months.clone(),
+            seeds: args.seeds.0.clone(),
             cells: cells.iter().map(Cell::name).collect(),
             cell_flags: cell_flags(args),
-            version: report::VERSION,
+            version: report::VERSION.into(),
             git_commit: report::git_commit(),
         },
     )
@@ -296,22 +288,8 @@ impl Row {
 
 /// The grid recorded in DIR/sweep.json, or, without it, the cells found in DIR.
 fn cells_of(dir: &Path) -> Result<Vec<Cell>> {
-    if let Some(v) = report::read_optional(&dir.join("sweep.json")) {
-        let ages: Vec<f32> = v
-            .get("ages")
-            .and_then(|a| a.as_array())
-            .into_iter()
-            .flatten()
-            .filter_map(|x| x.as_f64().map(|x| x as f32))
-            .collect();
-        let seeds: Vec<u64> = v
-            .get("seeds")
-            .and_then(|a| a.as_array())
-            .into_iter()
-            .flatten()
-            .filter_map(|x| x.as_u64())
-            .collect();
-        return Ok(grid(&ages, &seeds));
+    if let Some(r) = report::read_optional::<SweepRecord>(&dir.join("sweep.json")) {
+        return Ok(grid(&r.ages, &r.seeds));
     }
     let mut cells = Vec::new();
     for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
