@@ -88,10 +88,16 @@ impl Sensed {
     /// the stable state whose region holds it.
     pub fn from_theta(states: &crate::states::StableStates, theta: Option<f32>) -> Self {
         match theta {
-            Some(t) => Self::State(states.classify(t).and_then(|i| states.get(i)).map(|s| s.label)),
+            Some(t) => Self::State(state_label(states, t)),
             None => Self::Fault,
         }
     }
+}
+
+/// The label of the stable state whose region holds `theta` (radians), `None` between
+/// states: what the detector reports for a good frame ([`Sensed::from_theta`]).
+pub fn state_label(states: &crate::states::StableStates, theta: f32) -> Option<u8> {
+    states.classify(theta).and_then(|i| states.get(i)).map(|s| s.label)
 }
 
 /// How a step ended.

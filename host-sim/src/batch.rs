@@ -13,8 +13,10 @@
 //! histogram), keeping the most likely. Peaks are
 //! located on a grid 10x finer than the histogram.
 
+use crate::histogram::{Binning, histogram};
 use rollover_core::config::{HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS};
 use rollover_core::density::{SIGMA_MAX_RAD, SIGMA_MIN_RAD};
+use rollover_core::rng::splitmix64;
 use serde::Serialize;
 use std::f64::consts::{PI, TAU};
 
@@ -113,17 +115,6 @@ pub fn density_and_slope(comps: &[Component], theta: f64) -> (f64, f64) {
         }
     }
     (p, dp)
-}
-
-/// Histogram of theta over 3600 bins of [0, 2 pi) (the core's binning); NaN is skipped.
-pub fn histogram(thetas: &[f32]) -> Vec<u64> {
-    let mut h = vec![0u64; HIST_BINS];
-    for &t in thetas.iter().filter(|t| t.is_finite()) {
-        let t = rollover_core::sense::wrap_angle(t);
-        let b = ((t / rollover_core::density::BIN_WIDTH_RAD) as usize).min(HIST_BINS - 1);
-        h[b] += 1;
-    }
-    h
 }
 
 /// Batch-means correlation time of theta in ticks (the core's estimator, in f64); `None`
@@ -294,14 +285,7 @@ pub const POLISHED_STARTS: usize = 3;
 /// pure function of the record).
 fn random_starts(k: usize) -> Vec<Vec<Component>> {
     let mut state = 0x9e37_79b9_7f4a_7c15u64 ^ (k as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    let mut unit = move || {
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut unit = move || (splitmix64(&mut state) >> 11) as f64 / (1u64 << 53) as f64;
     (0..RANDOM_STARTS)
         .map(|_| {
             (0..k)
@@ -428,7 +412,7 @@ pub fn stable_states(comps: &[Component]) -> Vec<State> {
 /// The paper's section 3.3 on a theta record (radians per tick, NaN where undefined).
 pub fn analyse(thetas: &[f32], k_max: usize) -> BatchResult {
     let k_max = k_max.clamp(1, MAX_COMPONENTS);
-    let hist = histogram(thetas);
+    let hist = histogram(thetas, Binning::Core);
     let coarse = coarse_histogram(&hist);
     let n: u64 = hist.iter().sum();
     let learning = rollover_core::density::LearningConfig::default();

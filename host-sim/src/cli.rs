@@ -188,6 +188,27 @@ pub fn shell_quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
+/// Parses a positive, finite number of simulated seconds (at most 10^7, about 116 days).
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number of seconds"))?;
+    if !v.is_finite() || v <= 0.0 {
+        return Err(format!("seconds must be > 0, got {s}"));
+    }
+    if v > 1e7 {
+        return Err(format!("seconds must be at most 1e7, got {s}"));
+    }
+    Ok(v)
+}
+
+/// Parses an accumulated contribution C of eq. 13 in (0, 1].
+pub fn parse_contribution(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if !(v > 0.0 && v <= 1.0) {
+        return Err(format!("the contribution must be in (0, 1], got {s}"));
+    }
+    Ok(v)
+}
+
 /// Parses an age in months in [0, 12].
 pub fn parse_age(s: &str) -> Result<f32, String> {
     let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number of months"))?;

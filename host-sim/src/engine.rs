@@ -9,6 +9,7 @@ use crate::plant::{InfantPlant, PlantConfig, PlantError};
 use anyhow::{Context, Result, anyhow};
 use rollover_core::config::MUSCLES;
 use rollover_core::controller::{Request, RequestError};
+use rollover_core::rng::splitmix64;
 use rollover_core::sense::head_direction;
 use rollover_core::{
     Controller, ControllerConfig, DriftParams, FaultCounters, RandomWalkDrift, SensorFrame,
@@ -41,17 +42,13 @@ pub struct ShuffledSeries {
     frames: Vec<[f32; MUSCLES]>,
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): a small, well-mixed stream for the permutation (and
-/// for realize's random masks).
+/// A stream of the core's [`splitmix64`] from its state: small and well mixed, for the
+/// permutation (and for realize's random masks).
 pub(crate) struct SplitMix64(pub(crate) u64);
 
 impl SplitMix64 {
     pub(crate) fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        splitmix64(&mut self.0)
     }
     /// Uniform in [0, n) (Lemire's multiply-shift; the bias is below 2^-32 for n < 2^32).
     pub(crate) fn below(&mut self, n: u64) -> u64 {
@@ -195,5 +192,34 @@ impl Explorer {
     /// The controller's fault counters.
     pub fn faults(&self) -> FaultCounters {
         *self.controller.faults()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The core's SplitMix64 is the one the host had: the reference outputs of Steele, Lea &
+    /// Flood's generator (state 0, and a seed of the shuffle), and the formula itself.
+    #[test]
+    fn splitmix64_is_the_reference_generator() {
+        let mut r = SplitMix64(0);
+        assert_eq!(
+            [r.next(), r.next(), r.next()],
+            [0xe220_a839_7b1d_cdaf, 0x6e78_9e6a_a1b9_65f4, 0x06c4_5d18_8009_454f]
+        );
+        let reference = |x: &mut u64| {
+            *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = *x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
+        for seed in [1u64, 7, 1 ^ 0x5348_5546_464C_4544, u64::MAX] {
+            let (mut r, mut x) = (SplitMix64(seed), seed);
+            for _ in 0..1000 {
+                assert_eq!(r.next(), reference(&mut x));
+            }
+        }
     }
 }

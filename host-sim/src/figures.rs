@@ -3,6 +3,8 @@
 //! Text uses DejaVu Sans, embedded in the binary (`assets/DejaVuSans.ttf`, its licence beside
 //! it), so figures render the same on a machine without any system fonts.
 
+use crate::body::Body;
+use crate::plant::LinkPose;
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::types::RangedCoordf64;
 use plotters::drawing::DrawingAreaErrorKind;
@@ -304,6 +306,47 @@ pub struct Posture<'a> {
     pub label: &'a str,
     /// The body's shapes.
     pub solids: &'a [Solid],
+}
+
+/// The solids of a posture for drawing: trunk grey, head skin, left limbs blue, right red.
+/// The body is turned about the vertical so that its pelvis-to-chest heading points along +x
+/// (the drawing's "from the feet" view then looks along the body whatever its yaw on the
+/// floor).
+pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
+    use crate::body::segments::{Shape, link};
+    let (p, c) = match (poses.get(link::PELVIS), poses.get(link::CHEST)) {
+        (Some(p), Some(c)) => (p.translation, c.translation),
+        _ => ([0.0; 3], [1.0, 0.0, 0.0]),
+    };
+    let yaw = (c[2] - p[2]).atan2(c[0] - p[0]);
+    let (s, co) = yaw.sin_cos();
+    // Rotation taking the heading (cos yaw, sin yaw) in the x-z plane to +x.
+    let turn = |v: rapier3d::prelude::Vector| -> [f32; 3] {
+        let (x, z) = (v.x - p[0], v.z - p[2]);
+        [x * co + z * s, v.y, -x * s + z * co]
+    };
+    body.placed_shapes(poses)
+        .into_iter()
+        .map(|p| {
+            let color = if p.segment == "head" {
+                RGBColor(240, 200, 160)
+            } else if p.segment.starts_with("left") {
+                RGBColor(90, 130, 220)
+            } else if p.segment.starts_with("right") {
+                RGBColor(220, 100, 90)
+            } else {
+                RGBColor(170, 170, 170)
+            };
+            match p.shape {
+                Shape::Ball { center, radius } => {
+                    Solid::Ball { center: turn(center), radius, color }
+                }
+                Shape::Capsule { a, b, radius } => {
+                    Solid::Capsule { a: turn(a), b: turn(b), radius, color }
+                }
+            }
+        })
+        .collect()
 }
 
 /// Pixels per metre in posture drawings: a 62 cm infant spans about 280 px.

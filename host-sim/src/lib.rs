@@ -3,14 +3,19 @@
 
 pub mod batch;
 pub mod body;
+pub mod chain;
 pub mod cli;
 pub mod engine;
 pub mod experiments;
 pub mod figures;
+pub mod histogram;
 pub mod interrupt;
 pub mod logging;
 pub mod output;
 pub mod plant;
+pub mod pool;
+pub mod progress;
+pub mod realisation;
 pub mod report;
 pub mod run_memory;
 pub mod run_trace;

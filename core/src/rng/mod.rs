@@ -49,8 +49,11 @@ pub struct Xoshiro128PlusPlus {
 /// SplitMix64's increment (the golden ratio in 64-bit fixed point).
 const SPLITMIX_GAMMA: u64 = 0x9e37_79b9_7f4a_7c15;
 
-/// One SplitMix64 output (Steele, Lea & Flood 2014) after advancing `x` by the increment.
-const fn splitmix64(x: &mut u64) -> u64 {
+/// One SplitMix64 output (Steele, Lea & Flood 2014): advances the state `x` by the
+/// golden-ratio increment and returns the mixed 64-bit word. It expands seeds here
+/// ([`Xoshiro128PlusPlus::seeded`]); the host draws its shuffles and random masks from it.
+/// Not cryptographic.
+pub const fn splitmix64(x: &mut u64) -> u64 {
     *x = x.wrapping_add(SPLITMIX_GAMMA);
     let mut z = *x;
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);

@@ -30,6 +30,7 @@
 
 use crate::batch::{self, BatchResult};
 use crate::figures::{self, Band, Series};
+use crate::histogram::{Binning, histogram};
 use crate::output;
 use crate::trace_file::read_trace;
 use anyhow::{Context, Result, bail};
@@ -495,7 +496,7 @@ fn analyse(thetas: &[f32]) -> Result<(Analysis, BatchResult, Online)> {
 }
 
 fn draw(path: &Path, thetas: &[f32], b: &BatchResult, online: &Online) -> Result<()> {
-    let hist = batch::histogram(thetas);
+    let hist = histogram(thetas, Binning::Core);
     let n: u64 = hist.iter().sum::<u64>().max(1);
     let bin_deg = 360.0 / HIST_BINS as f64;
     // Density per degree; the raw 0.1-degree histogram is summed into 1-degree bins to read.

@@ -50,7 +50,7 @@ pub const MAX_BENCH_SECONDS: f64 = 3600.0;
 
 /// Simulated seconds of a bench run, in (0, [`MAX_BENCH_SECONDS`]].
 pub fn parse_bench_seconds(s: &str) -> Result<f64, String> {
-    let v = super::commands::parse_seconds(s)?;
+    let v = crate::cli::parse_seconds(s)?;
     if v > MAX_BENCH_SECONDS {
         return Err(format!("bench runs at most {MAX_BENCH_SECONDS} simulated seconds, got {s}"));
     }

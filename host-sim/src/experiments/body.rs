@@ -14,7 +14,6 @@
 use crate::body::joints::JointKind;
 use crate::body::{Body, BodyParams, mjcf};
 use crate::cli::parse_age;
-use crate::experiments::explore::posture_solids;
 use crate::figures;
 use crate::output;
 use anyhow::{Context, Result, anyhow, bail};
@@ -156,7 +155,7 @@ pub fn run(args: &Args) -> Result<()> {
     let dir = output::prepare_dir(out)?;
     output::write_atomic(&dir.join("muscles.csv"), muscles_csv(&body).as_bytes())?;
     output::write_atomic(&dir.join("joints.csv"), joints_csv(&body).as_bytes())?;
-    let solids = posture_solids(&body, &body.neutral_poses());
+    let solids = figures::posture_solids(&body, &body.neutral_poses());
     let label = format!(
         "{} months: {:.1} cm, {:.2} kg",
         args.age_months,

@@ -26,7 +26,7 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Simulated seconds to generate (> 0).
-    #[arg(long, default_value_t = 60.0, value_parser = parse_seconds, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 60.0, value_parser = crate::cli::parse_seconds, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of the generator.
     #[arg(long, default_value_t = 1)]
@@ -62,18 +62,6 @@ pub fn raw_header(ticks: u64, seed: u64) -> [u8; RAW_HEADER_LEN] {
     h[16..24].copy_from_slice(&ticks.to_le_bytes());
     h[24..32].copy_from_slice(&seed.to_le_bytes());
     h
-}
-
-/// Parses a positive, finite number of simulated seconds (at most 10^7, about 116 days).
-pub fn parse_seconds(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number of seconds"))?;
-    if !v.is_finite() || v <= 0.0 {
-        return Err(format!("seconds must be > 0, got {s}"));
-    }
-    if v > 1e7 {
-        return Err(format!("seconds must be at most 1e7, got {s}"));
-    }
-    Ok(v)
 }
 
 #[derive(Serialize)]

@@ -38,13 +38,13 @@ use std::time::Instant;
 #[derive(clap::Args, Debug, Clone)]
 pub struct Args {
     /// Simulated seconds of the random-walk exploration [default: 3000, --quick 1500].
-    #[arg(long, value_parser = commands::parse_seconds, allow_negative_numbers = true)]
+    #[arg(long, value_parser = crate::cli::parse_seconds, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Simulated seconds of the shuffled control [default: 1000, --quick 300].
-    #[arg(long, value_parser = commands::parse_seconds, allow_negative_numbers = true)]
+    #[arg(long, value_parser = crate::cli::parse_seconds, allow_negative_numbers = true)]
     pub shuffled_seconds: Option<f64>,
     /// Seconds of the commands-only run (Fig. 3-4).
-    #[arg(long, default_value_t = 60.0, value_parser = commands::parse_seconds, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 60.0, value_parser = crate::cli::parse_seconds, allow_negative_numbers = true)]
     pub commands_seconds: f64,
     /// Seed of every run.
     #[arg(long, default_value_t = 1)]

@@ -36,18 +36,21 @@
 //! the paper's mixture-of-Gaussians density and MDL live in the core.
 
 use crate::body::{Body, BodyParams};
+use crate::chain;
 use crate::cli::parse_age;
 use crate::engine::{CommandKind, Explorer};
-use crate::figures::{self, Band, Series, Solid};
+use crate::figures::{self, Band, Series};
+use crate::histogram::{Binning, histogram};
 use crate::output;
 use crate::plant::{LinkPose, PlantConfig};
+use crate::progress::{self, Count};
 use crate::run_trace::{self, RunTraceWriter};
 use crate::trace_file::{TraceHeader, TraceWriter};
 use anyhow::{Context, Result, anyhow};
 use plotters::style::RGBColor;
-use rollover_core::config::{MUSCLES, TICK_S, TICKS_PER_SECOND};
+use rollover_core::config::{HIST_BINS, MUSCLES, TICK_S, TICKS_PER_SECOND};
 use rollover_core::controller::{Chain, Request};
-use rollover_core::executor::StepOutcome;
+use rollover_core::executor::{StepOutcome, state_label};
 use rollover_core::primitive::Primitive;
 use rollover_core::states::label_char;
 use rollover_core::{Fault, FaultCounters, Mode};
@@ -63,7 +66,7 @@ pub struct Args {
     #[arg(long, default_value_t = 5.0, value_parser = parse_age)]
     pub age_months: f32,
     /// Simulated seconds (> 0).
-    #[arg(long, default_value_t = 3000.0, value_parser = super::commands::parse_seconds, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 3000.0, value_parser = crate::cli::parse_seconds, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of the controller's generator (and of the shuffle).
     #[arg(long, default_value_t = 1)]
@@ -83,7 +86,7 @@ pub struct Args {
     /// Seconds of exploration after which the controller consolidates on its own (its Fisher
     /// maps and primitives from its online memory, sliced across ticks), then rests; must be
     /// below --seconds. Random walk only.
-    #[arg(long, value_parser = super::commands::parse_seconds)]
+    #[arg(long, value_parser = crate::cli::parse_seconds)]
     pub explore_seconds: Option<f64>,
     /// After the consolidation, play this chain of state labels (e.g. C,B,C, or `longest`:
     /// the longest chain through distinct primitives of the library the controller made) in
@@ -96,8 +99,6 @@ pub struct Args {
 /// Ticks between posture keyframes in the trace: 25 (0.5 s), so that every stay in a stable
 /// state (seconds long) has several, at 28 bytes x 11 links each (0.6 KB/s).
 pub const KEYFRAME_INTERVAL: u32 = 25;
-/// Histogram bins over theta (the paper: 3600).
-pub const BINS: usize = 3600;
 /// Width of the circular Gaussian used to smooth the histogram before peak detection, deg.
 pub const SMOOTHING_DEG: f64 = 4.0;
 /// A peak must rise above the higher of its two flanking minima by this fraction of its height.
@@ -124,18 +125,6 @@ pub struct Peak {
     pub lo_deg: f64,
     /// Upper end of the region, deg.
     pub hi_deg: f64,
-}
-
-/// Histogram of theta (rad) over `BINS` bins of [0, 2 pi); NaN samples are skipped.
-pub fn histogram(thetas: &[f32]) -> Vec<u64> {
-    let mut h = vec![0u64; BINS];
-    for &t in thetas {
-        if t.is_finite() {
-            let b = ((t as f64 / std::f64::consts::TAU * BINS as f64) as usize).min(BINS - 1);
-            h[b] += 1;
-        }
-    }
-    h
 }
 
 /// Density per degree from counts, smoothed with a circular Gaussian of `sigma_deg`.
@@ -408,10 +397,7 @@ impl Execution {
     /// Asks the controller to play `seq` after the route from where the body rests.
     fn start(&mut self, seq: &str, explorer: &mut Explorer) -> std::result::Result<Chain, String> {
         let c = explorer.controller();
-        let here = c
-            .theta()
-            .and_then(|t| c.states().classify(t))
-            .and_then(|i| c.states().get(i).map(|s| s.label));
+        let here = c.theta().and_then(|t| state_label(c.states(), t));
         let labels = chain_from(seq, here, c.consolidation().library().as_slice(), c.states())?;
         self.played = Some(chain_name(&labels));
         let chain =
@@ -444,11 +430,7 @@ fn chain_from(
     lib: &[Primitive<MUSCLES>],
     states: &rollover_core::states::StableStates,
 ) -> std::result::Result<Vec<u8>, String> {
-    let chain: Vec<u8> = if seq == "longest" {
-        super::realize::longest_chain(lib)
-    } else {
-        super::realize::parse_sequence("--then-execute", seq, states).map_err(|e| e.to_string())?
-    };
+    let chain = chain::labels("--then-execute", seq, lib, states).map_err(|e| e.to_string())?;
     let Some(&first) = chain.first() else {
         return Err("the library has no primitives".into());
     };
@@ -485,47 +467,6 @@ fn chain_from(
         ));
     }
     Ok(route)
-}
-
-/// The solids of a posture for drawing: trunk grey, head skin, left limbs blue, right red.
-/// The body is turned about the vertical so that its pelvis-to-chest heading points along +x
-/// (the drawing's "from the feet" view then looks along the body whatever its yaw on the
-/// floor).
-pub fn posture_solids(body: &Body, poses: &[LinkPose]) -> Vec<Solid> {
-    use crate::body::segments::{Shape, link};
-    let (p, c) = match (poses.get(link::PELVIS), poses.get(link::CHEST)) {
-        (Some(p), Some(c)) => (p.translation, c.translation),
-        _ => ([0.0; 3], [1.0, 0.0, 0.0]),
-    };
-    let yaw = (c[2] - p[2]).atan2(c[0] - p[0]);
-    let (s, co) = yaw.sin_cos();
-    // Rotation taking the heading (cos yaw, sin yaw) in the x-z plane to +x.
-    let turn = |v: rapier3d::prelude::Vector| -> [f32; 3] {
-        let (x, z) = (v.x - p[0], v.z - p[2]);
-        [x * co + z * s, v.y, -x * s + z * co]
-    };
-    body.placed_shapes(poses)
-        .into_iter()
-        .map(|p| {
-            let color = if p.segment == "head" {
-                RGBColor(240, 200, 160)
-            } else if p.segment.starts_with("left") {
-                RGBColor(90, 130, 220)
-            } else if p.segment.starts_with("right") {
-                RGBColor(220, 100, 90)
-            } else {
-                RGBColor(170, 170, 170)
-            };
-            match p.shape {
-                Shape::Ball { center, radius } => {
-                    Solid::Ball { center: turn(center), radius, color }
-                }
-                Shape::Capsule { a, b, radius } => {
-                    Solid::Capsule { a: turn(a), b: turn(b), radius, color }
-                }
-            }
-        })
-        .collect()
 }
 
 /// Peak labels, in theta order like the paper's A, B, C, D.
@@ -611,12 +552,8 @@ pub fn run(args: &Args) -> Result<()> {
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {
-        indicatif::ProgressBar::new(ticks)
+        progress::bar(ticks, "", Count::Percent)
     };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40.cyan/blue} {percent:>3}% {msg} ETA {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
     let start = Instant::now();
     let mut thetas: Vec<f32> = Vec::new();
     thetas.try_reserve_exact(ticks as usize).map_err(|_| {
@@ -660,7 +597,7 @@ pub fn run(args: &Args) -> Result<()> {
             let sim = t as f64 / TICKS_PER_SECOND as f64;
             bar.set_position(t);
             bar.set_message(format!(
-                "{sim:.0}/{:.0} s simulated, {:.1}x real time",
+                "{sim:.0}/{:.0} s simulated, {:.1}x real time ",
                 args.seconds,
                 sim / wall
             ));
@@ -670,7 +607,7 @@ pub fn run(args: &Args) -> Result<()> {
     let wall = start.elapsed().as_secs_f64();
     let done = thetas.len() as u64;
     let sim = done as f64 / TICKS_PER_SECOND as f64;
-    let hist = histogram(&thetas);
+    let hist = histogram(&thetas, Binning::F64);
     let density = smoothed_density(&hist, SMOOTHING_DEG);
     let peaks = find_peaks(&density);
     let transitions = region_transitions(&thetas, &peaks);
@@ -714,12 +651,12 @@ pub fn run(args: &Args) -> Result<()> {
 
     let mut csv = String::from("bin_center_deg,count\n");
     for (i, c) in hist.iter().enumerate() {
-        csv.push_str(&format!("{:.2},{}\n", (i as f64 + 0.5) * 360.0 / BINS as f64, c));
+        csv.push_str(&format!("{:.2},{}\n", (i as f64 + 0.5) * 360.0 / HIST_BINS as f64, c));
     }
     output::write_atomic(&dir.join("theta_histogram.csv"), csv.as_bytes())?;
 
     let total = done.max(1) as f64;
-    let bin_deg = 360.0 / BINS as f64;
+    let bin_deg = 360.0 / HIST_BINS as f64;
     let raw: Vec<(f64, f64)> = hist
         .iter()
         .enumerate()
@@ -792,7 +729,7 @@ pub fn run(args: &Args) -> Result<()> {
                 p.center_deg,
                 *tick as f64 / TICKS_PER_SECOND as f64
             ));
-            posture_solids_list.push(posture_solids(&body, poses));
+            posture_solids_list.push(figures::posture_solids(&body, poses));
         }
     }
     let postures: Vec<figures::Posture<'_>> = posture_labels

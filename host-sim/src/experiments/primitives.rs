@@ -34,20 +34,11 @@ pub struct Args {
     /// An explore run directory (with run.trace).
     pub dir: PathBuf,
     /// Accumulated contribution C of eq. 13 for the library, in (0, 1].
-    #[arg(long, default_value_t = 0.9, value_parser = parse_contribution)]
+    #[arg(long, default_value_t = 0.9, value_parser = crate::cli::parse_contribution)]
     pub contribution: f32,
     /// Which trials to consolidate.
     #[arg(long, value_enum, default_value_t = MemorySource::BatchStates)]
     pub memory: MemorySource,
-}
-
-/// Parses a contribution in (0, 1].
-pub fn parse_contribution(s: &str) -> Result<f32, String> {
-    let v: f32 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if !(v > 0.0 && v <= 1.0) {
-        return Err(format!("the contribution must be in (0, 1], got {s}"));
-    }
-    Ok(v)
 }
 
 /// Contribution levels reported for every transition (the paper's Fig. 14-16 levels).

@@ -27,23 +27,34 @@
 //! outcome counts; per chain the steps reached), DIR/realize_success.png (success rate against
 //! contribution, with the control) and DIR/chain_<sequence>.png (theta over time while
 //! chaining, Fig. 15-16).
+//!
+//! It runs in stages ([`run`]): the primitives and chains are built, the start postures
+//! chosen and reached by simulating the run again; every realisation becomes a job tagged
+//! with what it measures (a level's primitive, a random mask, the control, the own-trial
+//! check or a chain, and from which start); the jobs run on a [`crate::pool::Pool`], one
+//! [`crate::realisation::Player`] per worker; each outcome is counted where its tag says;
+//! then the files are written.
 
 use crate::body::{Body, BodyParams};
-use crate::engine::Explorer;
-use crate::engine::SplitMix64;
-use crate::experiments::primitives::{consolidate, parse_contribution};
+use crate::chain;
+use crate::cli::parse_contribution;
+use crate::engine::{Explorer, SplitMix64};
+use crate::experiments::primitives::consolidate;
 use crate::figures::{self, Band, Series};
 use crate::output;
 use crate::output::transition_name as tname;
-use crate::plant::{InfantPlant, PlantConfig, PlantState};
+use crate::plant::{PlantConfig, PlantState};
+use crate::pool::Pool;
+use crate::progress::{self, Count};
+use crate::realisation::{Outcome, OwnTrial, POSE_EVERY_TICKS, Play, Player, Realisation, Scene};
 use crate::run_memory::{self, MemorySource, RunMemory};
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
-use rollover_core::config::{MAX_CHAIN_STEPS, TICKS_PER_SECOND};
-use rollover_core::executor::{Executor, Sensed, StepOutcome, StepReport};
-use rollover_core::memory::Outcome;
-use rollover_core::primitive::{AfterWindow, MuscleMask, Primitive, STATIONARY_MEAN_COMMAND};
-use rollover_core::sense::head_direction;
+use rollover_core::config::TICKS_PER_SECOND;
+use rollover_core::consolidate::Consolidation;
+use rollover_core::executor::{ExecutorConfig, StepOutcome, StepReport, state_label};
+use rollover_core::memory::Outcome as TrialOutcome;
+use rollover_core::primitive::{AfterWindow, MuscleMask, Primitive};
 use rollover_core::states::{StableStates, label_char};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -272,78 +283,103 @@ struct Summary {
     wall_seconds: f64,
 }
 
-/// One realisation to run: a chain of primitives (or none: the control) from a start.
-struct Job {
-    start: usize,
-    chain: Vec<Primitive<MUSCLES>>,
-    record_theta: bool,
-    /// Keep the body's link poses every [`POSE_EVERY_TICKS`] (for the animation).
-    record_poses: bool,
-    /// What the result counts for (and, for the control and the own-trial check, how it
-    /// runs).
-    kind: JobKind,
+/// A built transition: its representative trial's primitive at each contribution level, and
+/// what realize.json reports of it from the recorded run.
+struct Built {
+    from: u8,
+    to: u8,
+    /// Every stored success's entry into the target region, ticks after its departure.
+    entries: Vec<u32>,
+    representative_entry: Option<u32>,
+    departure_tick: u64,
+    /// Index into the thetas of the tick whose plant state precedes the window.
+    window_index: Option<usize>,
+    per_level: Vec<Primitive<MUSCLES>>,
+    /// At full contribution (the own-trial check).
+    full: Primitive<MUSCLES>,
 }
 
-/// What a realisation measures (indices into the built transitions, their levels, the
-/// chains).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum JobKind {
-    /// The Fisher mask of a level.
-    Level { transition: usize, level: usize },
-    /// A random mask of the same size as that level's.
-    Random { transition: usize, level: usize },
-    /// Every muscle at the stationary mean for `ticks`, until the target label `to`.
-    Control { transition: usize, to: u8, ticks: u32 },
-    /// The representative from its own start: the tick index of the window's plant state, the
-    /// target, and ticks to go on after the window (with the executor's after-window policy).
-    Own { transition: usize, index: usize, to: u8, ticks: u32 },
-    /// A chain.
-    Chain { chain: usize },
+/// A chain to play: its name (its labels, `CBC`) and its primitives.
+struct ChainToPlay {
+    name: String,
+    steps: Vec<Primitive<MUSCLES>>,
 }
 
-struct JobResult {
-    reports: Vec<StepReport>,
-    /// Without the executor (the control, the own-trial check): the target was reached.
-    reached: bool,
-    theta_deg: Vec<f32>,
-    /// Own-trial check: window ticks whose theta equals the recorded bits.
-    own_equal_ticks: u32,
-    /// Link poses ([x, y, z, qx, qy, qz, qw] per link) every [`POSE_EVERY_TICKS`].
-    poses: Vec<Vec<[f32; 7]>>,
+/// The start postures: the ticks chosen per built transition and per chain (indices into the
+/// recorded thetas), and every tick whose plant state is kept (sorted, with the own trials'
+/// window starts).
+struct Starts {
+    transitions: Vec<Vec<usize>>,
+    chains: Vec<Vec<usize>>,
+    ticks: Vec<usize>,
 }
 
-impl JobResult {
-    /// The result of a run without the executor.
-    fn held(reached: bool) -> Self {
-        Self {
-            reports: Vec::new(),
-            reached,
-            theta_deg: Vec::new(),
-            own_equal_ticks: 0,
-            poses: Vec::new(),
-        }
+impl Starts {
+    /// The index of `tick`'s plant state among the kept ones.
+    fn posture(&self, tick: usize) -> usize {
+        self.ticks.binary_search(&tick).unwrap_or(0)
     }
 }
 
-/// Consecutive ticks in the target state that count as reaching it (the executor's default
-/// `target_dwell_ticks`).
-const TARGET_DWELL_TICKS: u32 = 5;
-
-/// Ticks between recorded poses of an animated realisation (0.1 s).
-pub const POSE_EVERY_TICKS: usize = 5;
-
-fn poses_of(plant: &InfantPlant) -> Vec<[f32; 7]> {
-    plant
-        .link_poses()
-        .iter()
-        .map(|p| {
-            let (t, r) = (p.translation, p.rotation);
-            [t[0], t[1], t[2], r[0], r[1], r[2], r[3]]
-        })
-        .collect()
+/// What a realisation measures: its outcome is gathered by this identity. `transition`
+/// indexes the built transitions, `level` their contribution levels, `chain` the chains,
+/// `start` the start postures of the transition or chain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum JobId {
+    /// The primitive of a level (its Fisher mask).
+    Level { transition: usize, level: usize, start: usize },
+    /// Random mask `mask` of the size of a level's.
+    Random { transition: usize, level: usize, mask: u32, start: usize },
+    /// Every muscle at the stationary mean, for as long as a step may play.
+    Control { transition: usize, start: usize },
+    /// The representative from its own start.
+    OwnTrial { transition: usize },
+    /// A chain.
+    Chain { chain: usize, start: usize },
 }
 
-/// Runs the command.
+/// A realisation and what it measures.
+struct Job {
+    id: JobId,
+    realisation: Realisation,
+}
+
+/// The outcomes of one built transition.
+struct TransitionTally {
+    levels: Vec<Counts>,
+    random: Vec<Counts>,
+    /// Per level, ticks from the start of playing to the target of the reached starts.
+    to_target: Vec<Vec<u32>>,
+    control: Counts,
+    own: Option<OwnOut>,
+}
+
+/// The outcomes of one chain.
+struct ChainTally {
+    runs: u32,
+    steps: Vec<Counts>,
+    complete: u32,
+    /// (start, theta per tick in deg) of the starts that recorded theta.
+    traces: Vec<(usize, Vec<f32>)>,
+}
+
+/// Everything the result files report, gathered by identity.
+struct Gathered {
+    transitions: Vec<TransitionOut>,
+    chains: Vec<ChainOut>,
+    /// Per chain, the recorded theta traces (deg per tick) in start order.
+    traces: Vec<Vec<Vec<f32>>>,
+    clips: Vec<Clip>,
+}
+
+/// How a realisation by the executor ended: its first step's outcome.
+fn first_outcome(reports: &[StepReport]) -> StepOutcome {
+    reports.first().map_or(StepOutcome::NotRun, |s| s.outcome)
+}
+
+/// Runs the command: builds the primitives and the chains, chooses the start postures and
+/// simulates the run again to reach them, builds the jobs, runs them, gathers their outcomes
+/// by what they measure, writes.
 pub fn run(args: &Args) -> Result<()> {
     let wall = std::time::Instant::now();
     let summary_json = output::read_json(&args.dir.join("summary.json"))?;
@@ -362,18 +398,61 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("{}: the run yields no primitive (see rollover primitives)", args.dir.display());
     }
 
-    // Primitives per built transition and contribution.
-    struct Built {
-        from: u8,
-        to: u8,
-        entries: Vec<u32>,
-        representative_entry: Option<u32>,
-        departure_tick: u64,
-        /// Index into the thetas of the tick whose plant state precedes the window.
-        window_index: Option<usize>,
-        per_level: Vec<Primitive<MUSCLES>>,
-        full: Primitive<MUSCLES>,
+    let built = build_transitions(args, &run, &consolidation, &states)?;
+    let (chains, unavailable) = chains_to_play(args, &consolidation, &states)?;
+    let starts = choose_starts(args, &run.thetas, &states, &built, &chains)?;
+    let body =
+        Body::new(BodyParams { strength: strength as f32, ..BodyParams::at_age(age as f32) })
+            .map_err(|e| anyhow!("{e}"))?;
+    let postures = resimulate(&body, &run, &starts.ticks)?;
+    let mut exec = run.header.config.executor;
+    if let Some(a) = args.after_window {
+        exec.after_window = a.policy();
     }
+    let jobs = build_jobs(args, &built, &chains, &starts, exec);
+    let scene = Scene { postures: &postures, states: &states, recorded: &run.thetas, exec };
+    let outcomes = run_jobs(&body, &scene, &jobs, args.jobs as usize)?;
+    let gathered = gather(args, &built, &chains, &starts, outcomes)?;
+
+    for (c, traces) in chains.iter().zip(&gathered.traces) {
+        let path = args.dir.join(format!("chain_{}.png", c.name));
+        chain_figure(&path, &c.name, traces, &states)?;
+    }
+    success_figure(&args.dir.join("realize_success.png"), &gathered.transitions)?;
+    output::write_json(
+        &args.dir.join("realize_poses.json"),
+        &Poses {
+            dt_s: POSE_EVERY_TICKS as f32 / TICKS_PER_SECOND as f32,
+            links: body.links.iter().map(|l| l.name.clone()).collect(),
+            clips: gathered.clips,
+        },
+    )?;
+    let summary = Summary {
+        run: args.dir.display().to_string(),
+        memory: args.memory.name(),
+        after_window: after_window_name(exec.after_window),
+        random_masks_per_level: args.random_masks,
+        stable_states: run_memory::describe(&states),
+        starts_requested: args.starts,
+        transitions: gathered.transitions,
+        chains: gathered.chains,
+        unavailable_chains: unavailable,
+        resimulated_ticks: starts.ticks.last().map_or(0, |&t| t as u64),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    };
+    output::write_json(&args.dir.join("realize.json"), &summary)?;
+    print_summary(&summary);
+    println!("wrote {}", args.dir.join("realize.json").display());
+    Ok(())
+}
+
+/// The primitive of every built transition's representative at each contribution level.
+fn build_transitions(
+    args: &Args,
+    run: &RunMemory,
+    consolidation: &Consolidation<MUSCLES>,
+    states: &StableStates,
+) -> Result<Vec<Built>> {
     let config = *consolidation.config();
     let mut built = Vec::new();
     for s in consolidation.summaries() {
@@ -383,263 +462,339 @@ pub fn run(args: &Args) -> Result<()> {
         if s.primitive.is_none() {
             continue;
         }
-        let trials = run.memory.trials(s.from, s.direction, Outcome::Success);
+        let trials = run.memory.trials(s.from, s.direction, TrialOutcome::Success);
         let rep = trials
             .get(map.representative as usize)
             .ok_or_else(|| anyhow!("{}: representative trial missing", tname(s.from, s.to)))?;
+        let at = |c: f32| {
+            Primitive::build(
+                rep,
+                &map.weights,
+                c,
+                config.convention,
+                run.header.config.drift,
+                config.rest_command,
+            )
+        };
         let per_level = args
             .contribution
             .iter()
-            .map(|&c| {
-                Primitive::build(
-                    rep,
-                    &map.weights,
-                    c,
-                    config.convention,
-                    run.header.config.drift,
-                    config.rest_command,
-                )
-                .map_err(|e| anyhow!("{} at C = {c}: {e}", tname(s.from, s.to)))
-            })
+            .map(|&c| at(c).map_err(|e| anyhow!("{} at C = {c}: {e}", tname(s.from, s.to))))
             .collect::<Result<Vec<_>>>()?;
-        let full = Primitive::build(
-            rep,
-            &map.weights,
-            1.0,
-            config.convention,
-            run.header.config.drift,
-            config.rest_command,
-        )
-        .map_err(|e| anyhow!("{}: {e}", tname(s.from, s.to)))?;
+        let full = at(1.0).map_err(|e| anyhow!("{}: {e}", tname(s.from, s.to)))?;
         let entries: Vec<u32> =
-            trials.iter().filter_map(|t| entry_ticks(&run.thetas, &states, t)).collect();
+            trials.iter().filter_map(|t| entry_ticks(&run.thetas, states, t)).collect();
         built.push(Built {
             from: s.from,
             to: s.to,
             entries,
-            representative_entry: entry_ticks(&run.thetas, &states, rep),
+            representative_entry: entry_ticks(&run.thetas, states, rep),
             departure_tick: rep.departure.tick,
             window_index: tick_of_step(&run.thetas, rep.window_start_step),
             per_level,
             full,
         });
     }
+    Ok(built)
+}
 
-    // Chains.
+/// The chains of `--sequence` the library has a primitive for at every step, and a line for
+/// each one it has not.
+fn chains_to_play(
+    args: &Args,
+    consolidation: &Consolidation<MUSCLES>,
+    states: &StableStates,
+) -> Result<(Vec<ChainToPlay>, Vec<String>)> {
     let library = consolidation.library();
-    let mut chains: Vec<(String, Vec<Primitive<MUSCLES>>)> = Vec::new();
+    let mut chains = Vec::new();
     let mut unavailable = Vec::new();
     for seq in &args.sequence {
-        let labels = if seq == "longest" {
-            longest_chain(library.as_slice())
-        } else {
-            parse_sequence("--sequence", seq, &states)?
-        };
-        let mut chain = Vec::new();
+        let labels = chain::labels("--sequence", seq, library.as_slice(), states)?;
+        let mut steps = Vec::new();
         for w in labels.windows(2) {
             match library.find(w[0], w[1]) {
-                Some(p) => chain.push(*p),
+                Some(p) => steps.push(*p),
                 None => break,
             }
         }
         let name: String = labels.iter().map(|&l| label_char(l).to_string()).collect();
-        if labels.len() < 2 || chain.len() + 1 != labels.len() {
+        if labels.len() < 2 || steps.len() + 1 != labels.len() {
             unavailable.push(format!("{seq}: no primitive for every step"));
             continue;
         }
-        chains.push((name, chain));
+        chains.push(ChainToPlay { name, steps });
     }
+    Ok((chains, unavailable))
+}
 
-    // Start postures: choose ticks, then simulate the run again and keep the plant there.
-    let mut wanted: Vec<(u8, u64)> = Vec::new(); // (label, own departure tick or 0)
-    for b in &built {
-        wanted.push((b.from, b.departure_tick));
-    }
-    for (_, chain) in &chains {
-        wanted.push((chain[0].from, 0));
-    }
-    let own_windows: Vec<usize> = built.iter().filter_map(|b| b.window_index).collect();
-    let mut start_sets: Vec<Vec<usize>> = Vec::new();
-    for &(label, own) in &wanted {
-        let ticks = start_ticks(&run.thetas, &states, label, own, args.starts as usize);
+/// The start postures of every built transition (in its start state, away from its own
+/// trial) and of every chain (in its first state).
+fn choose_starts(
+    args: &Args,
+    thetas: &[f32],
+    states: &StableStates,
+    built: &[Built],
+    chains: &[ChainToPlay],
+) -> Result<Starts> {
+    // (label, own departure tick or 0)
+    let wanted = built
+        .iter()
+        .map(|b| (b.from, b.departure_tick))
+        .chain(chains.iter().map(|c| (c.steps[0].from, 0)));
+    let mut sets: Vec<Vec<usize>> = Vec::new();
+    for (label, own) in wanted {
+        let ticks = start_ticks(thetas, states, label, own, args.starts as usize);
         if ticks.is_empty() {
             bail!("no start posture in state {} in this run", label_char(label));
         }
-        start_sets.push(ticks);
+        sets.push(ticks);
     }
-    let mut all_ticks: Vec<usize> =
-        start_sets.iter().flatten().chain(&own_windows).copied().collect();
-    all_ticks.sort_unstable();
-    all_ticks.dedup();
-    let body =
-        Body::new(BodyParams { strength: strength as f32, ..BodyParams::at_age(age as f32) })
-            .map_err(|e| anyhow!("{e}"))?;
-    let postures = resimulate(&body, &run, &all_ticks)?;
-    let posture_of = |tick: usize| all_ticks.binary_search(&tick).unwrap_or(0);
+    let own_windows = built.iter().filter_map(|b| b.window_index);
+    let mut ticks: Vec<usize> = sets.iter().flatten().copied().chain(own_windows).collect();
+    ticks.sort_unstable();
+    ticks.dedup();
+    let chain_sets = sets.split_off(built.len());
+    Ok(Starts { transitions: sets, chains: chain_sets, ticks })
+}
 
-    // Jobs, each tagged with what it measures (the tally reads the tags, not positions).
-    let mut exec = run.header.config.executor;
-    if let Some(a) = args.after_window {
-        exec.after_window = a.policy();
-    }
+/// Every realisation, each tagged with what it measures: per transition and start each
+/// level's primitive, its random masks and the control; each own-trial check; each chain
+/// from each of its starts.
+fn build_jobs(
+    args: &Args,
+    built: &[Built],
+    chains: &[ChainToPlay],
+    starts: &Starts,
+    exec: ExecutorConfig,
+) -> Vec<Job> {
     let control_ticks = exec.start_dwell_ticks + exec.step_timeout_ticks;
     let mut jobs = Vec::new();
-    for (bi, b) in built.iter().enumerate() {
-        for (k, &t) in start_sets[bi].iter().enumerate() {
-            for (li, p) in b.per_level.iter().enumerate() {
-                let animate = k == 0 && (p.contribution - args.chain_contribution).abs() < 1e-6;
-                jobs.push(Job {
-                    start: posture_of(t),
-                    chain: vec![*p],
-                    record_theta: animate,
-                    record_poses: animate,
-                    kind: JobKind::Level { transition: bi, level: li },
-                });
-                for r in 0..args.random_masks {
-                    // One mask per (transition, level, r), the same for every start.
-                    let seed = ((b.from as u64) << 48)
-                        ^ ((b.to as u64) << 40)
-                        ^ ((li as u64) << 32)
-                        ^ r as u64
-                        ^ 0x5241_4E44_4D41_534B;
-                    jobs.push(Job {
-                        start: posture_of(t),
-                        chain: vec![random_mask_of(p, seed)],
-                        record_theta: false,
-                        record_poses: false,
-                        kind: JobKind::Random { transition: bi, level: li },
-                    });
+    let mut push = |id, posture, play, record_theta, record_poses| {
+        let realisation = Realisation { posture, play, record_theta, record_poses };
+        jobs.push(Job { id, realisation });
+    };
+    for (transition, b) in built.iter().enumerate() {
+        for (start, &tick) in starts.transitions[transition].iter().enumerate() {
+            let posture = starts.posture(tick);
+            for (level, p) in b.per_level.iter().enumerate() {
+                let animate = start == 0 && (p.contribution - args.chain_contribution).abs() < 1e-6;
+                let id = JobId::Level { transition, level, start };
+                push(id, posture, Play::Execute(vec![*p]), animate, animate);
+                for mask in 0..args.random_masks {
+                    let id = JobId::Random { transition, level, mask, start };
+                    let random = random_mask_of(p, random_mask_seed(b, level, mask));
+                    push(id, posture, Play::Execute(vec![random]), false, false);
                 }
             }
-            jobs.push(Job {
-                start: posture_of(t),
-                chain: Vec::new(),
-                record_theta: false,
-                record_poses: false,
-                kind: JobKind::Control { transition: bi, to: b.to, ticks: control_ticks },
-            });
+            let hold = Play::Hold { to: b.to, ticks: control_ticks };
+            push(JobId::Control { transition, start }, posture, hold, false, false);
         }
     }
-    for (bi, b) in built.iter().enumerate() {
-        if let Some(w) = b.window_index {
-            jobs.push(Job {
-                start: posture_of(w),
-                chain: vec![b.full],
-                record_theta: false,
-                record_poses: false,
-                kind: JobKind::Own { transition: bi, index: w, to: b.to, ticks: control_ticks },
-            });
+    for (transition, b) in built.iter().enumerate() {
+        if let Some(index) = b.window_index {
+            let own = OwnTrial { primitive: b.full, index, to: b.to, ticks: control_ticks };
+            let posture = starts.posture(index);
+            push(
+                JobId::OwnTrial { transition },
+                posture,
+                Play::Replay(Box::new(own)),
+                false,
+                false,
+            );
         }
     }
-    for (ci, (_, chain)) in chains.iter().enumerate() {
-        for (k, &t) in start_sets[built.len() + ci].iter().enumerate() {
-            jobs.push(Job {
-                start: posture_of(t),
-                chain: chain.clone(),
-                record_theta: k < 3,
-                record_poses: k == 0,
-                kind: JobKind::Chain { chain: ci },
-            });
+    for (chain, c) in chains.iter().enumerate() {
+        for (start, &tick) in starts.chains[chain].iter().enumerate() {
+            let (id, play) = (JobId::Chain { chain, start }, Play::Execute(c.steps.clone()));
+            push(id, starts.posture(tick), play, start < 3, start == 0);
         }
     }
-    let bar = indicatif::ProgressBar::new(jobs.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("realize {bar:40.cyan/blue} {pos}/{len} ETA {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let results =
-        run_jobs(&body, &postures, &states, exec, &run.thetas, &jobs, args.jobs as usize, &bar)?;
-    bar.finish_and_clear();
+    jobs
+}
 
-    // Tally.
-    let mut transitions = Vec::new();
-    for (bi, b) in built.iter().enumerate() {
-        let mut levels: Vec<Counts> = vec![Counts::default(); b.per_level.len()];
-        let mut random: Vec<Counts> = vec![Counts::default(); b.per_level.len()];
-        let mut to_target: Vec<Vec<u32>> = vec![Vec::new(); b.per_level.len()];
-        let mut control = Counts::default();
-        let mut own_replay = None;
-        for (job, r) in jobs.iter().zip(&results) {
-            let first = r.reports.first();
-            let outcome = first.map_or(StepOutcome::NotRun, |s| s.outcome);
-            match job.kind {
-                JobKind::Level { transition, level } if transition == bi => {
-                    levels[level].add(outcome);
-                    if let (StepOutcome::Reached, Some(s)) = (outcome, first) {
-                        to_target[level].push(s.play_ticks);
-                    }
+/// The seed of random mask `mask` of a level: one mask per (transition, level, mask), the
+/// same for every start.
+fn random_mask_seed(b: &Built, level: usize, mask: u32) -> u64 {
+    ((b.from as u64) << 48)
+        ^ ((b.to as u64) << 40)
+        ^ ((level as u64) << 32)
+        ^ mask as u64
+        ^ 0x5241_4E44_4D41_534B
+}
+
+/// Runs every job on `workers` threads, each with its own copy of the body; returns each
+/// job's identity with its outcome.
+fn run_jobs(
+    body: &Body,
+    scene: &Scene<'_>,
+    jobs: &[Job],
+    workers: usize,
+) -> Result<Vec<(JobId, Outcome)>> {
+    let bar = progress::bar(jobs.len() as u64, "realize", Count::Steps);
+    let pool = Pool { workers, stack_bytes: Some(WORKER_STACK_BYTES) };
+    let outcomes = pool.run(
+        jobs,
+        || Player::new(body, scene.exec),
+        |player, job| {
+            let outcome = player.play(&job.realisation, scene)?;
+            bar.inc(1);
+            Ok((job.id, outcome))
+        },
+    )?;
+    bar.finish_and_clear();
+    Ok(outcomes)
+}
+
+/// Each outcome counted where its identity says, then the result records.
+fn gather(
+    args: &Args,
+    built: &[Built],
+    chains: &[ChainToPlay],
+    starts: &Starts,
+    outcomes: Vec<(JobId, Outcome)>,
+) -> Result<Gathered> {
+    let mut transitions: Vec<TransitionTally> =
+        built.iter().map(|b| TransitionTally::new(b.per_level.len())).collect();
+    let mut chain_tallies: Vec<ChainTally> =
+        chains.iter().map(|c| ChainTally::new(c.steps.len())).collect();
+    let mut clips: Vec<(JobId, Clip)> = Vec::new();
+    for (id, outcome) in outcomes {
+        match (id, outcome) {
+            (
+                JobId::Level { transition, level, start },
+                Outcome::Executed { reports, theta_deg, poses },
+            ) => {
+                transitions[transition].level(level, &reports);
+                if !poses.is_empty() {
+                    let played = &built[transition].per_level[level..=level];
+                    let tick = starts.transitions[transition][start];
+                    clips.push((id, clip(played, tick, &reports, poses, &theta_deg)));
                 }
-                JobKind::Random { transition, level } if transition == bi => {
-                    random[level].add(outcome)
-                }
-                JobKind::Control { transition, .. } if transition == bi => control
-                    .add(if r.reached { StepOutcome::Reached } else { StepOutcome::TimedOut }),
-                JobKind::Own { transition, .. } if transition == bi => {
-                    own_replay = Some(OwnOut {
-                        theta_equal_ticks: r.own_equal_ticks,
-                        window_ticks: b.full.length,
-                        reached: r.reached,
-                    })
-                }
-                _ => {}
             }
+            (JobId::Random { transition, level, .. }, Outcome::Executed { reports, .. }) => {
+                transitions[transition].random[level].add(first_outcome(&reports));
+            }
+            (JobId::Control { transition, .. }, Outcome::Held { reached }) => {
+                let outcome = if reached { StepOutcome::Reached } else { StepOutcome::TimedOut };
+                transitions[transition].control.add(outcome);
+            }
+            (JobId::OwnTrial { transition }, Outcome::Replayed { equal_ticks, reached }) => {
+                let window_ticks = built[transition].full.length;
+                transitions[transition].own =
+                    Some(OwnOut { theta_equal_ticks: equal_ticks, window_ticks, reached });
+            }
+            (JobId::Chain { chain, start }, Outcome::Executed { reports, theta_deg, poses }) => {
+                let played = &chains[chain].steps;
+                if !poses.is_empty() {
+                    let tick = starts.chains[chain][start];
+                    clips.push((id, clip(played, tick, &reports, poses, &theta_deg)));
+                }
+                chain_tallies[chain].add(start, played.len(), &reports, theta_deg);
+            }
+            (id, _) => bail!("realisation {id:?} gave the outcome of another kind"),
         }
-        transitions.push(TransitionOut {
-            own_replay,
-            success_entry_ticks: b.entries.clone(),
-            representative_entry_ticks: b.representative_entry,
+    }
+    // The animation's clips: the transitions' in order, then the chains'.
+    clips.sort_by_key(|(id, _)| *id);
+    let mut traces = Vec::new();
+    let mut chain_out = Vec::new();
+    for (c, mut tally) in chains.iter().zip(chain_tallies) {
+        tally.traces.sort_by_key(|(start, _)| *start);
+        traces.push(std::mem::take(&mut tally.traces).into_iter().map(|(_, t)| t).collect());
+        chain_out.push(tally.record(c, args.chain_contribution));
+    }
+    Ok(Gathered {
+        transitions: built
+            .iter()
+            .zip(transitions)
+            .zip(&starts.transitions)
+            .map(|((b, tally), ticks)| tally.record(b, ticks))
+            .collect(),
+        chains: chain_out,
+        traces,
+        clips: clips.into_iter().map(|(_, c)| c).collect(),
+    })
+}
+
+impl TransitionTally {
+    fn new(levels: usize) -> Self {
+        Self {
+            levels: vec![Counts::default(); levels],
+            random: vec![Counts::default(); levels],
+            to_target: vec![Vec::new(); levels],
+            control: Counts::default(),
+            own: None,
+        }
+    }
+
+    /// Counts a level's realisation.
+    fn level(&mut self, level: usize, reports: &[StepReport]) {
+        let outcome = first_outcome(reports);
+        self.levels[level].add(outcome);
+        if let (StepOutcome::Reached, Some(s)) = (outcome, reports.first()) {
+            self.to_target[level].push(s.play_ticks);
+        }
+    }
+
+    /// realize.json's record of transition `b` with start postures `ticks`.
+    fn record(self, b: &Built, ticks: &[usize]) -> TransitionOut {
+        let levels = b
+            .per_level
+            .iter()
+            .zip(self.levels)
+            .zip(self.random)
+            .zip(self.to_target)
+            .map(|(((p, counts), random_masks), mut ticks)| LevelOut {
+                contribution: output::decimal(p.contribution),
+                muscles_kept: p.kept(),
+                counts,
+                median_ticks_to_target: median(&mut ticks),
+                random_masks,
+            })
+            .collect();
+        TransitionOut {
             transition: tname(b.from, b.to),
             representative_departure_tick: b.departure_tick,
-            start_ticks: start_sets[bi].iter().map(|&t| t as u64).collect(),
-            levels: b
-                .per_level
-                .iter()
-                .zip(levels)
-                .zip(random)
-                .zip(to_target)
-                .map(|(((p, counts), random_masks), mut ticks)| LevelOut {
-                    contribution: output::decimal(p.contribution),
-                    muscles_kept: p.kept(),
-                    counts,
-                    median_ticks_to_target: median(&mut ticks),
-                    random_masks,
-                })
-                .collect(),
-            control,
-        });
-    }
-    let mut chain_out = Vec::new();
-    for (ci, (name, chain)) in chains.iter().enumerate() {
-        let mut runs = 0;
-        let mut steps: Vec<Counts> = vec![Counts::default(); chain.len()];
-        let mut complete = 0;
-        let mut traces: Vec<Vec<f32>> = Vec::new();
-        for (_, r) in
-            jobs.iter().zip(&results).filter(|(j, _)| j.kind == JobKind::Chain { chain: ci })
-        {
-            runs += 1;
-            for (i, s) in steps.iter_mut().enumerate() {
-                s.add(r.reports.get(i).map_or(StepOutcome::NotRun, |x| x.outcome));
-            }
-            if r.reports.len() == chain.len()
-                && r.reports.iter().all(|s| s.outcome == StepOutcome::Reached)
-            {
-                complete += 1;
-            }
-            if !r.theta_deg.is_empty() {
-                traces.push(r.theta_deg.clone());
-            }
+            start_ticks: ticks.iter().map(|&t| t as u64).collect(),
+            levels,
+            control: self.control,
+            own_replay: self.own,
+            success_entry_ticks: b.entries.clone(),
+            representative_entry_ticks: b.representative_entry,
         }
-        let figure = format!("chain_{name}.png");
-        chain_figure(&args.dir.join(&figure), name, &traces, &states)?;
-        chain_out.push(ChainOut {
-            sequence: name.clone(),
-            contribution: output::decimal(args.chain_contribution),
-            runs: runs as u32,
-            complete,
-            steps: chain
+    }
+}
+
+impl ChainTally {
+    fn new(steps: usize) -> Self {
+        Self { runs: 0, steps: vec![Counts::default(); steps], complete: 0, traces: Vec::new() }
+    }
+
+    /// Counts a run of a chain of `len` steps from start `start`.
+    fn add(&mut self, start: usize, len: usize, reports: &[StepReport], theta_deg: Vec<f32>) {
+        self.runs += 1;
+        for (i, s) in self.steps.iter_mut().enumerate() {
+            s.add(reports.get(i).map_or(StepOutcome::NotRun, |x| x.outcome));
+        }
+        if reports.len() == len && reports.iter().all(|s| s.outcome == StepOutcome::Reached) {
+            self.complete += 1;
+        }
+        if !theta_deg.is_empty() {
+            self.traces.push((start, theta_deg));
+        }
+    }
+
+    /// realize.json's record of chain `c`, played at `contribution`.
+    fn record(self, c: &ChainToPlay, contribution: f32) -> ChainOut {
+        ChainOut {
+            sequence: c.name.clone(),
+            contribution: output::decimal(contribution),
+            runs: self.runs,
+            complete: self.complete,
+            steps: c
+                .steps
                 .iter()
-                .zip(steps)
+                .zip(self.steps)
                 .enumerate()
                 .map(|(i, (p, counts))| StepOut {
                     step: i as u8,
@@ -647,56 +802,32 @@ pub fn run(args: &Args) -> Result<()> {
                     counts,
                 })
                 .collect(),
-            figure,
-        });
+            figure: format!("chain_{}.png", c.name),
+        }
     }
-    success_figure(&args.dir.join("realize_success.png"), &transitions)?;
-    let clips: Vec<Clip> = jobs
-        .iter()
-        .zip(&results)
-        .filter(|(j, r)| j.record_poses && !r.poses.is_empty())
-        .map(|(j, r)| {
-            let steps: Vec<String> = j.chain.iter().map(|p| tname(p.from, p.to)).collect();
-            let outcome: Vec<&str> = r.reports.iter().map(|s| outcome_name(s.outcome)).collect();
-            Clip {
-                title: format!(
-                    "{} at {:.0} % from start tick {} ({})",
-                    steps.join(" + "),
-                    j.chain.first().map_or(0.0, |p| p.contribution * 100.0),
-                    all_ticks.get(j.start).copied().unwrap_or(0) + 1,
-                    outcome.join(", ")
-                ),
-                frames: r.poses.clone(),
-                theta_deg: r.theta_deg.iter().step_by(POSE_EVERY_TICKS).copied().collect(),
-            }
-        })
-        .collect();
-    output::write_json(
-        &args.dir.join("realize_poses.json"),
-        &Poses {
-            dt_s: POSE_EVERY_TICKS as f32 / TICKS_PER_SECOND as f32,
-            links: body.links.iter().map(|l| l.name.clone()).collect(),
-            clips,
-        },
-    )?;
+}
 
-    let summary = Summary {
-        run: args.dir.display().to_string(),
-        memory: args.memory.name(),
-        after_window: after_window_name(exec.after_window),
-        random_masks_per_level: args.random_masks,
-        stable_states: run_memory::describe(&states),
-        starts_requested: args.starts,
-        transitions,
-        chains: chain_out,
-        unavailable_chains: unavailable,
-        resimulated_ticks: all_ticks.last().map_or(0, |&t| t as u64),
-        wall_seconds: wall.elapsed().as_secs_f64(),
-    };
-    output::write_json(&args.dir.join("realize.json"), &summary)?;
-    print_summary(&summary);
-    println!("wrote {}", args.dir.join("realize.json").display());
-    Ok(())
+/// The animation clip of a realisation of `played` from start tick `tick`.
+fn clip(
+    played: &[Primitive<MUSCLES>],
+    tick: usize,
+    reports: &[StepReport],
+    frames: Vec<Vec<[f32; 7]>>,
+    theta_deg: &[f32],
+) -> Clip {
+    let steps: Vec<String> = played.iter().map(|p| tname(p.from, p.to)).collect();
+    let outcome: Vec<&str> = reports.iter().map(|s| outcome_name(s.outcome)).collect();
+    Clip {
+        title: format!(
+            "{} at {:.0} % from start tick {} ({})",
+            steps.join(" + "),
+            played.first().map_or(0.0, |p| p.contribution * 100.0),
+            tick + 1,
+            outcome.join(", ")
+        ),
+        frames,
+        theta_deg: theta_deg.iter().step_by(POSE_EVERY_TICKS).copied().collect(),
+    }
 }
 
 fn print_summary(s: &Summary) {
@@ -765,66 +896,6 @@ fn median(v: &mut [u32]) -> Option<u32> {
     Some(v[v.len() / 2])
 }
 
-/// Labels of `seq` ("C,B,C"), each a state of `states`.
-/// The state labels of a chain `seq` given by command-line flag `flag` ("A,B,C"), each a
-/// state of `states`.
-pub(crate) fn parse_sequence(flag: &str, seq: &str, states: &StableStates) -> Result<Vec<u8>> {
-    let mut labels = Vec::new();
-    for part in seq.split(',') {
-        let part = part.trim();
-        let mut chars = part.chars();
-        let label = match (chars.next(), chars.next()) {
-            (Some(c), None) if c.is_ascii_uppercase() => c as u8 - b'A',
-            _ => bail!("{flag} {seq}: '{part}' is not a state label (A, B, ...)"),
-        };
-        if states.index_of(label).is_none() {
-            bail!("{flag} {seq}: this run has no state {part}");
-        }
-        labels.push(label);
-    }
-    if labels.len() < 2 || labels.len() > MAX_CHAIN_STEPS + 1 {
-        bail!("{flag} {seq}: a chain needs 2 to {} states", MAX_CHAIN_STEPS + 1);
-    }
-    Ok(labels)
-}
-
-/// The longest chain of labels through distinct primitives (depth-first over the few
-/// transitions; ties keep the first found in library order).
-pub(crate) fn longest_chain(library: &[Primitive<MUSCLES>]) -> Vec<u8> {
-    fn dfs(
-        at: u8,
-        library: &[Primitive<MUSCLES>],
-        used: &mut Vec<bool>,
-        path: &mut Vec<u8>,
-        best: &mut Vec<u8>,
-    ) {
-        if path.len() > best.len() {
-            *best = path.clone();
-        }
-        if path.len() > MAX_CHAIN_STEPS {
-            return;
-        }
-        for (i, p) in library.iter().enumerate() {
-            if !used[i] && p.from == at {
-                used[i] = true;
-                path.push(p.to);
-                dfs(p.to, library, used, path, best);
-                path.pop();
-                used[i] = false;
-            }
-        }
-    }
-    let mut best = Vec::new();
-    let mut starts: Vec<u8> = library.iter().map(|p| p.from).collect();
-    starts.dedup();
-    for s in starts {
-        let mut used = vec![false; library.len()];
-        let mut path = vec![s];
-        dfs(s, library, &mut used, &mut path, &mut best);
-    }
-    best
-}
-
 /// Up to `n` ticks (index into `thetas` = tick - 1) in state `label`, spread over the run.
 fn start_ticks(
     thetas: &[f32],
@@ -837,7 +908,7 @@ fn start_ticks(
     let mut dwell = 0usize;
     let mut last: Option<usize> = None;
     for (i, &th) in thetas.iter().enumerate() {
-        let inside = th.is_finite() && state_of(states, th) == Some(label);
+        let inside = th.is_finite() && state_label(states, th) == Some(label);
         dwell = if inside { dwell + 1 } else { 0 };
         let tick = i as u64 + 1;
         let own = own_departure > 0 && tick.abs_diff(own_departure) <= OWN_TRIAL_MARGIN_TICKS;
@@ -862,13 +933,7 @@ fn start_ticks(
 fn resimulate(body: &Body, run: &RunMemory, ticks: &[usize]) -> Result<Vec<PlantState>> {
     let Some(&last) = ticks.last() else { return Ok(Vec::new()) };
     let mut explorer = Explorer::with_controller(body, PlantConfig::default(), run.header.config)?;
-    let bar = indicatif::ProgressBar::new(last as u64 + 1);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "start postures {bar:40.cyan/blue} {percent:>3}% ETA {eta}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
+    let bar = progress::bar(last as u64 + 1, "start postures", Count::Percent);
     let mut out = Vec::with_capacity(ticks.len());
     let mut next = 0;
     for i in 0..=last {
@@ -895,139 +960,6 @@ fn resimulate(body: &Body, run: &RunMemory, ticks: &[usize]) -> Result<Vec<Plant
     Ok(out)
 }
 
-/// Runs every job on `jobs` threads; results in job order.
-#[allow(clippy::too_many_arguments)]
-fn run_jobs(
-    body: &Body,
-    postures: &[PlantState],
-    states: &StableStates,
-    exec: rollover_core::executor::ExecutorConfig,
-    recorded: &[f32],
-    jobs: &[Job],
-    threads: usize,
-    bar: &indicatif::ProgressBar,
-) -> Result<Vec<JobResult>> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<JobResult>>> =
-        std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|scope| -> Result<()> {
-        let mut handles = Vec::new();
-        for _ in 0..threads.max(1) {
-            let h = std::thread::Builder::new()
-                .stack_size(WORKER_STACK_BYTES)
-                .spawn_scoped(scope, || -> Result<()> {
-                    let mut plant = InfantPlant::new(body, PlantConfig::default())
-                        .map_err(|e| anyhow!("{e}"))?;
-                    let mut executor = Box::new(Executor::<MUSCLES>::new(exec));
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(job) = jobs.get(i) else { return Ok(()) };
-                        plant.restore(&postures[job.start]);
-                        let r = match job.kind {
-                            JobKind::Own { index, to, ticks, .. } => own_replay(
-                                &mut plant,
-                                states,
-                                recorded,
-                                job,
-                                (index, to, ticks),
-                                exec.after_window,
-                            )?,
-                            _ => realise(&mut plant, &mut executor, states, job)?,
-                        };
-                        if let Ok(mut v) = results.lock() {
-                            v[i] = Some(r);
-                        }
-                        bar.inc(1);
-                    }
-                })
-                .context("cannot start a worker thread")?;
-            handles.push(h);
-        }
-        for h in handles {
-            h.join().map_err(|_| anyhow!("a worker thread panicked"))??;
-        }
-        Ok(())
-    })?;
-    let v = results.into_inner().map_err(|_| anyhow!("a worker thread panicked"))?;
-    v.into_iter().map(|r| r.ok_or_else(|| anyhow!("a realisation did not run"))).collect()
-}
-
-/// The own-trial check: the representative's commands from the plant state its window
-/// started in, column by column (no waiting), compared with the recorded theta; then the
-/// after-window policy's commands until the target is reached or the step would time out.
-fn own_replay(
-    plant: &mut InfantPlant,
-    states: &StableStates,
-    recorded: &[f32],
-    job: &Job,
-    (index, to, rest_ticks): (usize, u8, u32),
-    after: AfterWindow,
-) -> Result<JobResult> {
-    let primitive =
-        job.chain.first().ok_or_else(|| anyhow!("own-trial check without a primitive"))?;
-    let mut player = primitive.player_with(after).map_err(|e| anyhow!("{e}"))?;
-    let mut out = [0.0f32; MUSCLES];
-    let mut equal = 0;
-    let mut c = 0;
-    let mut arrival = Arrival { states, to, dwell: 0 };
-    let mut reached = false;
-    while player.next(&mut out) {
-        plant.tick(&out).map_err(|e| anyhow!("own-trial check: {e}"))?;
-        let theta = head_direction(plant.gravity_head()).unwrap_or(f32::NAN);
-        // The plant state after `index` + 1 + c ticks is what the controller sees at
-        // recorded index `index` + 2 + c.
-        if recorded.get(index + 2 + c).map(|r| r.to_bits()) == Some(theta.to_bits()) {
-            equal += 1;
-        }
-        c += 1;
-        reached |= arrival.observe(plant);
-    }
-    // After the window: the policy's commands (`next` keeps writing them).
-    for _ in 0..if reached { 0 } else { rest_ticks } {
-        player.next(&mut out);
-        plant.tick(&out).map_err(|e| anyhow!("own-trial check: {e}"))?;
-        if arrival.observe(plant) {
-            reached = true;
-            break;
-        }
-    }
-    Ok(JobResult { own_equal_ticks: equal, ..JobResult::held(reached) })
-}
-
-/// Consecutive ticks of the plant in a target state; it has arrived after
-/// [`TARGET_DWELL_TICKS`] of them.
-struct Arrival<'a> {
-    states: &'a StableStates,
-    to: u8,
-    dwell: u32,
-}
-
-impl Arrival<'_> {
-    /// Counts the plant's current state; true once it has arrived.
-    fn observe(&mut self, plant: &InfantPlant) -> bool {
-        let here = head_direction(plant.gravity_head()).ok().and_then(|t| state_of(self.states, t));
-        self.dwell = if here == Some(self.to) { self.dwell + 1 } else { 0 };
-        self.dwell >= TARGET_DWELL_TICKS
-    }
-
-    /// Every muscle at `command` for up to `ticks`, until the plant has arrived.
-    fn hold(&mut self, plant: &mut InfantPlant, command: f32, ticks: u32) -> Result<bool> {
-        let held = [command; MUSCLES];
-        for _ in 0..ticks {
-            plant.tick(&held).map_err(|e| anyhow!("realisation: {e}"))?;
-            if self.observe(plant) {
-                return Ok(true);
-            }
-        }
-        Ok(false)
-    }
-}
-
-/// The label of the stable state whose region holds theta (radians).
-fn state_of(states: &StableStates, theta: f32) -> Option<u8> {
-    states.classify(theta).and_then(|k| states.get(k)).map(|s| s.label)
-}
-
 /// Ticks from a trial's departure to the first tick theta is in its target region.
 fn entry_ticks(
     thetas: &[f32],
@@ -1039,7 +971,7 @@ fn entry_ticks(
     thetas
         .get(first..)?
         .iter()
-        .position(|&th| th.is_finite() && state_of(states, th) == Some(d.to))
+        .position(|&th| th.is_finite() && state_label(states, th) == Some(d.to))
         .map(|k| k as u32)
 }
 
@@ -1056,42 +988,6 @@ fn tick_of_step(thetas: &[f32], step: u64) -> Option<usize> {
         }
     }
     None
-}
-
-/// One realisation from the plant's current state.
-fn realise(
-    plant: &mut InfantPlant,
-    executor: &mut Executor<MUSCLES>,
-    states: &StableStates,
-    job: &Job,
-) -> Result<JobResult> {
-    let theta_deg = |plant: &InfantPlant| {
-        head_direction(plant.gravity_head()).map_or(f32::NAN, |t| t.to_degrees())
-    };
-    let mut thetas = Vec::new();
-    if let JobKind::Control { to, ticks, .. } = job.kind {
-        let mut arrival = Arrival { states, to, dwell: 0 };
-        return Ok(JobResult::held(arrival.hold(plant, STATIONARY_MEAN_COMMAND, ticks)?));
-    }
-    executor.start(&job.chain).map_err(|e| anyhow!("{e}"))?;
-    let mut out = [0.0f32; MUSCLES];
-    let mut reports = Vec::new();
-    let mut poses = Vec::new();
-    // Bounded: every step waits and plays for at most its timeouts.
-    while !executor.is_finished() {
-        let sensed = Sensed::from_theta(states, head_direction(plant.gravity_head()).ok());
-        if let Some(r) = executor.tick(sensed, &mut out) {
-            reports.push(r);
-        }
-        if job.record_theta {
-            thetas.push(theta_deg(plant));
-        }
-        if job.record_poses && thetas.len() % POSE_EVERY_TICKS == 1 {
-            poses.push(poses_of(plant));
-        }
-        plant.tick(&out).map_err(|e| anyhow!("realisation: {e}"))?;
-    }
-    Ok(JobResult { reports, theta_deg: thetas, poses, ..JobResult::held(false) })
 }
 
 /// Fig. 15-16: theta over time while chaining, the stable regions as yellow bands.
@@ -1184,6 +1080,7 @@ mod tests {
     use super::*;
     use rollover_core::density::LearningConfig;
     use rollover_core::memory::Direction;
+    use rollover_core::primitive::STATIONARY_MEAN_COMMAND;
     use rollover_core::states::Region;
 
     fn states() -> StableStates {
@@ -1200,17 +1097,6 @@ mod tests {
 
     fn primitive(from: u8, to: u8) -> Primitive<MUSCLES> {
         Primitive { from, to, direction: Direction::Next, ..Primitive::EMPTY }
-    }
-
-    #[test]
-    fn sequences_are_labels_of_this_runs_states() {
-        let s = states();
-        assert_eq!(parse_sequence("--sequence", "C,B,C", &s).unwrap(), vec![2, 1, 2]);
-        assert_eq!(parse_sequence("--sequence", " A , B ", &s).unwrap(), vec![0, 1]);
-        for bad in ["C", "C,D", "c,b", "C,,B", "CB,C"] {
-            let e = parse_sequence("--sequence", bad, &s).unwrap_err().to_string();
-            assert!(e.starts_with(&format!("--sequence {bad}:")), "{bad}: {e}");
-        }
     }
 
     #[test]
@@ -1239,21 +1125,6 @@ mod tests {
         for h in hits {
             assert!((h as f64 - expect).abs() < 0.25 * expect, "{h} vs {expect}");
         }
-    }
-
-    #[test]
-    fn the_longest_chain_uses_each_primitive_once() {
-        // A<->B, B<->C, and C->A: the longest path through distinct edges has 5 of them.
-        let lib =
-            [primitive(0, 1), primitive(1, 0), primitive(1, 2), primitive(2, 1), primitive(2, 0)];
-        let chain = longest_chain(&lib);
-        assert_eq!(chain.len(), 6, "{chain:?}");
-        let mut edges: Vec<(u8, u8)> = chain.windows(2).map(|w| (w[0], w[1])).collect();
-        edges.sort_unstable();
-        edges.dedup();
-        assert_eq!(edges.len(), 5, "{chain:?}");
-        assert!(edges.iter().all(|&(a, b)| lib.iter().any(|p| (p.from, p.to) == (a, b))));
-        assert!(longest_chain(&[]).is_empty());
     }
 
     #[test]
@@ -1315,7 +1186,7 @@ mod tests {
         let mut trial = None;
         for from in 0..run.states().len() as u8 {
             for d in [Direction::Next, Direction::Prev] {
-                for o in [Outcome::Success, Outcome::Failure] {
+                for o in [TrialOutcome::Success, TrialOutcome::Failure] {
                     trial = trial.or(run.memory.trials(from, d, o).first().copied());
                 }
             }
@@ -1333,25 +1204,22 @@ mod tests {
         let index = tick_of_step(&run.thetas, trial.window_start_step).unwrap();
         let body = Body::new(BodyParams::at_age(5.0)).unwrap();
         let postures = resimulate(&body, &run, &[index]).unwrap();
-        let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
-        plant.restore(&postures[0]);
-        let job = Job {
-            start: 0,
-            chain: vec![p],
+        let exec =
+            ExecutorConfig { after_window: AfterWindow::HoldLast, ..run.header.config.executor };
+        let scene =
+            Scene { postures: &postures, states: run.states(), recorded: &run.thetas, exec };
+        let own = OwnTrial { primitive: p, index, to: trial.departure.to, ticks: 0 };
+        let realisation = Realisation {
+            posture: 0,
+            play: Play::Replay(Box::new(own)),
             record_theta: false,
             record_poses: false,
-            kind: JobKind::Own { transition: 0, index, to: trial.departure.to, ticks: 0 },
         };
-        let r = own_replay(
-            &mut plant,
-            run.states(),
-            &run.thetas,
-            &job,
-            (index, trial.departure.to, 0),
-            AfterWindow::HoldLast,
-        )
-        .unwrap();
-        assert_eq!(r.own_equal_ticks, p.length as u32);
+        let r = Player::new(&body, exec).unwrap().play(&realisation, &scene).unwrap();
+        assert!(
+            matches!(r, Outcome::Replayed { equal_ticks, .. } if equal_ticks == p.length as u32),
+            "{r:?}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

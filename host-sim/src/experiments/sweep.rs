@@ -19,15 +19,15 @@
 //! demo command with `--resume`; submit it with `sbatch DIR/sweep.slurm`, then run
 //! `rollover sweep --collect DIR`. DIR/sweep.json (with a checksum) records the grid.
 
-use crate::experiments::{commands, demo};
+use crate::experiments::demo;
 use crate::figures;
 use crate::output;
+use crate::pool::Pool;
 use crate::report::{self, RunFacts};
 use anyhow::{Context, Result, anyhow, bail};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -47,7 +47,7 @@ pub struct Args {
     #[arg(long, default_value = "runs/sweep")]
     pub out: PathBuf,
     /// Simulated seconds of each cell's exploration [default: the demo's].
-    #[arg(long, value_parser = commands::parse_seconds, allow_negative_numbers = true)]
+    #[arg(long, value_parser = crate::cli::parse_seconds, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Pass --quick to every cell.
     #[arg(long)]
@@ -578,47 +578,21 @@ pub fn run(args: &Args) -> Result<()> {
         dir.display()
     );
     crate::interrupt::install().map_err(|e| anyhow!(e))?;
-    let next = AtomicUsize::new(0);
-    let failures = Mutex::new(Vec::<String>::new());
     let done = AtomicUsize::new(0);
     let start = Instant::now();
     let flags = cell_flags(args);
-    std::thread::scope(|s| {
-        for _ in 0..jobs {
-            s.spawn(|| {
-                loop {
-                    if crate::interrupt::requested() {
-                        break;
-                    }
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(cell) = todo.get(i) else { break };
-                    let t0 = Instant::now();
-                    let result = run_cell(&exe, &dir, cell, &flags);
-                    let k = done.fetch_add(1, Ordering::SeqCst) + 1;
-                    let wall = t0.elapsed().as_secs_f64();
-                    match result {
-                        Ok(()) => {
-                            let f = report::facts(&dir.join(cell.name()));
-                            println!(
-                                "[{k}/{}] {:<14} {wall:>7.1} s  ok: {} stable states, {} primitives, success at 90 % {}",
-                                todo.len(),
-                                cell.name(),
-                                o(f.stable_state_count()),
-                                o(f.primitives),
-                                f.success_at(0.9).map(|x| format!("{x:.2}")).unwrap_or_else(|| "n/a".into())
-                            );
-                        }
-                        Err(e) => {
-                            println!("[{k}/{}] {:<14} {wall:>7.1} s  failed: {e:#}", todo.len(), cell.name());
-                            if let Ok(mut f) = failures.lock() {
-                                f.push(format!("{}: {e:#}", cell.name()));
-                            }
-                        }
-                    }
-                }
-            });
-        }
-    });
+    // Each cell's failure, if any (a failed cell does not stop the others).
+    let ran = Pool { workers: jobs, stack_bytes: None }.run(
+        &todo,
+        || Ok(()),
+        |(), cell| {
+            let t0 = Instant::now();
+            let result = run_cell(&exe, &dir, cell, &flags);
+            let k = done.fetch_add(1, Ordering::SeqCst) + 1;
+            report_cell(k, todo.len(), &dir, cell, t0.elapsed().as_secs_f64(), &result);
+            Ok(result.err().map(|e| format!("{}: {e:#}", cell.name())))
+        },
+    );
     let rows = collect(&dir)?;
     print_table(&rows);
     println!(
@@ -628,14 +602,31 @@ pub fn run(args: &Args) -> Result<()> {
         dir.join("sweep.csv").display(),
         dir.join("sweep.png").display()
     );
-    let failures = failures.into_inner().unwrap_or_default();
     if crate::interrupt::requested() {
         bail!("interrupted; run the same command again to resume");
     }
+    let failures: Vec<String> = ran?.into_iter().flatten().collect();
     if !failures.is_empty() {
         bail!("{} cell(s) failed: {}", failures.len(), failures.join("; "));
     }
     Ok(())
+}
+
+/// Prints the line of the `k`-th of `n` cells to end, after `wall` seconds.
+fn report_cell(k: usize, n: usize, dir: &Path, cell: &Cell, wall: f64, result: &Result<()>) {
+    match result {
+        Ok(()) => {
+            let f = report::facts(&dir.join(cell.name()));
+            println!(
+                "[{k}/{n}] {:<14} {wall:>7.1} s  ok: {} stable states, {} primitives, success at 90 % {}",
+                cell.name(),
+                o(f.stable_state_count()),
+                o(f.primitives),
+                f.success_at(0.9).map(|x| format!("{x:.2}")).unwrap_or_else(|| "n/a".into())
+            );
+        }
+        Err(e) => println!("[{k}/{n}] {:<14} {wall:>7.1} s  failed: {e:#}", cell.name()),
+    }
 }
 
 /// Runs one cell's demo in a child process, its output in the cell's demo.log.
