@@ -75,13 +75,7 @@
 
 use crate::bounded::Bounded;
 use crate::config::{EM_BIN_GROUP, EM_BINS, HIST_BINS, MAX_COMPONENTS, TAU_BATCH_TICKS};
-#[cfg(not(test))]
 use crate::learning::LearningConfig;
-// MERGE: fisher.rs's tests still import `crate::density::LearningConfig` (fisher.rs is being
-// split by another helper); once that import is `crate::learning::LearningConfig`, delete
-// this `pub(crate)` and the `cfg(not(test))` above.
-#[cfg(test)]
-pub(crate) use crate::learning::LearningConfig;
 use crate::learning::LearningError;
 use crate::math::{exp_f32, exp_neg, ln_f32, sincos_f32};
 use core::f32::consts::{PI, TAU};

@@ -66,7 +66,7 @@ pub(crate) fn recorded_memory<const M: usize>(
     seed: u64,
     rounds: usize,
 ) -> (crate::memory::TransitionMemory<M>, crate::states::StableStates) {
-    use crate::density::LearningConfig;
+    use crate::learning::LearningConfig;
     use crate::states::{Region, StableStates};
     let cfg = LearningConfig::default();
     let mut st = StableStates::new(&cfg);
