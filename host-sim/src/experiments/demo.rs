@@ -55,7 +55,7 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "runs/demo")]
     pub out: PathBuf,
-    /// A run of a few minutes: 300 s random walk, 100 s shuffled, 5 start postures.
+    /// A shorter run: 1500 s random walk, 300 s shuffled, 5 start postures.
     #[arg(long)]
     pub quick: bool,
     /// Start postures per transition and contribution in realize [default: 20, --quick 5].

@@ -56,7 +56,7 @@ use rollover_core::primitive::Primitive;
 use rollover_core::states::label_char;
 use rollover_core::{Fault, FaultCounters, Mode};
 use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Arguments of `rollover explore`.
@@ -400,28 +400,7 @@ pub const MAX_SHUFFLED_SECONDS: f64 = 1e5;
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let usage = |m: String| -> Result<()> { Err(crate::cli::UsageError(m).into()) };
-    if args.then_execute.is_some() && args.explore_seconds.is_none() {
-        return usage("--then-execute needs --explore-seconds (when to consolidate)".into());
-    }
-    if let Some(s) = args.explore_seconds {
-        if s >= args.seconds {
-            return usage(format!(
-                "--explore-seconds {s} must be below --seconds {} (consolidating and executing take the rest)",
-                args.seconds
-            ));
-        }
-        if args.commands != CommandKind::RandomWalk {
-            return usage("--explore-seconds needs --commands random-walk".into());
-        }
-    }
-    if args.commands == CommandKind::Shuffled && args.seconds > MAX_SHUFFLED_SECONDS {
-        return Err(crate::cli::UsageError(format!(
-            "--commands shuffled holds its series in memory: --seconds at most {MAX_SHUFFLED_SECONDS:e}, got {}",
-            args.seconds
-        ))
-        .into());
-    }
+    check_args(args)?;
     let body =
         Body::new(BodyParams { strength: args.strength, ..BodyParams::at_age(args.age_months) })
             .map_err(|e| anyhow!("{e}"))?;
@@ -471,62 +450,8 @@ pub fn run(args: &Args) -> Result<()> {
     let mut recorder =
         RunTraceWriter::create(&dir.join(run_trace::FILE_NAME), explorer.controller().config())?;
 
-    let bar = if args.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        progress::bar(ticks, "", Count::Percent)
-    };
-    let start = Instant::now();
-    let mut thetas: Vec<f32> = Vec::new();
-    thetas.try_reserve_exact(ticks as usize).map_err(|_| {
-        anyhow!("cannot allocate the theta record of {ticks} ticks ({:.1} GB)", ticks as f64 * 4e-9)
-    })?;
-    let mut keyframes: Vec<(u32, Vec<LinkPose>)> = Vec::new();
-    let mut max_sep = 0f32;
-    let mut max_speed = 0f32;
-    // Ctrl-C stops at the next tick boundary and leaves a run marked incomplete.
-    crate::interrupt::install().map_err(|e| anyhow!(e))?;
-    let mut failure: Option<String> = None;
-    for t in 1..=ticks {
-        if crate::interrupt::requested() {
-            failure = Some(format!("interrupted after tick {}", t - 1));
-            break;
-        }
-        let theta = match explorer.step() {
-            Ok(th) => th,
-            Err(e) => {
-                failure = Some(e.to_string());
-                break;
-            }
-        };
-        let c = explorer.controller();
-        recorder.tick(explorer.last_sent(), c.output(), c.theta(), c.mode())?;
-        if let Some(ex) = execution.as_mut() {
-            ex.after_tick(&mut explorer, &mut recorder, t)?;
-        }
-        thetas.push(theta);
-        let tick = t as u32;
-        trace.tick(tick, theta).context("writing the trace")?;
-        if tick.is_multiple_of(KEYFRAME_INTERVAL) {
-            let poses = explorer.plant().link_poses();
-            trace.keyframe(tick, &poses).context("writing the trace")?;
-            keyframes.push((tick, poses));
-            max_sep = max_sep.max(explorer.plant().max_joint_separation());
-            max_speed = max_speed.max(explorer.plant().max_link_speed());
-        }
-        if t.is_multiple_of(TICKS_PER_SECOND as u64) {
-            let wall = start.elapsed().as_secs_f64().max(1e-9);
-            let sim = t as f64 / TICKS_PER_SECOND as f64;
-            bar.set_position(t);
-            bar.set_message(format!(
-                "{sim:.0}/{:.0} s simulated, {:.1}x real time ",
-                args.seconds,
-                sim / wall
-            ));
-        }
-    }
-    bar.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
+    let Recorded { thetas, keyframes, max_sep, max_speed, failure, wall } =
+        simulate(args, ticks, &mut explorer, &mut execution, &mut trace, &mut recorder)?;
     let done = thetas.len() as u64;
     let sim = done as f64 / TICKS_PER_SECOND as f64;
     let hist = histogram(&thetas, Binning::F64);
@@ -571,12 +496,143 @@ pub fn run(args: &Args) -> Result<()> {
     std::fs::rename(&partial_trace, &trace_path).context("moving the trace into place")?;
     partial_guard.disarm();
 
+    write_histogram_csv(&dir, &hist)?;
+    density_figure(&dir, args, &hist, &density, &peaks, done, sim)?;
+    postures_figure(&dir, &body, &peaks, &keyframes, &thetas)?;
+    output::write_json(&summary_path, &summary).context("writing summary.json")?;
+    print_result(&summary, wall, &dir);
+    Ok(())
+}
+
+/// The flag combinations clap cannot check: usage errors, before any work.
+fn check_args(args: &Args) -> Result<()> {
+    let usage = |m: String| -> Result<()> { Err(crate::cli::UsageError(m).into()) };
+    if args.then_execute.is_some() && args.explore_seconds.is_none() {
+        return usage("--then-execute needs --explore-seconds (when to consolidate)".into());
+    }
+    if let Some(s) = args.explore_seconds {
+        if s >= args.seconds {
+            return usage(format!(
+                "--explore-seconds {s} must be below --seconds {} (consolidating and executing take the rest)",
+                args.seconds
+            ));
+        }
+        if args.commands != CommandKind::RandomWalk {
+            return usage("--explore-seconds needs --commands random-walk".into());
+        }
+    }
+    if args.commands == CommandKind::Shuffled && args.seconds > MAX_SHUFFLED_SECONDS {
+        return Err(crate::cli::UsageError(format!(
+            "--commands shuffled holds its series in memory: --seconds at most {MAX_SHUFFLED_SECONDS:e}, got {}",
+            args.seconds
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// What the simulation loop recorded.
+struct Recorded {
+    thetas: Vec<f32>,
+    keyframes: Vec<(u32, Vec<LinkPose>)>,
+    max_sep: f32,
+    max_speed: f32,
+    /// Why the run stopped early (a plant failure or an interrupt), if it did.
+    failure: Option<String>,
+    /// Wall time of the loop, s.
+    wall: f64,
+}
+
+/// Runs up to `ticks` ticks of the body in the loop, recording theta, keyframes and both
+/// traces, with a progress bar; stops at the first failure or interrupt.
+fn simulate(
+    args: &Args,
+    ticks: u64,
+    explorer: &mut Explorer,
+    execution: &mut Option<Execution>,
+    trace: &mut TraceWriter<BufWriter<std::fs::File>>,
+    recorder: &mut RunTraceWriter,
+) -> Result<Recorded> {
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress::bar(ticks, "", Count::Percent)
+    };
+    let start = Instant::now();
+    let mut thetas: Vec<f32> = Vec::new();
+    thetas.try_reserve_exact(ticks as usize).map_err(|_| {
+        anyhow!("cannot allocate the theta record of {ticks} ticks ({:.1} GB)", ticks as f64 * 4e-9)
+    })?;
+    let mut keyframes: Vec<(u32, Vec<LinkPose>)> = Vec::new();
+    let mut max_sep = 0f32;
+    let mut max_speed = 0f32;
+    // Ctrl-C stops at the next tick boundary and leaves a run marked incomplete.
+    crate::interrupt::install().map_err(|e| anyhow!(e))?;
+    let mut failure: Option<String> = None;
+    for t in 1..=ticks {
+        if crate::interrupt::requested() {
+            failure = Some(format!("interrupted after tick {}", t - 1));
+            break;
+        }
+        let theta = match explorer.step() {
+            Ok(th) => th,
+            Err(e) => {
+                failure = Some(e.to_string());
+                break;
+            }
+        };
+        let c = explorer.controller();
+        recorder.tick(explorer.last_sent(), c.output(), c.theta(), c.mode())?;
+        if let Some(ex) = execution.as_mut() {
+            ex.after_tick(explorer, recorder, t)?;
+        }
+        thetas.push(theta);
+        let tick = t as u32;
+        trace.tick(tick, theta).context("writing the trace")?;
+        if tick.is_multiple_of(KEYFRAME_INTERVAL) {
+            let poses = explorer.plant().link_poses();
+            trace.keyframe(tick, &poses).context("writing the trace")?;
+            keyframes.push((tick, poses));
+            max_sep = max_sep.max(explorer.plant().max_joint_separation());
+            max_speed = max_speed.max(explorer.plant().max_link_speed());
+        }
+        if t.is_multiple_of(TICKS_PER_SECOND as u64) {
+            let wall = start.elapsed().as_secs_f64().max(1e-9);
+            let sim = t as f64 / TICKS_PER_SECOND as f64;
+            bar.set_position(t);
+            bar.set_message(format!(
+                "{sim:.0}/{:.0} s simulated, {:.1}x real time ",
+                args.seconds,
+                sim / wall
+            ));
+        }
+    }
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    Ok(Recorded { thetas, keyframes, max_sep, max_speed, failure, wall })
+}
+
+/// theta_histogram.csv: the bin centres (deg) and counts.
+fn write_histogram_csv(dir: &Path, hist: &[u64]) -> Result<()> {
     let mut csv = String::from("bin_center_deg,count\n");
     for (i, c) in hist.iter().enumerate() {
         csv.push_str(&format!("{:.2},{}\n", (i as f64 + 0.5) * 360.0 / HIST_BINS as f64, c));
     }
     output::write_atomic(&dir.join("theta_histogram.csv"), csv.as_bytes())?;
 
+    Ok(())
+}
+
+/// theta_density.png (Fig. 5/8): the histogram, its smoothed density and the peaks' regions.
+fn density_figure(
+    dir: &Path,
+    args: &Args,
+    hist: &[u64],
+    density: &[f64],
+    peaks: &[Peak],
+    done: u64,
+    sim: f64,
+) -> Result<()> {
     let total = done.max(1) as f64;
     let bin_deg = 360.0 / HIST_BINS as f64;
     let raw: Vec<(f64, f64)> = hist
@@ -620,9 +676,18 @@ pub fn run(args: &Args) -> Result<()> {
         ],
         &bands,
     )?;
+    Ok(())
+}
 
-    // Postures: for the most visited regions, the keyframe nearest the peak whose
-    // neighbourhood moved least.
+/// postures.png (Fig. 6): for the most visited regions, the keyframe nearest the peak whose
+/// neighbourhood moved least.
+fn postures_figure(
+    dir: &Path,
+    body: &Body,
+    peaks: &[Peak],
+    keyframes: &[(u32, Vec<LinkPose>)],
+    thetas: &[f32],
+) -> Result<()> {
     let mut by_height: Vec<(usize, &Peak)> = peaks.iter().enumerate().collect();
     by_height.sort_by(|a, b| b.1.density_per_deg.total_cmp(&a.1.density_per_deg));
     let mut posture_labels = Vec::new();
@@ -651,7 +716,7 @@ pub fn run(args: &Args) -> Result<()> {
                 p.center_deg,
                 *tick as f64 / TICKS_PER_SECOND as f64
             ));
-            posture_solids_list.push(figures::posture_solids(&body, poses));
+            posture_solids_list.push(figures::posture_solids(body, poses));
         }
     }
     let postures: Vec<figures::Posture<'_>> = posture_labels
@@ -665,7 +730,12 @@ pub fn run(args: &Args) -> Result<()> {
         &postures,
     )?;
 
-    output::write_json(&summary_path, &summary).context("writing summary.json")?;
+    Ok(())
+}
+
+/// The run's result lines on stdout.
+fn print_result(summary: &Summary, wall: f64, dir: &Path) {
+    let (sim, peaks, transitions) = (summary.seconds, &summary.peaks, summary.region_transitions);
     println!(
         "{:.0} s simulated in {:.1} s ({:.1}x real time); {} peaks at [{}] deg; {} region transitions; wrote {}",
         sim,
@@ -676,7 +746,7 @@ pub fn run(args: &Args) -> Result<()> {
         transitions,
         dir.display()
     );
-    if let Some(ex) = &execution {
+    if let Some(ex) = &summary.execution {
         println!(
             "consolidated at tick {}: {} primitives [{}]; played {}: {} of {} steps reached their target",
             ex.consolidated_at_tick.map_or("-".into(), |t| t.to_string()),
@@ -687,7 +757,6 @@ pub fn run(args: &Args) -> Result<()> {
             ex.steps.len()
         );
     }
-    Ok(())
 }
 
 #[cfg(test)]
