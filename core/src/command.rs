@@ -4,7 +4,7 @@
 //! Delta a ~ N(-B, sigma^2), a = m + Delta a, m = clip(a, 0, 1), once per Delta t. Muscles are
 //! independent. The commands are a pure function of the generator state (the RNG state and the
 //! M current commands), which is what makes a [`GeneratorSnapshot`] a complete description of
-//! every command that follows it ("trials are seeds", DESIGN.md).
+//! every command that follows it ("trials are seeds", docs/DESIGN.md).
 
 use crate::config::TICK_S;
 use crate::rng::{CoreRng, SeedableRng, rng_from_seed};

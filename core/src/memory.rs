@@ -18,7 +18,7 @@
 //! enters a state that is neither the start nor the target, or when its window would start
 //! before the first tick. With fewer than two states there are no transitions.
 //!
-//! ## Storage ("trials are seeds", DESIGN.md)
+//! ## Storage ("trials are seeds", docs/DESIGN.md)
 //! The window is H = the commands of ticks t_d - Tm ..= t_d + Tp (Tm = Tp = 50, 101
 //! columns). Its start lies in the past when the departure is seen, so the memory keeps a ring
 //! of [`SNAPSHOT_RING`] generator snapshots, one every [`SNAPSHOT_STRIDE`] generator steps, and

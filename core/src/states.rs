@@ -7,7 +7,8 @@
 //! into alternating runs of ascent and descent; each ascent followed by a descent is a peak
 //! (the zero of p' between them, linearly interpolated). Region i runs from the steepest
 //! ascent before peak i (argmax p' on that ascent, eq. 4) to the steepest descent after it
-//! (argmin p' on the following descent: the paper's eq. 5 writes argmax, DESIGN.md's erratum).
+//! (argmin p' on the following descent; the paper's eq. 5 writes argmax, an erratum:
+//! docs/DESIGN.md).
 //! An isolated Gaussian peak's region is therefore mu +- sigma. A peak that rises less than
 //! [`PEAK_MIN_PROMINENCE`] above its higher neighbouring valley is not a state (counted). Points where p' is exactly 0
 //! (the density underflowed far from every component) keep the sign of the run they are in.

@@ -1,7 +1,7 @@
 //! The offline reference of the paper's section 3.3 (std, f64): EM of a wrapped-normal
 //! mixture on the 3600-bin histogram of a whole theta record, MDL over K = 1..=K_max, the
 //! peaks of the fitted density and their stable regions (steepest ascent before a peak to the
-//! steepest descent after it, DESIGN.md's erratum of eq. 5).
+//! steepest descent after it, the erratum of eq. 5 in docs/DESIGN.md).
 //!
 //! It is the oracle for the streaming model of `rollover_core::density` and shares its
 //! definitions (wrapped normals with the images j = -1, 0, 1 of the wrapped residual, the same

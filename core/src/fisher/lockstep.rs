@@ -1,4 +1,4 @@
-//! The lock-step regeneration of the trials ("trials are seeds", DESIGN.md): every pass
+//! The lock-step regeneration of the trials ("trials are seeds", docs/DESIGN.md): every pass
 //! (scatter, Gram, projection, discriminant) restores all N generators at their windows'
 //! first column, then steps them together, one time column at a time, so that the class
 //! means of a column are exact without a buffer per trial.

@@ -12,7 +12,7 @@
 //!
 //! ## How it is computed
 //! 1. **Scatter, in lock-step.** The trials are regenerated from their generator snapshots
-//!    ("trials are seeds", DESIGN.md), all N at once, one time column at a time. At column t
+//!    ("trials are seeds", docs/DESIGN.md), all N at once, one time column at a time. At column t
 //!    the class means of that column are exact (all N columns are at hand), so S_W is
 //!    accumulated from centred columns (no M x T buffer per trial, no cancellation of raw
 //!    moments). D is not stored: its columns are regenerated where they are needed (step 3).
@@ -30,7 +30,7 @@
 //!      muscle's commands share one distribution). The condition number of the standardised
 //!      problem is at most (M + gamma) / gamma, which keeps the f32 Cholesky accurate
 //!      (gamma >= [`MIN_SHRINKAGE`]).
-//! 3. **Reduction to T x T** (DESIGN.md, numerics): S_W,reg = L L' (Cholesky), B = L^-1 D
+//! 3. **Reduction to T x T** (docs/DESIGN.md, "The science"): S_W,reg = L L' (Cholesky), B = L^-1 D
 //!    (M x T), G = B' B (T x T). The largest eigenpair (mu, u) of G (Householder
 //!    tridiagonalisation and implicit QL, EISPACK tred2/tql2 as in JAMA, at most
 //!    [`QL_MAX_ITERATIONS`] iterations per eigenvalue) gives y = B u / |B u|, w = L^-T y and
