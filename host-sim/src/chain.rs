@@ -81,25 +81,7 @@ pub fn longest_chain(library: &[Primitive<MUSCLES>]) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rollover_core::learning::LearningConfig;
-    use rollover_core::memory::Direction;
-    use rollover_core::states::Region;
-
-    fn states() -> StableStates {
-        let r = |peak: f32, half: f32| Region {
-            peak_rad: peak.to_radians(),
-            lower_rad: (peak - half).to_radians(),
-            upper_rad: (peak + half).to_radians(),
-            weight: 0.25,
-        };
-        let mut s = StableStates::new(&LearningConfig::default());
-        s.set_regions(&[r(80.0, 5.0), r(180.0, 5.0), r(280.0, 10.0)]).unwrap();
-        s
-    }
-
-    fn primitive(from: u8, to: u8) -> Primitive<MUSCLES> {
-        Primitive { from, to, direction: Direction::Next, ..Primitive::EMPTY }
-    }
+    use crate::test_support::{primitive, states};
 
     #[test]
     fn sequences_are_labels_of_this_runs_states() {

@@ -20,4 +20,6 @@ pub mod report;
 pub mod results;
 pub mod run_memory;
 pub mod run_trace;
+#[cfg(test)]
+mod test_support;
 pub mod trace_file;

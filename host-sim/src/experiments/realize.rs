@@ -976,26 +976,9 @@ fn success_figure(path: &Path, transitions: &[TransitionOut]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rollover_core::learning::LearningConfig;
+    use crate::test_support::{primitive, states};
     use rollover_core::memory::Direction;
     use rollover_core::primitive::STATIONARY_MEAN_COMMAND;
-    use rollover_core::states::Region;
-
-    fn states() -> StableStates {
-        let r = |peak: f32, half: f32| Region {
-            peak_rad: peak.to_radians(),
-            lower_rad: (peak - half).to_radians(),
-            upper_rad: (peak + half).to_radians(),
-            weight: 0.25,
-        };
-        let mut s = StableStates::new(&LearningConfig::default());
-        s.set_regions(&[r(80.0, 5.0), r(180.0, 5.0), r(280.0, 10.0)]).unwrap();
-        s
-    }
-
-    fn primitive(from: u8, to: u8) -> Primitive<MUSCLES> {
-        Primitive { from, to, direction: Direction::Next, ..Primitive::EMPTY }
-    }
 
     #[test]
     fn a_random_mask_keeps_as_many_muscles_and_depends_only_on_its_seed() {
