@@ -16,7 +16,6 @@ pub mod plant;
 pub mod pool;
 pub mod progress;
 pub mod realisation;
-pub mod report;
 pub mod results;
 pub mod run_memory;
 pub mod run_trace;

@@ -35,7 +35,7 @@ enum Command {
     /// The whole scenario on the paper's defaults, one report (DIR/report.html).
     Demo(experiments::demo::Args),
     /// Regenerate DIR/report.html (and DIR/rollover.html) of a demo directory.
-    Report(rollover_host_sim::report::Args),
+    Report(experiments::report::Args),
     /// The scenario over a grid of ages and seeds, in parallel, resumable; or a Slurm array.
     Sweep(experiments::sweep::Args),
 }
@@ -56,7 +56,7 @@ fn main() -> ExitCode {
         Command::Primitives(args) => experiments::primitives::run(&args),
         Command::Realize(args) => experiments::realize::run(&args),
         Command::Demo(args) => experiments::demo::run(&args),
-        Command::Report(args) => rollover_host_sim::report::run(&args),
+        Command::Report(args) => experiments::report::run(&args),
         Command::Sweep(args) => experiments::sweep::run(&args),
     };
     match result {

@@ -16,10 +16,10 @@
 use rollover_host_sim::body::segments::LinkPose;
 use rollover_host_sim::body::{Body, BodyParams};
 use rollover_host_sim::engine::CommandKind;
+use rollover_host_sim::experiments::report;
 use rollover_host_sim::experiments::sweep;
 use rollover_host_sim::figures;
 use rollover_host_sim::output::{prepare_dir, write_json};
-use rollover_host_sim::report;
 use rollover_host_sim::results::analysis::{self, Agreement, Analysis, MixtureOut, StateOut};
 use rollover_host_sim::results::commands;
 use rollover_host_sim::results::demo::{Config, DemoRecord, RunFacts, StageRecord};

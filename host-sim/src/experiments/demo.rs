@@ -10,7 +10,7 @@
 //! 6. `primitives DIR/explore --contribution 0.9` (Fig. 11-14);
 //! 7. `realize DIR/explore --contribution 0.85,0.9,0.95,1.0 --sequence C,B,C --sequence
 //!    longest --starts 20` (Fig. 15-16);
-//! 8. the report, DIR/report.html and DIR/rollover.html ([`crate::report`]).
+//! 8. the report, DIR/report.html and DIR/rollover.html ([`crate::experiments::report`]).
 //!
 //! All at 5 months, seed 1, unless flags say otherwise. `--quick` is a run of a few minutes
 //! (300 s random walk, 100 s shuffled, 5 starts); explicit flags override it too.
@@ -26,9 +26,9 @@
 //! primitive to realise in a short run) is reported in its line and in the report, and the
 //! demo still succeeds.
 
+use crate::experiments::report::{self, COMMANDS_DIR, DEMO_FILE, EXPLORE_DIR, SHUFFLED_DIR};
 use crate::experiments::{analyze, commands, explore, primitives, realize};
 use crate::output;
-use crate::report::{self, COMMANDS_DIR, DEMO_FILE, EXPLORE_DIR, SHUFFLED_DIR};
 use crate::results::demo::{Config, DemoRecord, RunFacts, StageRecord};
 use anyhow::{Result, anyhow, bail};
 use std::path::{Path, PathBuf};

@@ -9,4 +9,5 @@ pub mod explore;
 pub mod primitives;
 pub mod realize;
 pub mod replay;
+pub mod report;
 pub mod sweep;

@@ -20,10 +20,10 @@
 //! `rollover sweep --collect DIR`. DIR/sweep.json (with a checksum) records the grid.
 
 use crate::experiments::demo;
+use crate::experiments::report;
 use crate::figures;
 use crate::output;
 use crate::pool::Pool;
-use crate::report;
 use crate::results::demo::RunFacts;
 use crate::results::sweep::SweepRecord;
 use anyhow::{Context, Result, anyhow, bail};

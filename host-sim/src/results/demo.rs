@@ -72,7 +72,7 @@ pub struct StageRecord {
 }
 
 /// What the report and the sweep know about a demo directory, from its result files
-/// ([`crate::report::facts`]). A field is `None` (or empty) when its file is missing.
+/// ([`crate::experiments::report::facts`]). A field is `None` (or empty) when its file is missing.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunFacts {
     /// Stationary mean command of `rollover commands` (paper 0.18).
