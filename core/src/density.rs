@@ -48,12 +48,9 @@
 //!
 //! Worst case per tick: `budget` units (default [`LearningConfig::evals_per_tick`] = 12: one
 //! occupied bin at K = 6 plus a few words, up to 6 bins at K = 1) plus, at most once, one
-//! O(K_max) pass end (charged in the budget) and one O(1) cycle start. On the Cortex-M4F the
-//! refit slice costs about 55 instructions per unit (BENCHMARKS.md, "Controller per tick,
-//! every mode"). On a recorded 3000 s body run (150,000 ticks) a refit cycle takes 552 to
-//! 16,111 ticks at the default budget (mean 4,915; 9,000-16,000 once the histogram is full;
-//! 30 cycles in the run), and the four stable states match the 720-evaluation fit on the
-//! 3600 bins within 0.14 degrees.
+//! O(K_max) pass end (charged in the budget) and one O(1) cycle start. The cost per unit on the
+//! Cortex-M4F (BENCHMARKS.md, "Controller per tick, every mode") and the length of a refit
+//! cycle on recorded body runs (its table of budgets) are measured in BENCHMARKS.md.
 //!
 //! ## MDL and correlated samples
 //! MDL(K) = -n_eff * l_K + ((3K - 1) / 2) ln n_eff, where l_K is the mean log-likelihood
