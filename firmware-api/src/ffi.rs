@@ -46,6 +46,26 @@ pub struct RolloverConfig {
     pub consolidation_ops_per_tick: u32,
 }
 
+impl RolloverConfig {
+    /// The Rust API's configuration this C configuration stands for: its fields, the rest at
+    /// [`ControllerConfig::default`] (what `rollover_init` configures, and what a trace of the
+    /// run records in its header).
+    pub fn controller_config(&self) -> ControllerConfig {
+        ControllerConfig {
+            seed: self.seed,
+            drift: DriftParams {
+                interval_s: self.interval_s,
+                drift: self.drift,
+                sigma: self.sigma,
+            },
+            frozen_after_ticks: self.frozen_after_ticks,
+            explore_ticks: self.explore_ticks,
+            consolidation_ops_per_tick: self.consolidation_ops_per_tick,
+            ..ControllerConfig::default()
+        }
+    }
+}
+
 /// `rollover_request` kinds.
 pub const ROLLOVER_REQUEST_EXPLORE: u32 = 0;
 /// Compute the Fisher maps and primitives (a bounded slice per tick).
@@ -152,16 +172,7 @@ pub unsafe extern "C" fn rollover_init(config: *const RolloverConfig) -> i32 {
     let Some(c) = (unsafe { config.as_ref() }) else {
         return Status::ErrNull as i32;
     };
-    let drift = DriftParams { interval_s: c.interval_s, drift: c.drift, sigma: c.sigma };
-    let config = ControllerConfig {
-        seed: c.seed,
-        drift,
-        frozen_after_ticks: c.frozen_after_ticks,
-        explore_ticks: c.explore_ticks,
-        consolidation_ops_per_tick: c.consolidation_ops_per_tick,
-        ..ControllerConfig::default()
-    };
-    SLOT.init(config) as i32
+    SLOT.init(c.controller_config()) as i32
 }
 
 /// One 20 ms tick: reads `frame`, writes the commands to `out`.

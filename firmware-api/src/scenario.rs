@@ -23,7 +23,7 @@ use crate::ffi::{
     RolloverConfig, RolloverSensorFrame, rollover_fault_counters, rollover_init, rollover_request,
     rollover_tick,
 };
-use crate::{ControllerConfig, DriftParams, FrameDigest, Mode, SensorFrame, Status};
+use crate::{FrameDigest, Mode, SensorFrame, Status};
 use core::f32::consts::TAU;
 use rollover_core::config::TICK_US;
 use rollover_core::controller::{Chain, Request};
@@ -342,24 +342,12 @@ struct Recorder<'a> {
 }
 
 impl Recorder<'_> {
-    /// Writes the header of a run with `config` (the C ABI's configuration, the rest at the
-    /// Rust API's defaults, as `rollover_init` sets them).
+    /// Writes the header of a run with `config` (as `rollover_init` configures the controller).
     fn header(&mut self, config: &RolloverConfig) {
         let header = TraceHeader {
             muscles: ROLLOVER_MUSCLES as u16,
             source: Source::Firmware,
-            config: ControllerConfig {
-                seed: config.seed,
-                drift: DriftParams {
-                    interval_s: config.interval_s,
-                    drift: config.drift,
-                    sigma: config.sigma,
-                },
-                frozen_after_ticks: config.frozen_after_ticks,
-                explore_ticks: config.explore_ticks,
-                consolidation_ops_per_tick: config.consolidation_ops_per_tick,
-                ..ControllerConfig::default()
-            },
+            config: config.controller_config(),
         };
         let mut header_bytes = [0u8; HEADER_BYTES];
         if let Ok(n) = self.encoder.header(&header, &mut header_bytes) {
