@@ -9,7 +9,9 @@
 //!   repository (a test fails when it is stale);
 //! - [`scenario`]: the fixed deterministic scenario (a toy plant standing in for the body, and
 //!   a schedule of every fault kind) that the Cortex-M4F image runs under QEMU and the host
-//!   test runs on x86_64, so that their digests can be compared bit for bit.
+//!   test runs on x86_64, so that their digests can be compared bit for bit;
+//! - [`wire`]: the serial link of processor-in-the-loop runs (the host's body, this
+//!   controller on a microcontroller): framing, messages, a resynchronising decoder.
 //!
 //! This is the only crate of the workspace with `unsafe` code: the C ABI dereferences the
 //! caller's pointers and owns the static controller; every block carries a `SAFETY:` note.
@@ -51,6 +53,9 @@
 
 pub mod ffi;
 pub mod scenario;
+// The link is Rust on both ends: no part of the C header.
+/// cbindgen:ignore
+pub mod wire;
 
 pub use rollover_core::{
     CommandFrame, ConfigError, Controller, ControllerConfig, DriftParams, Fault, FaultCounters,

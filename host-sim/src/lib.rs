@@ -12,6 +12,7 @@ pub mod histogram;
 pub mod interrupt;
 pub mod logging;
 pub mod output;
+pub mod pil;
 pub mod plant;
 pub mod pool;
 pub mod progress;
