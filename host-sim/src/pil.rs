@@ -7,10 +7,10 @@
 //! offers a run: [`tick`](PilController::tick) (a sensor frame in, the commands, theta and
 //! mode out), [`request`](PilController::request) and [`learned`](PilController::learned).
 //!
-//! The link is stop-and-wait with retries. A message is sent again, with the same seq, when
-//! its reply is damaged, when the target reports a frame it could not decode (a nack), or
-//! after [`PilOptions::resend_after`] of silence; the target answers a repeat from its copy of
-//! the last reply, so no tick runs twice. A tick without a valid reply by
+//! The link is stop-and-wait with retries. A message is sent again, with the same seq, after
+//! [`PilOptions::resend_after`] of silence, or a quarter of that after a damaged chunk or a
+//! nack (the target's report of a frame it could not decode); the target answers a repeat
+//! from its copy of the last reply, so no tick runs twice. A tick without a valid reply by
 //! [`PilOptions::tick_timeout`] is a [`LinkFault::Timeout`]: the caller gives the body the
 //! safe command, as it would for a sensor fault, and the run goes on; a reply that turns up
 //! later is counted late and dropped. An emulator that exits or closes the link is a
@@ -46,6 +46,9 @@ use std::time::{Duration, Instant};
 /// The plugin that counts instructions between the tick markers (the one
 /// `scripts/m4f-insns.sh` uses).
 const INSN_PLUGIN_SOURCE: &str = include_str!("../../scripts/qemu-insn-modes.c");
+/// Silence before the hello is sent again: its reply waits for QEMU to finish starting and
+/// the image to boot, which takes far longer than a tick.
+const HELLO_RESEND_AFTER: Duration = Duration::from_secs(1);
 /// Name of the image in a Cortex-M4F build's output directory.
 pub const IMAGE_NAME: &str = "rollover-m4f-pil";
 
@@ -140,8 +143,8 @@ pub struct LinkCounters {
     pub duplicate_replies: u64,
     /// Chunks from the target that were no frame (damaged, cut, garbage).
     pub corrupt_frames: u64,
-    /// Bytes of those chunks.
-    pub garbage_bytes: u64,
+    /// Bytes of those chunks (delimiters not counted).
+    pub discarded_bytes: u64,
     /// Messages sent again.
     pub resends: u64,
     /// Frames the target could not decode (its nacks).
@@ -235,6 +238,9 @@ pub struct PilReport {
     pub instructions: Option<Vec<ModeInstructions>>,
     /// Wall time from QEMU's start to its exit, s.
     pub wall_seconds: f64,
+    /// What the line-fault injector did, over the whole run (with [`PilOptions::line_faults`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub injected: Option<InjectedFaults>,
 }
 
 /// Why an exchange with the target failed.
@@ -366,6 +372,8 @@ pub struct PilController {
     /// Round trips of the answered ticks, us.
     round_trips: Vec<u32>,
     dead: Option<LinkFault>,
+    /// QEMU's exit status, once it has exited.
+    exit: Option<ExitStatus>,
     started: Instant,
 }
 
@@ -450,12 +458,13 @@ impl PilController {
             held: Vec::new(),
             round_trips: Vec::new(),
             dead: None,
+            exit: None,
             started,
         };
         let header =
             TraceHeader { muscles: MUSCLES as u16, source: Source::HostSim, config: *config };
         let timeout = link.options.start_timeout;
-        match link.exchange(&HostMessage::Hello(header), timeout)? {
+        match link.exchange(&HostMessage::Hello(header), timeout, HELLO_RESEND_AFTER)? {
             (TargetMessage::HelloAck(ack), _) if ack.status == Status::Ok => Ok(link),
             (TargetMessage::HelloAck(ack), _) => Err(LinkFault::Protocol(format!(
                 "the target refused the configuration ({:?}, {} muscles there, {MUSCLES} here)",
@@ -470,8 +479,7 @@ impl PilController {
     /// One tick on the target: `frame` in, the commands, theta and mode out. On `Err` the
     /// body gets the safe command (every muscle 0), as for a rejected sensor frame.
     pub fn tick(&mut self, frame: &SensorFrame) -> Result<TickReply, LinkFault> {
-        let timeout = self.options.tick_timeout;
-        let (reply, rtt) = self.exchange(&HostMessage::Sensor(*frame), timeout)?;
+        let (reply, rtt) = self.call(&HostMessage::Sensor(*frame))?;
         match reply {
             TargetMessage::Commands(t) if t.status as i32 >= 0 && t.output.seq == frame.seq => {
                 self.round_trips.push(rtt);
@@ -490,8 +498,7 @@ impl PilController {
     /// Passes a request to the target's controller (it applies from the next tick): the
     /// controller's own answer, or the link's fault.
     pub fn request(&mut self, request: Request) -> Result<Result<(), RequestError>, LinkFault> {
-        let timeout = self.options.tick_timeout;
-        match self.exchange(&HostMessage::Request(request), timeout)?.0 {
+        match self.call(&HostMessage::Request(request))?.0 {
             TargetMessage::RequestAck(ack) => match (ack.status, ack.refused) {
                 (Status::Ok, None) => Ok(Ok(())),
                 (Status::ErrRequest, Some(e)) => Ok(Err(e)),
@@ -505,8 +512,7 @@ impl PilController {
 
     /// What the target's controller has learned and done so far.
     pub fn learned(&mut self) -> Result<Learned, LinkFault> {
-        let timeout = self.options.tick_timeout;
-        match self.exchange(&HostMessage::Query, timeout)?.0 {
+        match self.call(&HostMessage::Query)?.0 {
             TargetMessage::Learned(l) => Ok(l),
             other => {
                 Err(LinkFault::Protocol(format!("{:?} answering a query", other_kind(&other))))
@@ -517,11 +523,6 @@ impl PilController {
     /// The link's counters so far.
     pub fn counters(&self) -> LinkCounters {
         self.counters
-    }
-
-    /// What the line-fault injector did (all 0 without [`PilOptions::line_faults`]).
-    pub fn injected(&self) -> InjectedFaults {
-        self.injector.as_ref().map(|i| i.injected).unwrap_or_default()
     }
 
     /// Round trips of the ticks so far.
@@ -537,12 +538,26 @@ impl PilController {
     /// Ends the run: the target answers a bye and stops; then the counters, the round trips
     /// and (when counted) the instructions per tick.
     pub fn finish(mut self) -> Result<PilReport, LinkFault> {
-        let timeout = self.options.tick_timeout;
-        if let (TargetMessage::ByeAck(link), _) = self.exchange(&HostMessage::Bye, timeout)? {
-            self.counters.target = link.into();
+        match self.call(&HostMessage::Bye) {
+            Ok((TargetMessage::ByeAck(link), _)) => self.counters.target = link.into(),
+            Ok((other, _)) => {
+                return Err(LinkFault::Protocol(format!(
+                    "{:?} answering the bye",
+                    other_kind(&other)
+                )));
+            }
+            // The image stops right after its answer (and only then with success): a resend
+            // of the bye that finds it gone is no fault.
+            Err(LinkFault::EmulatorDied { .. }) if self.exit.is_some_and(|s| s.success()) => {
+                self.counters.emulator_died = false;
+            }
+            Err(e) => return Err(e),
         }
         let deadline = Instant::now() + Duration::from_secs(10);
         let status = loop {
+            if let Some(s) = self.exit {
+                break s;
+            }
             match self.child.try_wait() {
                 Ok(Some(s)) => break s,
                 Ok(None) if Instant::now() < deadline => {
@@ -552,7 +567,7 @@ impl PilController {
             }
         };
         if !status.success() {
-            return Err(self.died_now(&status.to_string()));
+            return Err(self.died_now(&format!("after the bye: {status}")));
         }
         let instructions = if self.options.count_instructions {
             Some(parse_instructions(&std::fs::read_to_string(&self.log).unwrap_or_default())?)
@@ -564,15 +579,23 @@ impl PilController {
             tick_round_trip: self.tick_round_trip(),
             instructions,
             wall_seconds: self.started.elapsed().as_secs_f64(),
+            injected: self.injector.as_ref().map(|i| i.injected),
         })
     }
 
-    /// Sends `message` and waits for its reply (module docs: resends, deadline). Returns the
-    /// reply and the round trip in us.
+    /// [`exchange`](Self::exchange) with a tick's deadline and resend interval.
+    fn call(&mut self, message: &HostMessage) -> Result<(TargetMessage, u32), LinkFault> {
+        let (timeout, resend_after) = (self.options.tick_timeout, self.options.resend_after);
+        self.exchange(message, timeout, resend_after)
+    }
+
+    /// Sends `message` and waits up to `timeout` for its reply, sending it again after
+    /// `resend_after` of silence (module docs). Returns the reply and the round trip in us.
     fn exchange(
         &mut self,
         message: &HostMessage,
         timeout: Duration,
+        resend_after: Duration,
     ) -> Result<(TargetMessage, u32), LinkFault> {
         if let Some(dead) = &self.dead {
             return Err(dead.clone());
@@ -594,27 +617,29 @@ impl PilController {
         // A delayed exchange before this one left its bytes for now.
         let mut pending = std::mem::take(&mut self.held);
         let mut sends = 0u32;
-        let mut resend = true;
-        let mut last_send = start;
+        let mut resend_at = start;
+        // A damaged chunk or a nack may have been our reply or our message (or garbage
+        // before the reply still on its way): the resend comes sooner, not at once.
+        let grace = resend_after / 4;
         let mut buf = [0u8; 4096];
         loop {
-            if resend {
+            let now = Instant::now();
+            // A delayed exchange (line faults) is sent once: its reply must come late.
+            if now >= resend_at && now < deadline && !(delayed && sends > 0) {
                 self.send(frame)?;
                 sends += 1;
                 if sends > 1 {
                     self.counters.resends += 1;
                 }
-                last_send = Instant::now();
-                resend = false;
+                resend_at = Instant::now() + resend_after;
             }
             for i in 0..pending.len() {
                 let Some(result) = self.decoder.push(pending[i]) else { continue };
                 match result {
-                    // The target could not decode a frame (ours, or our resend): again.
                     Ok(wire::Frame { message: TargetMessage::Nack(nack), .. }) => {
                         self.counters.nacks += 1;
                         self.counters.target = nack.link.into();
-                        resend = true;
+                        resend_at = resend_at.min(Instant::now() + grace);
                     }
                     Ok(f) if f.seq == seq => {
                         self.counters.exchanges += 1;
@@ -633,15 +658,11 @@ impl PilController {
                             self.counters.duplicate_replies += 1;
                         }
                     }
-                    // Maybe our reply, damaged: ask again at once.
-                    Err(_) => resend = true,
+                    Err(_) => resend_at = resend_at.min(Instant::now() + grace),
                 }
             }
             pending.clear();
             self.count_decoder();
-            if resend {
-                continue;
-            }
             let now = Instant::now();
             if now >= deadline {
                 self.counters.timeouts += 1;
@@ -655,13 +676,10 @@ impl PilController {
                     waited_ms: timeout.as_millis() as u64,
                 });
             }
-            let wait = if delayed {
-                deadline - now
-            } else {
-                (last_send + self.options.resend_after).min(deadline).saturating_duration_since(now)
-            };
+            let wake = if delayed { deadline } else { resend_at.min(deadline) };
+            let wait = wake.saturating_duration_since(now).max(Duration::from_micros(50));
             self.stream
-                .set_read_timeout(Some(wait.max(Duration::from_micros(50))))
+                .set_read_timeout(Some(wait))
                 .map_err(|e| LinkFault::Protocol(e.to_string()))?;
             match self.stream.read(&mut buf) {
                 Ok(0) => return Err(self.died_now("it closed the link")),
@@ -676,12 +694,12 @@ impl PilController {
                         pending = bytes;
                     }
                 }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    if !delayed && Instant::now() < deadline {
-                        resend = true;
-                    }
-                }
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                // Time to resend, or the deadline: the loop's top decides.
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                    ) => {}
                 Err(e) => return Err(self.died_now(&format!("reading the link: {e}"))),
             }
         }
@@ -691,7 +709,7 @@ impl PilController {
     fn count_decoder(&mut self) {
         let counts = self.decoder.counters();
         self.counters.corrupt_frames = u64::from(counts.bad_frames());
-        self.counters.garbage_bytes = u64::from(counts.discarded_bytes);
+        self.counters.discarded_bytes = u64::from(counts.discarded_bytes);
     }
 
     fn send(&mut self, frame: &[u8]) -> Result<(), LinkFault> {
@@ -707,11 +725,21 @@ impl PilController {
 
     /// Records that the emulator is gone (every later call fails at once) and why.
     fn died_now(&mut self, how: &str) -> LinkFault {
-        let _ = self.child.kill();
-        let status: Option<ExitStatus> = self.child.wait().ok();
-        let how = match status {
-            Some(s) if how.is_empty() => s.to_string(),
-            Some(s) => format!("{how}; {s}"),
+        // Whatever closed the link, QEMU may be exiting by itself: its status says more.
+        let give_up = Instant::now() + Duration::from_millis(500);
+        while self.exit.is_none() && Instant::now() < give_up {
+            match self.child.try_wait() {
+                Ok(Some(s)) => self.exit = Some(s),
+                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+                Err(_) => break,
+            }
+        }
+        if self.exit.is_none() {
+            let _ = self.child.kill();
+            self.exit = self.child.wait().ok();
+        }
+        let how = match self.exit {
+            Some(s) => format!("{how}; qemu {s}"),
             None => how.to_string(),
         };
         let fault = LinkFault::EmulatorDied { how, log_tail: tail(&self.log) };

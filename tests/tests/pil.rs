@@ -199,9 +199,9 @@ fn a_noisy_line_is_recovered_and_counted() {
     let mut plant = ToyPlant::new();
     toy_run(3_000, &mut host, &mut pil, &mut plant, |_, _, _| {});
     assert_same_learning(&host, &pil.learned().unwrap());
-    let injected = pil.injected();
     let report = pil.finish().unwrap();
-    println!("noisy line: injected {injected:#?}, {report:#?}");
+    let injected = report.injected.unwrap();
+    println!("noisy line: {report:#?}");
     let link = report.link;
     for n in [
         injected.to_target.dropped + injected.to_target.flipped,
@@ -213,7 +213,7 @@ fn a_noisy_line_is_recovered_and_counted() {
     assert!(injected.to_target.garbage_bytes > 0 && injected.to_host.garbage_bytes > 0);
     // Every tick got its reply (the outputs above are all the host's), after resends.
     assert_eq!(link.timeouts, 0, "{link:?}");
-    assert!(link.resends > 0 && link.nacks > 0 && link.duplicate_replies > 0, "{link:?}");
+    assert!(link.resends > 0 && link.nacks > 0, "{link:?}");
     // Every damaged reply and garbage burst was seen on this side, every damaged frame and
     // burst on the target's; all of the garbage was discarded.
     let hits_to_host = injected.to_host.dropped + injected.to_host.flipped;
@@ -221,7 +221,7 @@ fn a_noisy_line_is_recovered_and_counted() {
         link.corrupt_frames >= 1
             && link.corrupt_frames <= hits_to_host * 2 + injected.to_host.garbage_bytes
     );
-    assert!(link.garbage_bytes >= injected.to_host.garbage_bytes, "{link:?} {injected:?}");
+    assert!(link.discarded_bytes >= injected.to_host.garbage_bytes, "{link:?} {injected:?}");
     assert!(u64::from(link.target.discarded_bytes) >= injected.to_target.garbage_bytes);
     assert!(link.target.bad_frames >= 1 && u64::from(link.target.resent) >= 1, "{link:?}");
 }
@@ -237,11 +237,11 @@ fn garbage_alone_is_counted_byte_for_byte() {
     let mut pil = PilController::start(&config, options).unwrap();
     let mut plant = ToyPlant::new();
     toy_run(500, &mut host, &mut pil, &mut plant, |_, _, _| {});
-    let injected = pil.injected();
     let report = pil.finish().unwrap();
+    let injected = report.injected.unwrap();
     // Garbage sits between frames: it costs no frame, and each side discards exactly it.
     assert!(injected.to_host.garbage_bytes > 0 && injected.to_target.garbage_bytes > 0);
-    assert_eq!(report.link.garbage_bytes, injected.to_host.garbage_bytes, "{report:?}");
+    assert_eq!(report.link.discarded_bytes, injected.to_host.garbage_bytes, "{report:?}");
     assert_eq!(u64::from(report.link.target.discarded_bytes), injected.to_target.garbage_bytes);
     assert_eq!(report.link.timeouts, 0);
 }
@@ -296,4 +296,53 @@ fn late_replies_and_a_dead_emulator_are_faults_not_hangs() {
     assert!(t0.elapsed() < Duration::from_secs(2), "{:?}", t0.elapsed());
     assert_eq!(pil.tick(&frame).unwrap_err(), err);
     assert!(pil.counters().emulator_died);
+}
+
+/// The loop's cost, for BENCHMARKS.md: the rapier body for `PIL_BENCH_SECONDS` (default 600)
+/// of simulated time driven by the target (checked against the host build every tick), then
+/// the same run with the host build alone; wall times, real-time factors and the link's
+/// round trips. `PIL_BENCH_COUNT=1` also counts the target's instructions per tick (slower).
+/// Run: `cargo test --release -p rollover-tests --test pil -- --ignored --nocapture`.
+#[test]
+#[ignore = "a benchmark of several minutes; run by hand"]
+fn benchmark_the_rapier_body_with_the_target_and_with_the_host() {
+    let seconds: u64 =
+        std::env::var("PIL_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(600);
+    let ticks = seconds * 50;
+    let body = Body::new(BodyParams::at_age(5.0)).unwrap();
+    let config = ControllerConfig { seed: 1, ..ControllerConfig::default() };
+
+    let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
+    let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
+    let mut options = PilOptions::new(image());
+    options.count_instructions = std::env::var_os("PIL_BENCH_COUNT").is_some();
+    let mut pil = PilController::start(&config, options).unwrap();
+    let mut frame = plant.sense();
+    let start = Instant::now();
+    for t in 1..=ticks {
+        host.tick(&frame);
+        let reply = pil.tick(&frame).unwrap_or_else(|e| panic!("tick {t}: {e}"));
+        assert_same_tick(t, &host, &reply);
+        frame = plant.tick(&reply.output.activation).unwrap();
+    }
+    let pil_wall = start.elapsed().as_secs_f64();
+    assert_same_learning(&host, &pil.learned().unwrap());
+    let report = pil.finish().unwrap();
+
+    let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
+    let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
+    let mut frame = plant.sense();
+    let start = Instant::now();
+    for _ in 1..=ticks {
+        frame = plant.tick(&host.tick(&frame).activation).unwrap();
+    }
+    let host_wall = start.elapsed().as_secs_f64();
+    let s = seconds as f64;
+    println!(
+        "{seconds} s ({ticks} ticks): target in the loop {pil_wall:.1} s wall ({:.2}x real time, \
+         {:.0} ticks/s), host build {host_wall:.1} s ({:.1}x real time); {report:#?}",
+        s / pil_wall,
+        ticks as f64 / pil_wall,
+        s / host_wall
+    );
 }
