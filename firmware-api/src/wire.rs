@@ -104,14 +104,14 @@ const LEARNED_PAYLOAD: usize = 8
 const NACK_PAYLOAD: usize = 1 + STATS_BYTES;
 
 /// Largest payload of any kind (the commands).
-pub const MAX_PAYLOAD_BYTES: usize = TICK_PAYLOAD;
+const MAX_PAYLOAD_BYTES: usize = TICK_PAYLOAD;
 const _: () = assert!(
     TICK_PAYLOAD >= LEARNED_PAYLOAD
         && TICK_PAYLOAD >= HEADER_BYTES
         && TICK_PAYLOAD >= SENSOR_PAYLOAD
 );
 /// Largest body (head, payload, CRC) before COBS.
-pub const MAX_BODY_BYTES: usize = HEAD_BYTES + MAX_PAYLOAD_BYTES + CRC_BYTES;
+const MAX_BODY_BYTES: usize = HEAD_BYTES + MAX_PAYLOAD_BYTES + CRC_BYTES;
 /// Largest COBS encoding of a body: one code byte per started 254 bytes.
 pub const MAX_ENCODED_BODY_BYTES: usize = MAX_BODY_BYTES + MAX_BODY_BYTES / 254 + 1;
 /// Largest frame on the line, both delimiters included: the room [`encode`] needs.
@@ -146,21 +146,6 @@ pub enum Kind {
 }
 
 impl Kind {
-    /// Every kind.
-    pub const ALL: [Kind; 11] = [
-        Kind::Hello,
-        Kind::Sensor,
-        Kind::Request,
-        Kind::Query,
-        Kind::Bye,
-        Kind::HelloAck,
-        Kind::Commands,
-        Kind::RequestAck,
-        Kind::Learned,
-        Kind::ByeAck,
-        Kind::Nack,
-    ];
-
     /// The kind with this code (`kind as u8`).
     pub const fn from_code(code: u8) -> Option<Kind> {
         Some(match code {
@@ -239,21 +224,6 @@ impl FrameError {
             FrameError::Kind(_) => 5,
             FrameError::Length { .. } => 6,
             FrameError::Field(_) => 7,
-        }
-    }
-
-    /// A stable lower-case name of the code.
-    pub const fn name_of(code: u8) -> &'static str {
-        match code {
-            0 => "overlong",
-            1 => "cobs",
-            2 => "short",
-            3 => "checksum",
-            4 => "version",
-            5 => "kind",
-            6 => "length",
-            7 => "field",
-            _ => "unknown",
         }
     }
 }

@@ -246,8 +246,31 @@ fn every_kind_fits_the_largest_frame_and_has_no_zero_inside() {
     assert!(wire::encode(1, &TargetMessage::Commands(tick), &mut small).is_err());
 }
 
+/// The module docs' table of payload lengths.
 #[test]
-fn a_frame_of_the_other_direction_or_version_is_refused() {
+fn payload_lengths_are_the_documented_ones() {
+    use wire::Kind::*;
+    let documented = [
+        (Hello, 129),
+        (Sensor, 24),
+        (Request, 11),
+        (Query, 0),
+        (Bye, 0),
+        (HelloAck, 19),
+        (Commands, 611),
+        (RequestAck, 22),
+        (Learned, 339),
+        (ByeAck, 16),
+        (Nack, 17),
+    ];
+    for (kind, bytes) in documented {
+        assert_eq!(kind.payload_bytes(), bytes, "{kind:?}");
+        assert_eq!(wire::Kind::from_code(kind as u8), Some(kind));
+    }
+}
+
+#[test]
+fn a_frame_of_the_other_direction_is_refused() {
     let bytes = encoded(3, &HostMessage::Query);
     let mut d = Decoder::<TargetMessage>::new();
     assert_eq!(decode_all(&mut d, &bytes), vec![Err(FrameError::Kind(b'Q'))]);

@@ -2,9 +2,10 @@
 //! under `qemu-system-arm -machine mps2-an386 -cpu cortex-m4`, prints its report over
 //! semihosting and exits with status 0 (or 1 if a call failed).
 //!
-//! Log records of the core (`log` facade) are forwarded over semihosting too. The second
-//! image of this crate, `rollover-m4f-replay` (`src/bin/`), replays a recorded trace read
-//! from a host file.
+//! Log records of the core (`log` facade) are forwarded over semihosting too. The other
+//! images of this crate (`src/bin/`): `rollover-m4f-replay` replays a recorded trace read
+//! from a host file, `rollover-m4f-pil` is the controller in the loop of the host's body over
+//! UART0.
 //!
 //! Run: `cargo build --release -p rollover-m4f --target thumbv7em-none-eabihf`, then
 //! `qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic

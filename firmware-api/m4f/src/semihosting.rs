@@ -1,6 +1,6 @@
-//! What both Cortex-M4F images share: the `log` records of the core forwarded over
+//! What the Cortex-M4F images share: the `log` records of the core forwarded over
 //! semihosting, and the panic handler that proves at link time that no panic path remains.
-//! (`src/main.rs` declares it as a module, `src/bin/rollover-m4f-replay.rs` by path.)
+//! (`src/main.rs` declares it as a module, the images of `src/bin/` by path.)
 
 use cortex_m_semihosting::hprintln;
 
@@ -31,7 +31,8 @@ pub fn install_logger() {
 // Panic-freedom, proven at link time: this handler calls a function that exists nowhere,
 // so the image links only if the optimiser removed every call to it, i.e. if no panic
 // path is reachable from `main` (the scenario, the C ABI and every controller tick; the
-// trace reader and the replay in the replay image).
+// trace reader and the replay in the replay image; the link's decoder and encoder in the
+// processor-in-the-loop image).
 // A link error naming `rollover_panic_path_is_reachable` means some change introduced
 // a reachable panic. To find it, build with `--features find-panics` (a halting handler)
 // and look for the callers of `core::panicking::*` in
