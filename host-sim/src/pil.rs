@@ -381,69 +381,15 @@ impl PilController {
     /// Starts QEMU with the image and builds the target's controller from `config` (the host
     /// run's, so that both controllers are the same).
     pub fn start(config: &ControllerConfig, options: PilOptions) -> Result<Self, LinkFault> {
-        let start = |e: String| LinkFault::Start(e);
         let n = LINKS.fetch_add(1, Ordering::Relaxed);
         let dir = std::env::temp_dir().join(format!("rollover-pil-{}-{n}", std::process::id()));
-        std::fs::create_dir_all(&dir).map_err(|e| start(format!("{}: {e}", dir.display())))?;
-        let socket = dir.join("uart0.sock");
-        let _ = std::fs::remove_file(&socket);
-        let listener = UnixListener::bind(&socket)
-            .map_err(|e| start(format!("cannot listen on {}: {e}", socket.display())))?;
-        listener.set_nonblocking(true).map_err(|e| start(e.to_string()))?;
         let log = dir.join("qemu.log");
-        let log_file = File::create(&log).map_err(|e| start(format!("{}: {e}", log.display())))?;
-        let log_err = log_file.try_clone().map_err(|e| start(e.to_string()))?;
-
-        let mut qemu = Command::new(&options.qemu);
-        qemu.current_dir(&dir)
-            .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none"])
-            .args(["-semihosting-config", "enable=on,target=native"])
-            .arg("-chardev")
-            .arg(format!("socket,id=uart0,path={}", socket.display()))
-            .args(["-serial", "chardev:uart0"]);
-        if options.count_instructions {
-            let plugin = insn_plugin(&options.image, &dir)?;
-            qemu.args([
-                "-icount",
-                "shift=0,align=off,sleep=off",
-                "-plugin",
-                &plugin,
-                "-d",
-                "plugin",
-            ]);
-        }
-        qemu.arg("-kernel").arg(&options.image);
-        let child =
-            qemu.stdin(Stdio::null()).stdout(log_file).stderr(log_err).spawn().map_err(|e| {
-                start(format!("{} not found or not runnable: {e}", options.qemu.display()))
-            })?;
+        let (child, stream) = launch(&dir, &log, &options).inspect_err(|_| {
+            let _ = std::fs::remove_dir_all(&dir);
+        })?;
         let started = Instant::now();
-        let mut child = child;
-        let stream = loop {
-            match listener.accept() {
-                Ok((s, _)) => break s,
-                Err(e) if e.kind() == ErrorKind::WouldBlock => {}
-                Err(e) => {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    return Err(start(format!("accepting the emulator's UART: {e}")));
-                }
-            }
-            if let Ok(Some(status)) = child.try_wait() {
-                return Err(start(format!("qemu exited ({status}): {}", tail(&log))));
-            }
-            if started.elapsed() > options.start_timeout {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(start(format!(
-                    "qemu did not connect its UART within {:?}",
-                    options.start_timeout
-                )));
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        };
-        stream.set_nonblocking(false).map_err(|e| start(e.to_string()))?;
         let injector = options.line_faults.map(Injector::new);
+        // From here on, Drop stops QEMU and removes the directory.
         let mut link = Self {
             child,
             stream,
@@ -754,6 +700,60 @@ impl Drop for PilController {
         let _ = self.child.kill();
         let _ = self.child.wait();
         let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// Starts QEMU with the image, its UART0 on a socket in `dir` (created) and its output in
+/// `log`; returns it once the UART has connected.
+fn launch(dir: &Path, log: &Path, options: &PilOptions) -> Result<(Child, UnixStream), LinkFault> {
+    let start = |e: String| LinkFault::Start(e);
+    std::fs::create_dir_all(dir).map_err(|e| start(format!("{}: {e}", dir.display())))?;
+    let socket = dir.join("uart0.sock");
+    // A socket left by a killed process of the same id.
+    let _ = std::fs::remove_file(&socket);
+    let listener = UnixListener::bind(&socket)
+        .map_err(|e| start(format!("cannot listen on {}: {e}", socket.display())))?;
+    listener.set_nonblocking(true).map_err(|e| start(e.to_string()))?;
+    let log_file = File::create(log).map_err(|e| start(format!("{}: {e}", log.display())))?;
+    let log_err = log_file.try_clone().map_err(|e| start(e.to_string()))?;
+    let mut qemu = Command::new(&options.qemu);
+    qemu.current_dir(dir)
+        .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none"])
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .arg("-chardev")
+        .arg(format!("socket,id=uart0,path={}", socket.display()))
+        .args(["-serial", "chardev:uart0"]);
+    if options.count_instructions {
+        let plugin = insn_plugin(&options.image, dir)?;
+        qemu.args(["-icount", "shift=0,align=off,sleep=off", "-plugin", &plugin, "-d", "plugin"]);
+    }
+    qemu.arg("-kernel").arg(&options.image);
+    let mut child =
+        qemu.stdin(Stdio::null()).stdout(log_file).stderr(log_err).spawn().map_err(|e| {
+            start(format!("{} not found or not runnable: {e}", options.qemu.display()))
+        })?;
+    let started = Instant::now();
+    loop {
+        let fail = match listener.accept() {
+            Ok((stream, _)) => match stream.set_nonblocking(false) {
+                Ok(()) => return Ok((child, stream)),
+                Err(e) => e.to_string(),
+            },
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                if let Ok(Some(status)) = child.try_wait() {
+                    return Err(start(format!("qemu exited ({status}): {}", tail(log))));
+                }
+                if started.elapsed() <= options.start_timeout {
+                    std::thread::sleep(Duration::from_millis(2));
+                    continue;
+                }
+                format!("qemu did not connect its UART within {:?}", options.start_timeout)
+            }
+            Err(e) => format!("accepting the emulator's UART: {e}"),
+        };
+        let _ = child.kill();
+        let _ = child.wait();
+        return Err(start(fail));
     }
 }
 

@@ -346,3 +346,24 @@ fn benchmark_the_rapier_body_with_the_target_and_with_the_host() {
         s / host_wall
     );
 }
+
+#[test]
+fn a_missing_emulator_or_another_image_is_a_clear_error() {
+    let config = ControllerConfig::default();
+    let mut options = PilOptions::new(image());
+    options.qemu = PathBuf::from("/nonexistent/qemu-system-arm");
+    let Err(err) = PilController::start(&config, options) else { panic!("started") };
+    assert!(
+        matches!(err, LinkFault::Start(_)) && err.to_string().contains("/nonexistent"),
+        "{err}"
+    );
+    // The scenario image never answers on its UART: it runs its scenario and exits, which is
+    // reported as such, long before the start timeout.
+    let scenario = image().with_file_name("rollover-m4f");
+    let t0 = Instant::now();
+    let Err(err) = PilController::start(&config, PilOptions::new(scenario)) else {
+        panic!("the scenario image answered the hello")
+    };
+    assert!(matches!(err, LinkFault::EmulatorDied { .. }), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());
+}
