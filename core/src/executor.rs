@@ -89,16 +89,19 @@ impl Sensed {
     /// the stable state whose region holds it.
     pub fn from_theta(states: &crate::states::StableStates, theta: Option<f32>) -> Self {
         match theta {
-            Some(t) => Self::State(state_label(states, t)),
+            Some(t) => Self::State(state_label(states.states(), t)),
             None => Self::Fault,
         }
     }
 }
 
-/// The label of the stable state whose region holds `theta` (radians), `None` between
-/// states: what the detector reports for a good frame ([`Sensed::from_theta`]).
-pub fn state_label(states: &crate::states::StableStates, theta: f32) -> Option<u8> {
-    states.classify(theta).and_then(|i| states.get(i)).map(|s| s.label)
+/// The label of the stable state of `states` (the detector's, [`StableStates::states`], or a
+/// copy of them) whose region holds `theta` (radians), `None` between states: what the
+/// detector reports for a good frame ([`Sensed::from_theta`]).
+///
+/// [`StableStates::states`]: crate::states::StableStates::states
+pub fn state_label(states: &[crate::states::StableState], theta: f32) -> Option<u8> {
+    states.iter().find(|s| s.contains(theta)).map(|s| s.label)
 }
 
 /// How a step ended.

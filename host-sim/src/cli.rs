@@ -7,6 +7,21 @@
 //! maps them to their status.
 
 use rollover_core::config::{MAX_CHAIN_STEPS, MAX_STATES};
+use std::ffi::OsString;
+
+/// Parses a command's `Args` from its flags (without the command name), exactly as the
+/// command line would (`demo`'s stages; a command's defaults for runs started from code).
+/// The error is clap's first line.
+pub fn parse_args<A: clap::Args + clap::FromArgMatches>(
+    argv: impl IntoIterator<Item = impl Into<OsString> + Clone>,
+) -> anyhow::Result<A> {
+    let cmd = A::augment_args(clap::Command::new("rollover").no_binary_name(true));
+    let m = cmd.try_get_matches_from(argv).map_err(|e| {
+        let text = e.to_string();
+        anyhow::anyhow!("{}", text.lines().next().unwrap_or("invalid arguments"))
+    })?;
+    A::from_arg_matches(&m).map_err(|e| anyhow::anyhow!("{e}"))
+}
 
 /// Exit status of bad arguments.
 pub const EXIT_USAGE: u8 = 2;

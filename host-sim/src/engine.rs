@@ -1,10 +1,13 @@
 //! The engine of every body run: the core's [`Controller`] and the [`InfantPlant`] in the loop
 //! behind the 20 ms tick ([`Explorer`]), and what drives the body ([`CommandKind`]: the
 //! controller's random walk, or its series shuffled in time, [`ShuffledSeries`]). The
-//! commands (`explore`, `realize`, `bench`, the body tests) build on it; it knows nothing of
-//! files or figures.
+//! controller runs on the host or on the Cortex-M4F image under QEMU ([`Site`]); either way
+//! a tick gives the same [`Answer`] and a query the same [`Learned`], so a command cannot
+//! tell them apart except by the link's report. The commands (`explore`, `realize`, `bench`,
+//! the body tests) build on it; it knows nothing of files or figures.
 
 use crate::body::Body;
+use crate::pil::{LinkFault, PilController, PilOptions, PilReport};
 use crate::plant::{InfantPlant, PlantConfig, PlantError};
 use anyhow::{Context, Result, anyhow};
 use rollover_core::config::MUSCLES;
@@ -12,8 +15,9 @@ use rollover_core::controller::{Request, RequestError};
 use rollover_core::rng::splitmix64;
 use rollover_core::sense::head_direction;
 use rollover_core::{
-    Controller, ControllerConfig, DriftParams, FaultCounters, RandomWalkDrift, SensorFrame,
+    CommandFrame, Controller, ControllerConfig, DriftParams, Mode, RandomWalkDrift, SensorFrame,
 };
+use rollover_firmware_api::wire::{Learned, LinkStats};
 use serde::{Deserialize, Serialize};
 
 /// What drives the body.
@@ -84,21 +88,75 @@ impl ShuffledSeries {
     }
 }
 
+/// Where the controller of a run executes.
+#[derive(Clone, Debug, Default)]
+pub enum Site {
+    /// The host build of the core, in this process.
+    #[default]
+    Host,
+    /// The Cortex-M4F image under QEMU, every tick over its emulated UART ([`crate::pil`]).
+    M4f(PilOptions),
+}
+
+/// The controller in the loop, wherever it runs. Boxed: the host's controller with its
+/// learning state is about 400 KB, too big to move around on a 2 MB test-thread stack.
+enum InTheLoop {
+    Host(Box<Controller<MUSCLES>>),
+    M4f(Box<PilController>),
+}
+
+/// What the controller answered on a tick: the same fields from either site.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Answer {
+    /// The commands (the safe command when the frame was rejected, `output.fault` says why).
+    pub output: CommandFrame<MUSCLES>,
+    /// theta after the tick, rad in [0, 2 pi), `None` when the frame was rejected.
+    pub theta: Option<f32>,
+    /// The mode after the tick.
+    pub mode: Mode,
+    /// Whether the last consolidation is done.
+    pub consolidated: bool,
+}
+
+/// Why a step could not run. A late or lost reply of the target is no error: the body gets
+/// the safe command and the step has no [`Answer`].
+#[derive(Debug)]
+pub enum StepError {
+    /// The body failed.
+    Plant(PlantError),
+    /// The link to the target failed for good (the emulator died, a protocol error).
+    Link(LinkFault),
+}
+
+impl std::fmt::Display for StepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StepError::Plant(e) => e.fmt(f),
+            StepError::Link(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for StepError {}
+
 /// The controller and the plant in the loop.
 pub struct Explorer {
     plant: InfantPlant,
-    /// Boxed: the controller with its learning state is about 400 KB, too big to move
-    /// around on a 2 MB test-thread stack.
-    controller: Box<Controller<MUSCLES>>,
+    controller: InTheLoop,
+    config: ControllerConfig,
     shuffled: Option<ShuffledSeries>,
     frame: SensorFrame,
     /// The frame the controller answered on the last step (what `run.trace` records).
     sent: SensorFrame,
+    /// Its answer (`None`: the target's reply was lost or late).
+    answer: Option<Answer>,
+    /// Steps without an answer.
+    unanswered: u64,
 }
 
 impl Explorer {
-    /// A new run on a fresh plant. `ticks` sizes the shuffled series (ignored for the random
-    /// walk).
+    /// A new run on a fresh plant, the controller on the host. `ticks` sizes the shuffled
+    /// series (ignored for the random walk).
     pub fn new(
         body: &Body,
         config: PlantConfig,
@@ -106,11 +164,11 @@ impl Explorer {
         kind: CommandKind,
         ticks: u64,
     ) -> Result<Self> {
-        Self::with_explore_ticks(body, config, seed, kind, ticks, 0)
+        Self::with_explore_ticks(body, config, seed, kind, ticks, 0, Site::Host)
     }
 
     /// [`new`](Self::new) with the controller consolidating after `explore_ticks` ticks of
-    /// exploration (0: never, [`ControllerConfig::explore_ticks`]).
+    /// exploration (0: never, [`ControllerConfig::explore_ticks`]), running at `site`.
     pub fn with_explore_ticks(
         body: &Body,
         config: PlantConfig,
@@ -118,6 +176,7 @@ impl Explorer {
         kind: CommandKind,
         ticks: u64,
         explore_ticks: u64,
+        site: Site,
     ) -> Result<Self> {
         let controller = ControllerConfig {
             seed,
@@ -129,54 +188,144 @@ impl Explorer {
             CommandKind::RandomWalk => None,
             CommandKind::Shuffled => Some(ShuffledSeries::new(seed, ticks)?),
         };
-        Self::build(body, config, controller, shuffled)
+        Self::build(body, config, controller, shuffled, site)
     }
 
     /// A random-walk run with a given controller configuration (a recorded run's, to simulate
-    /// it again).
+    /// it again), the controller on the host.
     pub fn with_controller(
         body: &Body,
         config: PlantConfig,
         controller: ControllerConfig,
     ) -> Result<Self> {
-        Self::build(body, config, controller, None)
+        Self::build(body, config, controller, None, Site::Host)
     }
 
     fn build(
         body: &Body,
         config: PlantConfig,
-        controller: ControllerConfig,
+        controller_config: ControllerConfig,
         shuffled: Option<ShuffledSeries>,
+        site: Site,
     ) -> Result<Self> {
         let plant = InfantPlant::new(body, config).map_err(|e| anyhow!("{e}"))?;
-        let controller =
-            Box::new(Controller::new(controller).map_err(|e| anyhow!("controller: {e}"))?);
+        let controller = match site {
+            Site::Host => InTheLoop::Host(Box::new(
+                Controller::new(controller_config).map_err(|e| anyhow!("controller: {e}"))?,
+            )),
+            Site::M4f(options) => InTheLoop::M4f(Box::new(
+                PilController::start(&controller_config, options).map_err(|e| anyhow!("{e}"))?,
+            )),
+        };
         let frame = plant.sense();
-        Ok(Self { plant, controller, shuffled, frame, sent: frame })
+        Ok(Self {
+            plant,
+            controller,
+            config: controller_config,
+            shuffled,
+            frame,
+            sent: frame,
+            answer: None,
+            unanswered: 0,
+        })
     }
 
     /// One tick: the controller answers the last frame, the body moves. Returns theta of the
-    /// new frame in rad (NaN when undefined).
-    pub fn step(&mut self) -> Result<f32, PlantError> {
+    /// new frame in rad (NaN when undefined). Without an answer (the target's reply lost or
+    /// late, [`LinkFault::Timeout`]) the body gets the safe command, as for a rejected frame.
+    pub fn step(&mut self) -> Result<f32, StepError> {
         let t = self.plant.ticks();
         self.sent = self.frame;
-        let out = self.controller.tick(&self.frame);
-        let command = match &self.shuffled {
-            Some(series) => series.get(t),
-            None => &out.activation,
+        self.answer = match &mut self.controller {
+            InTheLoop::Host(c) => {
+                let output = *c.tick(&self.frame);
+                Some(Answer {
+                    output,
+                    theta: c.theta(),
+                    mode: c.mode(),
+                    consolidated: c.consolidation().is_done(),
+                })
+            }
+            InTheLoop::M4f(link) => match link.tick(&self.frame) {
+                Ok(r) => Some(Answer {
+                    output: r.output,
+                    theta: r.theta,
+                    mode: r.mode,
+                    consolidated: r.consolidated,
+                }),
+                Err(LinkFault::Timeout { .. }) => None,
+                Err(e) => return Err(StepError::Link(e)),
+            },
         };
-        self.frame = self.plant.tick(command)?;
+        const SAFE: CommandFrame<MUSCLES> = CommandFrame::safe(0, None);
+        self.unanswered += u64::from(self.answer.is_none());
+        let command = match (&self.shuffled, &self.answer) {
+            (Some(series), _) => series.get(t),
+            (None, Some(answer)) => &answer.output.activation,
+            (None, None) => &SAFE.activation,
+        };
+        self.frame = self.plant.tick(command).map_err(StepError::Plant)?;
         Ok(head_direction(self.frame.gravity_head).unwrap_or(f32::NAN))
     }
 
-    /// The controller in the loop.
-    pub fn controller(&self) -> &Controller<MUSCLES> {
-        &self.controller
+    /// The controller's answer on the last [`step`](Self::step) (`None` before the first,
+    /// or when the target's reply was lost or late).
+    pub fn answer(&self) -> Option<&Answer> {
+        self.answer.as_ref()
     }
 
-    /// Passes a request to the controller (it applies from the next step).
-    pub fn request(&mut self, request: Request) -> Result<(), RequestError> {
-        self.controller.request(request)
+    /// Steps the controller did not answer (the body got the safe command).
+    pub fn unanswered(&self) -> u64 {
+        self.unanswered
+    }
+
+    /// The configuration the controller was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The host's controller (`None` when it runs on the target).
+    pub fn host_controller(&self) -> Option<&Controller<MUSCLES>> {
+        match &self.controller {
+            InTheLoop::Host(c) => Some(c),
+            InTheLoop::M4f(_) => None,
+        }
+    }
+
+    /// Passes a request to the controller (it applies from the next step): its own answer,
+    /// or the link's fault.
+    pub fn request(&mut self, request: Request) -> Result<Result<(), RequestError>, LinkFault> {
+        match &mut self.controller {
+            InTheLoop::Host(c) => Ok(c.request(request)),
+            InTheLoop::M4f(link) => link.request(request),
+        }
+    }
+
+    /// What the controller has learned and done so far (its states, library, step reports,
+    /// fault counters and learning digest), from either site.
+    pub fn learned(&mut self) -> Result<Learned, LinkFault> {
+        match &mut self.controller {
+            InTheLoop::Host(c) => Ok(Learned::of(c, LinkStats::default())),
+            InTheLoop::M4f(link) => link.learned(),
+        }
+    }
+
+    /// Ends the run: the target's link report (counters, round trips, instructions per
+    /// tick), or `None` for the host.
+    pub fn finish(self) -> Result<Option<PilReport>, LinkFault> {
+        match self.controller {
+            InTheLoop::Host(_) => Ok(None),
+            InTheLoop::M4f(link) => link.finish().map(Some),
+        }
+    }
+
+    /// The target's link report so far (`None` for the host): for a run that stops on a
+    /// fault, when [`finish`](Self::finish) cannot say bye.
+    pub fn link_report(&self) -> Option<PilReport> {
+        match &self.controller {
+            InTheLoop::Host(_) => None,
+            InTheLoop::M4f(link) => Some(link.report()),
+        }
     }
 
     /// The frame the controller answered on the last [`step`](Self::step).
@@ -187,11 +336,6 @@ impl Explorer {
     /// The plant.
     pub fn plant(&self) -> &InfantPlant {
         &self.plant
-    }
-
-    /// The controller's fault counters.
-    pub fn faults(&self) -> FaultCounters {
-        *self.controller.faults()
     }
 }
 

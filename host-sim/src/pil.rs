@@ -34,7 +34,7 @@ use rollover_firmware_api::Status;
 use rollover_firmware_api::wire::{
     self, Decoder, HostMessage, Learned, LinkStats, MAX_FRAME_BYTES, TargetMessage, TickReply,
 };
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{ErrorKind, Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -108,7 +108,7 @@ pub struct LineFaults {
 }
 
 /// What the injector did on one direction.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LineCounts {
     /// Bytes dropped.
     pub dropped: u64,
@@ -119,7 +119,7 @@ pub struct LineCounts {
 }
 
 /// What the injector did.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct InjectedFaults {
     /// On the bytes to the target.
     pub to_target: LineCounts,
@@ -130,7 +130,7 @@ pub struct InjectedFaults {
 }
 
 /// The link's counters, on the host's side, and the target's own.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LinkCounters {
     /// Exchanges answered in time (hello, ticks, requests, queries, bye).
     pub exchanges: u64,
@@ -156,7 +156,7 @@ pub struct LinkCounters {
 }
 
 /// The target's side of [`LinkCounters`] ([`LinkStats`] as it last reported them).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TargetLinkCounters {
     /// Frames it decoded.
     pub frames: u32,
@@ -181,7 +181,7 @@ impl From<LinkStats> for TargetLinkCounters {
 
 /// Round-trip times of the answered exchanges (first send to valid reply, retries included),
 /// microseconds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RoundTrip {
     /// Exchanges measured.
     pub count: u64,
@@ -215,10 +215,10 @@ impl RoundTrip {
 
 /// Instructions the image executed per tick in one mode (from the tick's start marker to its
 /// end marker: the controller's tick alone, not the link).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ModeInstructions {
     /// The mode the frames arrived in.
-    pub mode: &'static str,
+    pub mode: String,
     /// Ticks counted.
     pub ticks: u64,
     /// Mean instructions per tick.
@@ -228,7 +228,7 @@ pub struct ModeInstructions {
 }
 
 /// What a finished link reports: for the run's summary.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PilReport {
     /// The link's counters.
     pub link: LinkCounters,
@@ -520,13 +520,19 @@ impl PilController {
         } else {
             None
         };
-        Ok(PilReport {
+        Ok(PilReport { instructions, ..self.report() })
+    }
+
+    /// The report so far, without instruction counts (those need the image stopped): for a
+    /// run that ends on a fault, without a bye.
+    pub fn report(&self) -> PilReport {
+        PilReport {
             link: self.counters,
             tick_round_trip: self.tick_round_trip(),
-            instructions,
+            instructions: None,
             wall_seconds: self.started.elapsed().as_secs_f64(),
             injected: self.injector.as_ref().map(|i| i.injected),
-        })
+        }
     }
 
     /// [`exchange`](Self::exchange) with a tick's deadline and resend interval.
@@ -851,7 +857,7 @@ fn elf32_function(elf: &[u8], name: &str) -> Option<u32> {
 fn parse_instructions(log: &str) -> Result<Vec<ModeInstructions>, LinkFault> {
     let mut modes: Vec<ModeInstructions> = Mode::ALL
         .iter()
-        .map(|m| ModeInstructions { mode: m.name(), ..ModeInstructions::default() })
+        .map(|m| ModeInstructions { mode: m.name().into(), ..ModeInstructions::default() })
         .collect();
     let mut found = false;
     for line in log.lines().filter(|l| l.starts_with("insns stop")) {

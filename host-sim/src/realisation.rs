@@ -213,8 +213,9 @@ impl<'a> Arrival<'a> {
 
     /// Counts the plant's current state; true once it has arrived.
     fn observe(&mut self, plant: &InfantPlant) -> bool {
-        let here =
-            head_direction(plant.gravity_head()).ok().and_then(|t| state_label(self.states, t));
+        let here = head_direction(plant.gravity_head())
+            .ok()
+            .and_then(|t| state_label(self.states.states(), t));
         self.dwell = if here == Some(self.to) { self.dwell + 1 } else { 0 };
         self.dwell >= self.needed
     }

@@ -259,7 +259,7 @@ fn sixty_seconds() {
         }
         assert!(e.plant().max_joint_separation() < 0.01, "tick {t}");
     }
-    assert_eq!(e.faults().total(), 0);
+    assert_eq!(e.learned().unwrap().faults, [0; rollover_core::Fault::COUNT]);
     eprintln!("worst limit overshoot {worst:.3} rad");
 }
 

@@ -94,6 +94,7 @@ fn explore_summary(commands: CommandKind, peaks: Vec<Peak>) -> explore::Summary 
         max_link_speed_m_s: 1.0,
         histogram_smoothing_deg: 4.0,
         execution: None,
+        controller: Default::default(),
     }
 }
 

@@ -23,7 +23,6 @@ use rollover_core::replay::replay;
 use rollover_core::trace::{HEADER_BYTES, MAX_RECORD_BYTES, Record, Source, TraceReader};
 use rollover_core::{Controller, MUSCLES, Mode};
 use rollover_firmware_api::scenario::{self, Report};
-use rollover_host_sim::engine::CommandKind;
 use rollover_host_sim::experiments::explore;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -259,15 +258,10 @@ fn cortex_m4f_replays_a_recorded_body_run_with_the_hosts_bits() {
     // The recorded run: the rapier infant in the loop with the controller.
     let started = Instant::now();
     explore::run(&explore::Args {
-        age_months: 5.0,
         seconds: BODY_RUN_S,
-        seed: 1,
-        commands: CommandKind::RandomWalk,
-        out: cwd.join("run"),
-        strength: 1.0,
         quiet: true,
         explore_seconds: Some(BODY_EXPLORE_S),
-        then_execute: None,
+        ..explore::Args::defaults(&cwd.join("run")).unwrap()
     })
     .expect("the body run");
     let recorded = started.elapsed();

@@ -4,7 +4,9 @@
 //! - on the toy plant of the on-target scenario (exploration, the automatic consolidation,
 //!   rest, requests refused and accepted, sensor faults), with the instructions per tick
 //!   counted by QEMU's plugin;
-//! - on the rapier body for 60 s of simulated time, the target's commands driving the body;
+//! - `rollover explore --controller m4f` against `--controller host`: 60 s of the rapier
+//!   body, the target's commands driving it, the same output files byte for byte;
+//! - late replies in the engine: the body gets the safe command, the run goes on;
 //! - on a line that drops, changes and inserts bytes: the link recovers (resends) and counts
 //!   what it saw;
 //! - late replies and a dead emulator are faults with a clear message, never a hang.
@@ -20,8 +22,11 @@ use rollover_core::{Controller, ControllerConfig, MUSCLES, SensorFrame};
 use rollover_firmware_api::scenario::ToyPlant;
 use rollover_firmware_api::wire::{Learned, LinkStats, TickReply};
 use rollover_host_sim::body::{Body, BodyParams};
+use rollover_host_sim::engine::{CommandKind, Explorer, Site};
+use rollover_host_sim::experiments::explore;
 use rollover_host_sim::pil::{IMAGE_NAME, LineFaults, LinkFault, PilController, PilOptions};
 use rollover_host_sim::plant::{InfantPlant, PlantConfig};
+use rollover_host_sim::results::explore::{ControllerSite, Summary};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -153,31 +158,118 @@ fn the_pil_image_ticks_like_the_host_on_the_toy_plant() {
     );
 }
 
+/// `rollover explore --controller m4f` and `--controller host`, 60 s of the rapier body with
+/// the same seed: the same bytes in run.trace (every frame in, every command out), in
+/// theta_trace.bin (the body's path, keyframes included) and in the histogram, and the same
+/// learning digest; the m4f summary has the link's report, with no fault and the
+/// instructions of every tick counted.
 #[test]
-fn the_pil_image_drives_the_rapier_body_like_the_host_for_60_s() {
-    const TICKS: u64 = 60 * 50;
-    let body = Body::new(BodyParams::at_age(5.0)).unwrap();
-    let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
-    let config = ControllerConfig { seed: 1, ..ControllerConfig::default() };
-    let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
-    let mut pil = PilController::start(&config, PilOptions::new(image())).unwrap();
-    let mut frame = plant.sense();
-    let start = Instant::now();
-    for t in 1..=TICKS {
-        host.tick(&frame);
-        let reply = pil.tick(&frame).unwrap_or_else(|e| panic!("tick {t}: {e}"));
-        assert_same_tick(t, &host, &reply);
-        // The target's commands drive the body.
-        frame = plant.tick(&reply.output.activation).unwrap();
+fn explore_on_the_m4f_writes_the_hosts_bits_for_60_s() {
+    let root = std::env::temp_dir().join(format!("rollover-pil-explore-{}", std::process::id()));
+    let run = |controller: ControllerSite| {
+        let out = root.join(format!("{controller:?}"));
+        let args = explore::Args {
+            seconds: 60.0,
+            seed: 2,
+            quiet: true,
+            controller,
+            m4f_image: (controller == ControllerSite::M4f).then(image),
+            ..explore::Args::defaults(&out).unwrap()
+        };
+        let start = Instant::now();
+        explore::run(&args).unwrap_or_else(|e| panic!("{controller:?}: {e}"));
+        (out, start.elapsed())
+    };
+    let (host, host_wall) = run(ControllerSite::Host);
+    let (m4f, m4f_wall) = run(ControllerSite::M4f);
+    for file in ["run.trace", "theta_trace.bin", "theta_histogram.csv"] {
+        let (h, m) =
+            (std::fs::read(host.join(file)).unwrap(), std::fs::read(m4f.join(file)).unwrap());
+        assert!(h.len() > 1000, "{file}: {} bytes", h.len());
+        assert!(h == m, "{file} differs between --controller host and m4f");
     }
-    let wall = start.elapsed();
-    assert_same_learning(&host, &pil.learned().unwrap());
-    let report = pil.finish().unwrap();
-    println!(
-        "rapier body, {TICKS} ticks (60 s) in {wall:?}: {:.1}x real time; {report:#?}",
-        60.0 / wall.as_secs_f64()
-    );
-    assert_eq!(report.link.timeouts, 0);
+    let summary = |dir: &Path| -> Summary {
+        rollover_host_sim::output::read_json(&dir.join("summary.json")).unwrap()
+    };
+    let (h, m) = (summary(&host), summary(&m4f));
+    assert!(h.complete && m.complete);
+    assert_eq!((h.ticks, &h.peaks, &h.faults), (m.ticks, &m.peaks, &m.faults));
+    assert!(h.controller.learning_digest.is_some());
+    assert_eq!(h.controller.learning_digest, m.controller.learning_digest);
+    assert_eq!((h.controller.site, m.controller.site), (ControllerSite::Host, ControllerSite::M4f));
+    assert!(h.controller.link.is_none());
+    let link = m.controller.link.expect("the m4f run's link report");
+    println!("60 s: host {host_wall:?}, m4f {m4f_wall:?}; {link:#?}");
+    assert_eq!((m.controller.unanswered_ticks, m.controller.run_trace_ends_after_tick), (0, None));
+    assert_eq!((link.link.timeouts, link.link.corrupt_frames, link.link.nacks), (0, 0, 0));
+    assert_eq!(link.tick_round_trip.count, 3000);
+    let modes = link.instructions.expect("instructions per tick");
+    assert_eq!(modes.iter().map(|m| m.ticks).sum::<u64>(), 3000, "{modes:?}");
+    assert!(modes[0].mean > 1000, "{modes:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// The engine with the target in the loop, every 40th reply held past its deadline: those
+/// ticks have no answer and the body gets the safe command (all muscles relaxed), exactly
+/// what a host loop that gives it zeros on those ticks computes; the target, which did run
+/// those ticks, stays in step with the host controller.
+#[test]
+fn a_late_reply_gives_the_body_the_safe_command_and_the_run_goes_on() {
+    const TICKS: u64 = 400;
+    let body = Body::new(BodyParams::at_age(5.0)).unwrap();
+    let mut options = PilOptions::new(image());
+    options.tick_timeout = Duration::from_millis(300);
+    options.line_faults = Some(LineFaults {
+        seed: 4,
+        drop_rate: 0.0,
+        flip_rate: 0.0,
+        garbage_rate: 0.0,
+        delay_every: 40,
+    });
+    let mut explorer = Explorer::with_explore_ticks(
+        &body,
+        PlantConfig::default(),
+        3,
+        CommandKind::RandomWalk,
+        TICKS,
+        0,
+        Site::M4f(options),
+    )
+    .unwrap();
+    let config = *explorer.config();
+    let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
+    let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
+    let mut frame = plant.sense();
+    let mut unanswered = Vec::new();
+    for t in 1..=TICKS {
+        let theta = explorer.step().unwrap_or_else(|e| panic!("tick {t}: {e}"));
+        let out = *host.tick(&frame);
+        let command = match explorer.answer() {
+            Some(answer) => {
+                assert_eq!(
+                    answer.output.activation.map(f32::to_bits),
+                    out.activation.map(f32::to_bits),
+                    "tick {t}"
+                );
+                out.activation
+            }
+            None => {
+                unanswered.push(t);
+                [0.0; MUSCLES]
+            }
+        };
+        frame = plant.tick(&command).unwrap();
+        let expected = rollover_core::sense::head_direction(frame.gravity_head).unwrap_or(f32::NAN);
+        assert_eq!(theta.to_bits(), expected.to_bits(), "tick {t}: the body's theta");
+    }
+    // Exchange 1 is the hello: ticks 39, 79, ... are the 40th, 80th, ... exchanges.
+    assert_eq!(unanswered, (0..10).map(|k| 39 + 40 * k).collect::<Vec<u64>>());
+    assert_eq!(explorer.unanswered(), 10);
+    let mut learned = explorer.learned().unwrap();
+    learned.link = LinkStats::default();
+    assert_eq!(learned, Learned::of(&host, LinkStats::default()));
+    let report = explorer.finish().unwrap().expect("a link report");
+    assert_eq!((report.link.timeouts, report.link.late_replies), (10, 10), "{report:?}");
 }
 
 #[test]
@@ -298,55 +390,6 @@ fn late_replies_and_a_dead_emulator_are_faults_not_hangs() {
     assert!(pil.counters().emulator_died);
 }
 
-/// The loop's cost, for BENCHMARKS.md: the rapier body for `PIL_BENCH_SECONDS` (default 600)
-/// of simulated time driven by the target (checked against the host build every tick), then
-/// the same run with the host build alone; wall times, real-time factors and the link's
-/// round trips. `PIL_BENCH_COUNT=1` also counts the target's instructions per tick (slower).
-/// Run: `cargo test --release -p rollover-tests --test pil -- --ignored --nocapture`.
-#[test]
-#[ignore = "a benchmark of several minutes; run by hand"]
-fn benchmark_the_rapier_body_with_the_target_and_with_the_host() {
-    let seconds: u64 =
-        std::env::var("PIL_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(600);
-    let ticks = seconds * 50;
-    let body = Body::new(BodyParams::at_age(5.0)).unwrap();
-    let config = ControllerConfig { seed: 1, ..ControllerConfig::default() };
-
-    let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
-    let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
-    let mut options = PilOptions::new(image());
-    options.count_instructions = std::env::var_os("PIL_BENCH_COUNT").is_some();
-    let mut pil = PilController::start(&config, options).unwrap();
-    let mut frame = plant.sense();
-    let start = Instant::now();
-    for t in 1..=ticks {
-        host.tick(&frame);
-        let reply = pil.tick(&frame).unwrap_or_else(|e| panic!("tick {t}: {e}"));
-        assert_same_tick(t, &host, &reply);
-        frame = plant.tick(&reply.output.activation).unwrap();
-    }
-    let pil_wall = start.elapsed().as_secs_f64();
-    assert_same_learning(&host, &pil.learned().unwrap());
-    let report = pil.finish().unwrap();
-
-    let mut plant = InfantPlant::new(&body, PlantConfig::default()).unwrap();
-    let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
-    let mut frame = plant.sense();
-    let start = Instant::now();
-    for _ in 1..=ticks {
-        frame = plant.tick(&host.tick(&frame).activation).unwrap();
-    }
-    let host_wall = start.elapsed().as_secs_f64();
-    let s = seconds as f64;
-    println!(
-        "{seconds} s ({ticks} ticks): target in the loop {pil_wall:.1} s wall ({:.2}x real time, \
-         {:.0} ticks/s), host build {host_wall:.1} s ({:.1}x real time); {report:#?}",
-        s / pil_wall,
-        ticks as f64 / pil_wall,
-        s / host_wall
-    );
-}
-
 #[test]
 fn a_missing_emulator_or_another_image_is_a_clear_error() {
     let config = ControllerConfig::default();
@@ -357,12 +400,13 @@ fn a_missing_emulator_or_another_image_is_a_clear_error() {
         matches!(err, LinkFault::Start(_)) && err.to_string().contains("/nonexistent"),
         "{err}"
     );
-    // The scenario image never answers on its UART: it runs its scenario and exits, which is
-    // reported as such, long before the start timeout.
-    let scenario = image().with_file_name("rollover-m4f");
+    // The replay image never answers on its UART: without a trace file it says so and
+    // exits, which is reported as such, long before the start timeout. (The scenario image
+    // would do too, but only after its whole scenario, which can outlast the timeout.)
+    let replay = image().with_file_name("rollover-m4f-replay");
     let t0 = Instant::now();
-    let Err(err) = PilController::start(&config, PilOptions::new(scenario)) else {
-        panic!("the scenario image answered the hello")
+    let Err(err) = PilController::start(&config, PilOptions::new(replay)) else {
+        panic!("the replay image answered the hello")
     };
     assert!(matches!(err, LinkFault::EmulatorDied { .. }), "{err}");
     assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());

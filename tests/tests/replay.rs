@@ -11,7 +11,6 @@ use rollover_core::replay::{Field, ReplayError, replay};
 use rollover_core::trace::{Record, commands_digest};
 use rollover_core::trace::{Source, TraceError, TraceReader};
 use rollover_core::{Controller, MUSCLES};
-use rollover_host_sim::engine::CommandKind;
 use rollover_host_sim::experiments::explore;
 use rollover_host_sim::experiments::realize;
 use rollover_host_sim::run_memory::{self, MemorySource};
@@ -36,17 +35,8 @@ fn replay_bytes(bytes: &[u8]) -> Result<rollover_core::replay::ReplayReport, Rep
 #[test]
 fn a_recorded_host_sim_run_replays_bit_for_bit() {
     let dir = std::env::temp_dir().join(format!("rollover-replay-{}", std::process::id()));
-    let args = explore::Args {
-        age_months: 5.0,
-        seconds: 60.0,
-        seed: 1,
-        commands: CommandKind::RandomWalk,
-        out: dir.clone(),
-        strength: 1.0,
-        quiet: true,
-        explore_seconds: None,
-        then_execute: None,
-    };
+    let args =
+        explore::Args { seconds: 60.0, quiet: true, ..explore::Args::defaults(&dir).unwrap() };
     explore::run(&args).unwrap();
     let bytes = std::fs::read(dir.join("run.trace")).unwrap();
     let (header, _) = TraceReader::new(&bytes).unwrap();

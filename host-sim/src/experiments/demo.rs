@@ -26,6 +26,7 @@
 //! primitive to realise in a short run) is reported in its line and in the report, and the
 //! demo still succeeds.
 
+use crate::cli::parse_args;
 use crate::experiments::report::{self, COMMANDS_DIR, DEMO_FILE, EXPLORE_DIR, SHUFFLED_DIR};
 use crate::experiments::{analyze, commands, explore, primitives, realize};
 use crate::output;
@@ -89,17 +90,6 @@ impl Config {
             realize_jobs: args.realize_jobs,
         }
     }
-}
-
-/// Parses a command's `Args` from its flags (without the command name), exactly as the
-/// command line would.
-pub fn parse_args<A: clap::Args + clap::FromArgMatches>(argv: &[String]) -> Result<A> {
-    let cmd = A::augment_args(clap::Command::new("rollover").no_binary_name(true));
-    let m = cmd.try_get_matches_from(argv).map_err(|e| {
-        let text = e.to_string();
-        anyhow!("{}", text.lines().next().unwrap_or("invalid arguments"))
-    })?;
-    A::from_arg_matches(&m).map_err(|e| anyhow!("{e}"))
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -453,7 +443,7 @@ mod tests {
             .unwrap_or_else(|e| unreachable!("{e}"));
         let c = Config::of(&a);
         assert_eq!((c.seconds, c.shuffled_seconds, c.commands_seconds), (20.0, None, None));
-        let a: Args = parse_args(&[]).unwrap_or_else(|e| unreachable!("{e}"));
+        let a: Args = parse_args(&[] as &[&str]).unwrap_or_else(|e| unreachable!("{e}"));
         let c = Config::of(&a);
         assert_eq!(
             (c.seconds, c.shuffled_seconds, c.starts, c.age_months),
@@ -464,7 +454,7 @@ mod tests {
 
     #[test]
     fn every_stage_parses_its_flags() {
-        let a: Args = parse_args(&[]).unwrap_or_else(|e| unreachable!("{e}"));
+        let a: Args = parse_args(&[] as &[&str]).unwrap_or_else(|e| unreachable!("{e}"));
         let st = stages(&Config::of(&a), Path::new("/tmp/x"));
         assert_eq!(st.len(), 7);
         for stage in &st {

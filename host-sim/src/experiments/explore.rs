@@ -38,23 +38,25 @@
 use crate::body::{Body, BodyParams};
 use crate::chain;
 use crate::cli::parse_age;
-use crate::engine::{CommandKind, Explorer};
+use crate::engine::{CommandKind, Explorer, Site, StepError};
 use crate::figures::{self, Band, Series};
 use crate::histogram::{Binning, histogram};
 use crate::output;
+use crate::pil::{self, PilOptions};
 use crate::plant::{LinkPose, PlantConfig};
 use crate::progress::{self, Count};
-use crate::results::explore::{ExecutedStep, Execution, FaultSummary, Peak, Summary};
+use crate::results::explore::{
+    ControllerRun, ControllerSite, ExecutedStep, Execution, FaultSummary, Peak, Summary,
+};
 use crate::run_trace::{self, RunTraceWriter};
 use crate::trace_file::{TraceHeader, TraceWriter};
 use anyhow::{Context, Result, anyhow};
 use plotters::style::RGBColor;
-use rollover_core::config::{HIST_BINS, MUSCLES, TICK_S, TICKS_PER_SECOND};
+use rollover_core::config::{HIST_BINS, TICK_S, TICKS_PER_SECOND};
 use rollover_core::controller::{Chain, Request};
 use rollover_core::executor::{StepOutcome, state_label};
-use rollover_core::primitive::Primitive;
-use rollover_core::states::label_char;
-use rollover_core::{Fault, FaultCounters, Mode};
+use rollover_core::{Fault, Mode};
+use rollover_firmware_api::wire::Learned;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -94,7 +96,37 @@ pub struct Args {
     /// the body rests in. Needs --explore-seconds.
     #[arg(long, value_parser = crate::cli::sequence)]
     pub then_execute: Option<String>,
+    /// Where the controller runs: `host`, the host build of the core in this process, or
+    /// `m4f`, the Cortex-M4F image `rollover-m4f-pil` under qemu-system-arm, every tick over
+    /// its emulated UART (the same output bits; summary.json's `controller` has the link's
+    /// counters, round trips and the image's instructions per tick).
+    #[arg(long, value_enum, default_value_t = ControllerSite::Host)]
+    pub controller: ControllerSite,
+    /// The `rollover-m4f-pil` image for `--controller m4f` [default: the release build beside
+    /// this binary, target/thumbv7em-none-eabihf/release/rollover-m4f-pil].
+    #[arg(long)]
+    pub m4f_image: Option<PathBuf>,
+    /// With `--controller m4f`: wall time a tick may take, retries included, before the body
+    /// gets the safe command, ms (1-60000).
+    #[arg(long, default_value_t = DEFAULT_LINK_TIMEOUT_MS, value_parser = clap::value_parser!(u64).range(1..=60_000))]
+    pub link_timeout_ms: u64,
+    /// With `--controller m4f`: do not count the image's instructions per tick (QEMU runs
+    /// without `-icount` and the counting plugin, about twice as fast; BENCHMARKS.md).
+    #[arg(long)]
+    pub no_instruction_counts: bool,
 }
+
+impl Args {
+    /// The command line's defaults, writing to `out` (for runs started from code, such as
+    /// tests); parsed by clap, so the defaults are the ones above and nowhere else.
+    pub fn defaults(out: &Path) -> Result<Self> {
+        crate::cli::parse_args([std::ffi::OsStr::new("--out"), out.as_os_str()])
+    }
+}
+
+/// `--link-timeout-ms` when not given: a tick's round trip is milliseconds (BENCHMARKS.md),
+/// so a second is a lost link, not a slow one.
+pub const DEFAULT_LINK_TIMEOUT_MS: u64 = 1000;
 
 /// Ticks between posture keyframes in the trace: 25 (0.5 s), so that every stay in a stable
 /// state (seconds long) has several, at 28 bytes x 11 links each (0.6 KB/s).
@@ -251,40 +283,75 @@ pub fn region_transitions(thetas: &[f32], peaks: &[Peak]) -> u64 {
     n
 }
 
-/// `total` and one count per [`Fault`] kind, by its name.
-impl From<FaultCounters> for FaultSummary {
-    fn from(f: FaultCounters) -> Self {
+/// `total` and one count per [`Fault`] kind, by its name, from the counts indexed by
+/// `Fault as usize` ([`Learned::faults`]).
+impl From<&[u32; Fault::COUNT]> for FaultSummary {
+    fn from(counts: &[u32; Fault::COUNT]) -> Self {
+        let count = |k: Fault| counts.get(k as usize).map_or(0, |&c| u64::from(c));
         let mut m: std::collections::BTreeMap<String, u64> =
-            Fault::ALL.iter().map(|&k| (k.name().to_string(), f.get(k) as u64)).collect();
-        m.insert("total".into(), f.total());
+            Fault::ALL.iter().map(|&k| (k.name().to_string(), count(k))).collect();
+        m.insert("total".into(), Fault::ALL.iter().map(|&k| count(k)).sum());
         Self(m)
     }
 }
 
+/// run.trace as the run goes: the controller's answers, tick by tick. A tick the target did
+/// not answer (its reply lost or late) has nothing to record, and whether the target ran it
+/// is unknown; the trace ends before it, so that `rollover replay` checks every tick it holds.
+struct Recording {
+    writer: RunTraceWriter,
+    /// The last tick recorded before the first unanswered one.
+    ends_after: Option<u64>,
+}
+
+impl Recording {
+    fn tick(&mut self, explorer: &Explorer) -> Result<()> {
+        if self.ends_after.is_some() {
+            return Ok(());
+        }
+        match explorer.answer() {
+            Some(a) => self.writer.tick(explorer.last_sent(), &a.output, a.theta, a.mode),
+            None => {
+                self.ends_after = Some(self.writer.ticks());
+                Ok(())
+            }
+        }
+    }
+
+    fn request(&mut self, request: Request) -> Result<()> {
+        if self.ends_after.is_some() { Ok(()) } else { self.writer.request(request) }
+    }
+
+    /// Writes the end marker; returns [`ends_after`](Self::ends_after).
+    fn finish(self) -> Result<Option<u64>> {
+        self.writer.finish()?;
+        Ok(self.ends_after)
+    }
+}
+
 impl Execution {
-    /// Called after every tick: starts the chain once the consolidation is over, collects the
-    /// steps once it is played.
+    /// Called after every tick with the controller's answer: starts the chain once the
+    /// consolidation is over, collects the steps once it is played. Asks the controller what
+    /// it learned only at those two moments (a query crosses the link on the target).
     fn after_tick(
         &mut self,
         explorer: &mut Explorer,
-        recorder: &mut RunTraceWriter,
+        recorder: &mut Recording,
         tick: u64,
     ) -> Result<()> {
-        let c = explorer.controller();
-        if self.consolidated_at_tick.is_none()
-            && c.mode() == Mode::Rest
-            && c.consolidation().is_done()
-        {
+        let Some(answer) = explorer.answer().copied() else {
+            return Ok(());
+        };
+        if self.consolidated_at_tick.is_none() && answer.mode == Mode::Rest && answer.consolidated {
             self.consolidated_at_tick = Some(tick);
-            self.primitives = c
-                .consolidation()
-                .library()
-                .as_slice()
+            let learned = explorer.learned().map_err(|e| anyhow!("tick {tick}: {e}"))?;
+            self.primitives = learned
+                .primitives()
                 .iter()
                 .map(|p| output::transition_name(p.from, p.to))
                 .collect();
             if let Some(seq) = self.requested.clone() {
-                match self.start(&seq, explorer) {
+                match self.start(&seq, explorer, answer.theta, &learned)? {
                     Ok(chain) => {
                         recorder.request(Request::Execute(chain))?;
                         self.started_at_tick = Some(tick);
@@ -297,11 +364,11 @@ impl Execution {
             }
         } else if self.started_at_tick.is_some()
             && self.steps.is_empty()
-            && c.mode() != Mode::Execute
+            && answer.mode != Mode::Execute
         {
-            self.steps = c
-                .executor()
-                .reports()
+            let learned = explorer.learned().map_err(|e| anyhow!("tick {tick}: {e}"))?;
+            self.steps = learned
+                .steps()
                 .iter()
                 .map(|r| ExecutedStep {
                     transition: output::transition_name(r.from, r.to),
@@ -316,16 +383,31 @@ impl Execution {
         Ok(())
     }
 
-    /// Asks the controller to play `seq` after the route from where the body rests.
-    fn start(&mut self, seq: &str, explorer: &mut Explorer) -> std::result::Result<Chain, String> {
-        let c = explorer.controller();
-        let here = c.theta().and_then(|t| state_label(c.states(), t));
-        let labels = chain_from(seq, here, c.consolidation().library().as_slice(), c.states())?;
-        self.played = Some(chain_name(&labels));
-        let chain =
-            Chain::new(&labels).ok_or_else(|| format!("a chain of {} states", labels.len()))?;
-        explorer.request(Request::Execute(chain)).map_err(|e| e.to_string())?;
-        Ok(chain)
+    /// Asks the controller to play `seq` after the route from where the body rests (theta,
+    /// rad): the chain, the reason it cannot be played, or the link's fault.
+    fn start(
+        &mut self,
+        seq: &str,
+        explorer: &mut Explorer,
+        theta: Option<f32>,
+        learned: &Learned,
+    ) -> Result<std::result::Result<Chain, String>> {
+        let states = learned.states();
+        let here = theta.and_then(|t| state_label(states, t));
+        let library: Vec<(u8, u8)> = learned.primitives().iter().map(|p| (p.from, p.to)).collect();
+        let labels = match chain::with_route("--then-execute", seq, here, &library, states) {
+            Ok(labels) => labels,
+            Err(e) => return Ok(Err(e.to_string())),
+        };
+        self.played = Some(chain::name(&labels));
+        let Some(chain) = Chain::new(&labels) else {
+            return Ok(Err(format!("a chain of {} states", labels.len())));
+        };
+        match explorer.request(Request::Execute(chain)) {
+            Ok(Ok(())) => Ok(Ok(chain)),
+            Ok(Err(refused)) => Ok(Err(refused.to_string())),
+            Err(link) => Err(anyhow!("{link}")),
+        }
     }
 }
 
@@ -338,57 +420,6 @@ fn outcome_name(o: StepOutcome) -> &'static str {
         StepOutcome::Faulted => "faulted",
         StepOutcome::NotRun => "not-run",
     }
-}
-
-fn chain_name(labels: &[u8]) -> String {
-    labels.iter().map(|&l| label_char(l).to_string()).collect::<Vec<_>>().join(",")
-}
-
-/// The labels to play for `seq` (`longest` or letters), preceded by the shortest route of
-/// the library's primitives from `here` (the state the body rests in) to the chain's start.
-fn chain_from(
-    seq: &str,
-    here: Option<u8>,
-    lib: &[Primitive<MUSCLES>],
-    states: &rollover_core::states::StableStates,
-) -> std::result::Result<Vec<u8>, String> {
-    let chain = chain::labels("--then-execute", seq, lib, states).map_err(|e| e.to_string())?;
-    let Some(&first) = chain.first() else {
-        return Err("the library has no primitives".into());
-    };
-    // Breadth-first over the few states.
-    let mut route = Vec::new();
-    if let Some(h) = here.filter(|&h| h != first) {
-        let mut prev: Vec<Option<u8>> = vec![None; 256];
-        let mut queue = std::collections::VecDeque::from([h]);
-        let mut seen = [false; 256];
-        seen[h as usize] = true;
-        while let Some(a) = queue.pop_front() {
-            for p in lib.iter().filter(|p| p.from == a) {
-                if !seen[p.to as usize] {
-                    seen[p.to as usize] = true;
-                    prev[p.to as usize] = Some(a);
-                    queue.push_back(p.to);
-                }
-            }
-        }
-        if seen[first as usize] {
-            let mut at = first;
-            while let Some(b) = prev[at as usize] {
-                route.push(b);
-                at = b;
-            }
-            route.reverse();
-        }
-    }
-    route.extend(&chain);
-    if route.len() > rollover_core::config::MAX_CHAIN_STEPS + 1 {
-        return Err(format!(
-            "{} with its route is longer than the executor plays",
-            chain_name(&route)
-        ));
-    }
-    Ok(route)
 }
 
 /// Peak labels, in theta order like the paper's A, B, C, D.
@@ -422,6 +453,7 @@ pub fn run(args: &Args) -> Result<()> {
         args.commands,
         ticks,
         explore_ticks,
+        site(args)?,
     )?;
     let mut execution = args.explore_seconds.map(|_| Execution {
         explore_ticks,
@@ -447,18 +479,22 @@ pub fn run(args: &Args) -> Result<()> {
     let mut trace = TraceWriter::new(BufWriter::new(file), &header).context("writing the trace")?;
     // The controller's inputs and outputs, for `rollover replay` (complete even when the run
     // is interrupted: it ends with an end marker after the last tick that ran).
-    let mut recorder =
-        RunTraceWriter::create(&dir.join(run_trace::FILE_NAME), explorer.controller().config())?;
+    let mut recorder = Recording {
+        writer: RunTraceWriter::create(&dir.join(run_trace::FILE_NAME), explorer.config())?,
+        ends_after: None,
+    };
 
-    let Recorded { thetas, keyframes, max_sep, max_speed, failure, wall } =
+    let Recorded { thetas, keyframes, max_sep, max_speed, mut failure, wall } =
         simulate(args, ticks, &mut explorer, &mut execution, &mut trace, &mut recorder)?;
+    let unanswered_ticks = explorer.unanswered();
+    let (learned, link) = end_controller(explorer, &mut failure);
     let done = thetas.len() as u64;
     let sim = done as f64 / TICKS_PER_SECOND as f64;
     let hist = histogram(&thetas, Binning::F64);
     let density = smoothed_density(&hist, SMOOTHING_DEG);
     let peaks = find_peaks(&density);
     let transitions = region_transitions(&thetas, &peaks);
-    let summary = Summary {
+    let mut summary = Summary {
         complete: failure.is_none(),
         error: failure.clone(),
         age_months: args.age_months,
@@ -468,7 +504,7 @@ pub fn run(args: &Args) -> Result<()> {
         ticks: done,
         wall_seconds: wall,
         real_time_factor: sim / wall.max(1e-9),
-        faults: explorer.faults().into(),
+        faults: learned.as_ref().map_or(FaultSummary(Default::default()), |l| (&l.faults).into()),
         mass_kg: body.mass(),
         height_m: body.crown_heel_length(),
         muscles: body.muscles.len(),
@@ -482,8 +518,15 @@ pub fn run(args: &Args) -> Result<()> {
         max_link_speed_m_s: max_speed,
         histogram_smoothing_deg: SMOOTHING_DEG,
         execution: execution.clone(),
+        controller: ControllerRun {
+            site: args.controller,
+            learning_digest: learned.as_ref().map(|l| format!("{:016x}", l.digest.value())),
+            unanswered_ticks,
+            run_trace_ends_after_tick: None,
+            link,
+        },
     };
-    recorder.finish()?;
+    summary.controller.run_trace_ends_after_tick = recorder.finish()?;
     if let Some(e) = failure {
         // Keep what was simulated, clearly marked incomplete, and fail.
         output::write_json(&summary_path, &summary)?;
@@ -504,9 +547,71 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
+/// Where the controller runs, with the image and link settings for the target.
+fn site(args: &Args) -> Result<Site> {
+    if args.controller == ControllerSite::Host {
+        return Ok(Site::Host);
+    }
+    let image = match &args.m4f_image {
+        Some(path) => path.clone(),
+        None => default_image()?,
+    };
+    if !image.is_file() {
+        return Err(anyhow!(
+            "--controller m4f: no image at {}; build it with `cargo build --release -p rollover-m4f --target thumbv7em-none-eabihf`, or give --m4f-image",
+            image.display()
+        ));
+    }
+    let mut options = PilOptions::new(image);
+    options.tick_timeout = std::time::Duration::from_millis(args.link_timeout_ms);
+    options.count_instructions = !args.no_instruction_counts;
+    Ok(Site::M4f(options))
+}
+
+/// The image beside this binary: `target/release/rollover` ->
+/// `target/thumbv7em-none-eabihf/release/rollover-m4f-pil`.
+fn default_image() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot find this binary's path")?;
+    let target = exe.parent().and_then(Path::parent).unwrap_or(Path::new("target"));
+    Ok(target.join("thumbv7em-none-eabihf").join("release").join(pil::IMAGE_NAME))
+}
+
+/// Ends the controller's part of the run: what it learned and the target's link report.
+/// A link that fails here fails the run (`failure`, unless it already failed).
+fn end_controller(
+    mut explorer: Explorer,
+    failure: &mut Option<String>,
+) -> (Option<Learned>, Option<pil::PilReport>) {
+    let learned = explorer
+        .learned()
+        .inspect_err(|e| {
+            failure.get_or_insert_with(|| e.to_string());
+        })
+        .ok();
+    let so_far = explorer.link_report();
+    let link = match explorer.finish() {
+        Ok(report) => report,
+        Err(e) => {
+            failure.get_or_insert_with(|| e.to_string());
+            so_far
+        }
+    };
+    (learned, link)
+}
+
 /// The flag combinations clap cannot check: usage errors, before any work.
 fn check_args(args: &Args) -> Result<()> {
     let usage = |m: String| -> Result<()> { Err(crate::cli::UsageError(m).into()) };
+    if args.controller == ControllerSite::Host {
+        let target_only = [
+            ("--m4f-image", args.m4f_image.is_some()),
+            ("--link-timeout-ms", args.link_timeout_ms != DEFAULT_LINK_TIMEOUT_MS),
+            ("--no-instruction-counts", args.no_instruction_counts),
+        ];
+        if let Some((flag, _)) = target_only.iter().find(|(_, given)| *given) {
+            return usage(format!("{flag} needs --controller m4f"));
+        }
+    }
     if args.then_execute.is_some() && args.explore_seconds.is_none() {
         return usage("--then-execute needs --explore-seconds (when to consolidate)".into());
     }
@@ -551,7 +656,7 @@ fn simulate(
     explorer: &mut Explorer,
     execution: &mut Option<Execution>,
     trace: &mut TraceWriter<BufWriter<std::fs::File>>,
-    recorder: &mut RunTraceWriter,
+    recorder: &mut Recording,
 ) -> Result<Recorded> {
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
@@ -576,13 +681,16 @@ fn simulate(
         }
         let theta = match explorer.step() {
             Ok(th) => th,
+            Err(e @ StepError::Link(_)) => {
+                failure = Some(format!("tick {t}: {e}"));
+                break;
+            }
             Err(e) => {
                 failure = Some(e.to_string());
                 break;
             }
         };
-        let c = explorer.controller();
-        recorder.tick(explorer.last_sent(), c.output(), c.theta(), c.mode())?;
+        recorder.tick(explorer)?;
         if let Some(ex) = execution.as_mut() {
             ex.after_tick(explorer, recorder, t)?;
         }
@@ -756,48 +864,5 @@ fn print_result(summary: &Summary, wall: f64, dir: &Path) {
             ex.reached,
             ex.steps.len()
         );
-    }
-}
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod tests {
-    use super::*;
-    use rollover_core::learning::LearningConfig;
-    use rollover_core::memory::Direction;
-    use rollover_core::states::{Region, StableStates};
-
-    fn four() -> StableStates {
-        let r = |peak: f32| Region {
-            peak_rad: peak.to_radians(),
-            lower_rad: (peak - 5.0).to_radians(),
-            upper_rad: (peak + 5.0).to_radians(),
-            weight: 0.25,
-        };
-        let mut s = StableStates::new(&LearningConfig::default());
-        s.set_regions(&[r(80.0), r(125.0), r(180.0), r(240.0)]).unwrap();
-        s
-    }
-
-    fn p(from: u8, to: u8) -> Primitive<MUSCLES> {
-        Primitive { from, to, direction: Direction::Next, ..Primitive::EMPTY }
-    }
-
-    #[test]
-    fn the_chain_starts_with_the_shortest_route_from_where_the_body_rests() {
-        let st = four();
-        let lib = [p(0, 1), p(1, 2), p(2, 1), p(2, 3), p(3, 2)];
-        // Resting in A: A -> B -> C first, then C, B, C.
-        assert_eq!(chain_from("C,B,C", Some(0), &lib, &st).unwrap(), vec![0, 1, 2, 1, 2]);
-        // Already in C, or nowhere (between states): the chain as asked.
-        assert_eq!(chain_from("C,B,C", Some(2), &lib, &st).unwrap(), vec![2, 1, 2]);
-        assert_eq!(chain_from("C,B,C", None, &lib, &st).unwrap(), vec![2, 1, 2]);
-        // No route from D's side to A (no primitive leads into A): the executor waits.
-        assert_eq!(chain_from("A,B", Some(3), &lib, &st).unwrap(), vec![0, 1]);
-        assert!(chain_from("E,A", Some(0), &lib, &st).unwrap_err().contains("no state E"));
-        assert!(chain_from("longest", Some(0), &[], &st).is_err());
-        // The route counts towards the executor's chain length.
-        let long = "D,C,D,C,D,C,D,C";
-        assert!(chain_from(long, Some(0), &lib, &st).unwrap_err().contains("longer"));
     }
 }

@@ -407,7 +407,12 @@ fn chains_to_play(
     let mut chains = Vec::new();
     let mut unavailable = Vec::new();
     for seq in &args.sequence {
-        let labels = chain::labels("--sequence", seq, library.as_slice(), states)?;
+        let labels = chain::labels(
+            "--sequence",
+            seq,
+            &chain::transitions(library.as_slice()),
+            states.states(),
+        )?;
         let mut steps = Vec::new();
         for w in labels.windows(2) {
             match library.find(w[0], w[1]) {
@@ -806,7 +811,7 @@ fn start_ticks(
     let mut dwell = 0usize;
     let mut last: Option<usize> = None;
     for (i, &th) in thetas.iter().enumerate() {
-        let inside = th.is_finite() && state_label(states, th) == Some(label);
+        let inside = th.is_finite() && state_label(states.states(), th) == Some(label);
         dwell = if inside { dwell + 1 } else { 0 };
         let tick = i as u64 + 1;
         let own = own_departure > 0 && tick.abs_diff(own_departure) <= OWN_TRIAL_MARGIN_TICKS;
@@ -836,7 +841,7 @@ fn resimulate(body: &Body, run: &RunMemory, ticks: &[usize]) -> Result<Vec<Plant
     let mut next = 0;
     for i in 0..=last {
         explorer.step().map_err(|e| anyhow!("re-simulating tick {}: {e}", i + 1))?;
-        let theta = explorer.controller().theta().unwrap_or(f32::NAN);
+        let theta = explorer.answer().and_then(|a| a.theta).unwrap_or(f32::NAN);
         if theta.to_bits() != run.thetas[i].to_bits() {
             bail!(
                 "re-simulating the run diverged at tick {} (theta {} rad, recorded {}): the body \
@@ -869,7 +874,7 @@ fn entry_ticks(
     thetas
         .get(first..)?
         .iter()
-        .position(|&th| th.is_finite() && state_label(states, th) == Some(d.to))
+        .position(|&th| th.is_finite() && state_label(states.states(), th) == Some(d.to))
         .map(|k| k as u32)
 }
 
@@ -1048,19 +1053,12 @@ mod tests {
     /// started in, gives the recorded theta of every tick of the window, bit for bit.
     #[test]
     fn a_stored_trial_replays_its_recorded_theta_from_its_own_start() {
-        use crate::engine::CommandKind;
         use crate::experiments::explore;
         let dir = std::env::temp_dir().join(format!("rollover-realize-{}", std::process::id()));
         explore::run(&explore::Args {
-            age_months: 5.0,
             seconds: 60.0,
-            seed: 1,
-            commands: CommandKind::RandomWalk,
-            out: dir.clone(),
-            strength: 1.0,
             quiet: true,
-            explore_seconds: None,
-            then_execute: None,
+            ..explore::Args::defaults(&dir).unwrap()
         })
         .unwrap();
         let run = run_memory::load(&dir, MemorySource::BatchStates).unwrap();

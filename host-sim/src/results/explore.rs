@@ -3,6 +3,7 @@
 
 use super::nullable;
 use crate::engine::CommandKind;
+use crate::pil::PilReport;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -57,6 +58,42 @@ pub struct Summary {
     /// The controller's own consolidation and execution (`None` without `--explore-seconds`).
     #[serde(deserialize_with = "nullable")]
     pub execution: Option<Execution>,
+    /// Where the controller ran and what the link did. Runs written before the processor in
+    /// the loop existed have no such field, and ran on the host: that is its default.
+    #[serde(default)]
+    pub controller: ControllerRun,
+}
+
+/// `controller` of summary.json: where the controller ran (`--controller`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ControllerRun {
+    /// `host` (the host build of the core) or `m4f` (the Cortex-M4F image under QEMU).
+    pub site: ControllerSite,
+    /// [`rollover_core::digest::LearningDigest::value`] of what the controller learned by the
+    /// end of the run (states, transition memory, library), hex: equal on both sites for the
+    /// same seed and settings. `None` when the run stopped on a link fault.
+    #[serde(deserialize_with = "nullable")]
+    pub learning_digest: Option<String>,
+    /// Ticks the target did not answer in time (the body got the safe command).
+    pub unanswered_ticks: u64,
+    /// run.trace holds the controller's answers up to this tick only: the next was not
+    /// answered, and whether the target ran it is unknown (`None`: the trace is whole).
+    #[serde(deserialize_with = "nullable")]
+    pub run_trace_ends_after_tick: Option<u64>,
+    /// The link's counters, round trips and instructions per tick (`m4f` only).
+    #[serde(deserialize_with = "nullable")]
+    pub link: Option<PilReport>,
+}
+
+/// Where the controller runs: `--controller` of `rollover explore`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerSite {
+    /// The host build of the core, in the same process.
+    #[default]
+    Host,
+    /// The Cortex-M4F image `rollover-m4f-pil` under QEMU, every tick over its UART.
+    M4f,
 }
 
 /// `faults` of summary.json: `total` and one count per [`rollover_core::Fault`] kind, by its
