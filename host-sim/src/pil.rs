@@ -410,7 +410,16 @@ impl PilController {
         let header =
             TraceHeader { muscles: MUSCLES as u16, source: Source::HostSim, config: *config };
         let timeout = link.options.start_timeout;
-        match link.exchange(&HostMessage::Hello(header), timeout, HELLO_RESEND_AFTER)? {
+        let hello = link.exchange(&HostMessage::Hello(header), timeout, HELLO_RESEND_AFTER);
+        let hello = hello.map_err(|e| match e {
+            LinkFault::Timeout { waited_ms, .. } => LinkFault::Start(format!(
+                "{} did not answer the hello within {} s: is it the {IMAGE_NAME} image?",
+                link.options.image.display(),
+                waited_ms / 1000
+            )),
+            e => e,
+        })?;
+        match hello {
             (TargetMessage::HelloAck(ack), _) if ack.status == Status::Ok => Ok(link),
             (TargetMessage::HelloAck(ack), _) => Err(LinkFault::Protocol(format!(
                 "the target refused the configuration ({:?}, {} muscles there, {MUSCLES} here)",
@@ -713,6 +722,9 @@ impl Drop for PilController {
 /// `log`; returns it once the UART has connected.
 fn launch(dir: &Path, log: &Path, options: &PilOptions) -> Result<(Child, UnixStream), LinkFault> {
     let start = |e: String| LinkFault::Start(e);
+    // QEMU runs in `dir`: a relative path must not be read from there.
+    let image = std::fs::canonicalize(&options.image)
+        .map_err(|e| start(format!("the image {}: {e}", options.image.display())))?;
     std::fs::create_dir_all(dir).map_err(|e| start(format!("{}: {e}", dir.display())))?;
     let socket = dir.join("uart0.sock");
     // A socket left by a killed process of the same id.
@@ -730,10 +742,10 @@ fn launch(dir: &Path, log: &Path, options: &PilOptions) -> Result<(Child, UnixSt
         .arg(format!("socket,id=uart0,path={}", socket.display()))
         .args(["-serial", "chardev:uart0"]);
     if options.count_instructions {
-        let plugin = insn_plugin(&options.image, dir)?;
+        let plugin = insn_plugin(&image, dir)?;
         qemu.args(["-icount", "shift=0,align=off,sleep=off", "-plugin", &plugin, "-d", "plugin"]);
     }
-    qemu.arg("-kernel").arg(&options.image);
+    qemu.arg("-kernel").arg(&image);
     let mut child =
         qemu.stdin(Stdio::null()).stdout(log_file).stderr(log_err).spawn().map_err(|e| {
             start(format!("{} not found or not runnable: {e}", options.qemu.display()))
@@ -780,10 +792,12 @@ fn other_kind(m: &TargetMessage) -> wire::Kind {
     m.kind()
 }
 
-/// The last lines of QEMU's output, on one line.
+/// The last lines of QEMU's output, on one line; the counting plugin's report left out (it
+/// closes every log and would hide QEMU's or the image's own words).
 fn tail(log: &Path) -> String {
     let text = std::fs::read_to_string(log).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let lines: Vec<&str> =
+        text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with("insns ")).collect();
     lines[lines.len().saturating_sub(3)..].join(" | ")
 }
 

@@ -110,10 +110,6 @@ pub struct Args {
     /// gets the safe command, ms (1-60000).
     #[arg(long, default_value_t = DEFAULT_LINK_TIMEOUT_MS, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     pub link_timeout_ms: u64,
-    /// With `--controller m4f`: do not count the image's instructions per tick (QEMU runs
-    /// without `-icount` and the counting plugin, about twice as fast; BENCHMARKS.md).
-    #[arg(long)]
-    pub no_instruction_counts: bool,
 }
 
 impl Args {
@@ -564,7 +560,9 @@ fn site(args: &Args) -> Result<Site> {
     }
     let mut options = PilOptions::new(image);
     options.tick_timeout = std::time::Duration::from_millis(args.link_timeout_ms);
-    options.count_instructions = !args.no_instruction_counts;
+    // Counting costs no measurable wall time: the emulated UART, not the tick, bounds a
+    // round trip (BENCHMARKS.md, "Issue 15").
+    options.count_instructions = true;
     Ok(Site::M4f(options))
 }
 
@@ -606,7 +604,6 @@ fn check_args(args: &Args) -> Result<()> {
         let target_only = [
             ("--m4f-image", args.m4f_image.is_some()),
             ("--link-timeout-ms", args.link_timeout_ms != DEFAULT_LINK_TIMEOUT_MS),
-            ("--no-instruction-counts", args.no_instruction_counts),
         ];
         if let Some((flag, _)) = target_only.iter().find(|(_, given)| *given) {
             return usage(format!("{flag} needs --controller m4f"));
@@ -863,6 +860,24 @@ fn print_result(summary: &Summary, wall: f64, dir: &Path) {
             ex.played.as_deref().unwrap_or("nothing"),
             ex.reached,
             ex.steps.len()
+        );
+    }
+    if let Some(report) = &summary.controller.link {
+        let (rtt, link) = (&report.tick_round_trip, &report.link);
+        let instructions = report.instructions.as_ref().map_or(String::new(), |modes| {
+            let counted = modes.iter().filter(|m| m.ticks > 0);
+            let each: Vec<String> =
+                counted.map(|m| format!("{} {}/{}", m.mode, m.mean, m.max)).collect();
+            format!("; instructions per tick, mean/max: {}", each.join(", "))
+        });
+        println!(
+            "controller on the Cortex-M4F image: {} ticks over the link, round trip median {:.1} ms, p99 {:.1} ms; {} unanswered, {} resends, {} corrupt frames{instructions}",
+            rtt.count,
+            f64::from(rtt.median_us) / 1e3,
+            f64::from(rtt.p99_us) / 1e3,
+            summary.controller.unanswered_ticks,
+            link.resends,
+            link.corrupt_frames,
         );
     }
 }
