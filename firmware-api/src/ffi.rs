@@ -10,7 +10,15 @@
 use crate::{FirmwareController, MUSCLES, Status};
 use core::cell::UnsafeCell;
 use core::mem::MaybeUninit;
+// The slot's guard needs compare-and-swap, which ARMv6-M (thumbv6m: Cortex-M0/M0+, RP2040)
+// lacks. There it comes from `portable-atomic` over a `critical-section` (the firmware
+// provides the implementation: cortex-m's single-core one, or a multi-core-safe one such as
+// the RP2040 HAL's spinlock, since that part has two cores). Every target with a native CAS
+// keeps `core`'s atomics, so its code is unchanged.
+#[cfg(target_has_atomic = "8")]
 use core::sync::atomic::{AtomicU8, Ordering};
+#[cfg(not(target_has_atomic = "8"))]
+use portable_atomic::{AtomicU8, Ordering};
 use rollover_core::controller::{Chain, Request};
 use rollover_core::{ControllerConfig, DriftParams, Fault, SensorFrame};
 
