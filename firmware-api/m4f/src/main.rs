@@ -9,14 +9,24 @@
 //! Run: `cargo build --release -p rollover-m4f --target thumbv7em-none-eabihf`, then
 //! `qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic
 //!  -semihosting-config enable=on,target=native -kernel target/thumbv7em-none-eabihf/release/rollover-m4f`.
+//!
+//! The same source builds for the other Cortex-M targets (`build.rs` picks the board's memory
+//! map): thumbv8m.main-none-eabihf (Cortex-M33 with FPU) runs under `-machine mps2-an505 -cpu
+//! cortex-m33`; thumbv6m-none-eabi (ARMv6-M, no FPU: Cortex-M0/M0+) runs under `-machine
+//! mps2-an385 -cpu cortex-m3`, since QEMU models no Cortex-M0+ board with enough RAM and
+//! ARMv6-M code is a subset of ARMv7-M: that checks thumbv6m code on a Cortex-M3 core, not an
+//! M0+ part.
 #![cfg_attr(target_os = "none", no_std)]
 #![cfg_attr(target_os = "none", no_main)]
 
 #[cfg(target_os = "none")]
 mod semihosting;
+#[cfg(target_os = "none")]
+mod stack;
 
 #[cfg(target_os = "none")]
 mod target {
+    use crate::stack;
     use cortex_m_rt::entry;
     use cortex_m_semihosting::{debug, hprint, hprintln};
     use rollover_firmware_api::scenario;
@@ -87,54 +97,9 @@ mod target {
         }
     }
 
-    /// The word the free stack is painted with before the run.
-    const STACK_PAINT: u32 = 0x57AC_C0DE;
-    /// Bytes below the painting function's own stack pointer that are left unpainted (its
-    /// frame, and a margin for the loop).
-    const PAINT_MARGIN: usize = 256;
-
-    unsafe extern "C" {
-        /// cortex-m-rt's linker script: the lowest address the stack may grow down to (the
-        /// end of .bss/.uninit).
-        static _stack_end: u32;
-        /// cortex-m-rt's linker script: the initial stack pointer (the end of RAM).
-        static _stack_start: u32;
-    }
-
-    /// Fills the free stack (from `_stack_end` up to a little below the current stack
-    /// pointer) with [`STACK_PAINT`], so that [`stack_peak_bytes`] can find how deep the run
-    /// went. Called first thing in `main`; nothing below the stack pointer is live then.
-    #[inline(never)]
-    fn paint_stack() {
-        let bottom = (&raw const _stack_end) as usize;
-        let sp = cortex_m::register::msp::read() as usize;
-        let top = sp.saturating_sub(PAINT_MARGIN) & !3;
-        let mut p = bottom;
-        while p < top {
-            // SAFETY: [bottom, top) is RAM between the end of the static data and the live
-            // stack (top is below the stack pointer minus a margin, and no interrupt runs),
-            // so no live object is overwritten; the address is 4-byte aligned.
-            unsafe { core::ptr::write_volatile(p as *mut u32, STACK_PAINT) };
-            p += 4;
-        }
-    }
-
-    /// Peak stack use in bytes: from the initial stack pointer down to the lowest word that
-    /// no longer holds [`STACK_PAINT`] (the whole run, `main`'s own frame included).
-    fn stack_peak_bytes() -> usize {
-        let bottom = (&raw const _stack_end) as usize;
-        let top = (&raw const _stack_start) as usize;
-        let mut p = bottom;
-        // SAFETY: reads 4-byte aligned RAM words in [bottom, top), the stack region.
-        while p < top && unsafe { core::ptr::read_volatile(p as *const u32) } == STACK_PAINT {
-            p += 4;
-        }
-        top - p
-    }
-
     #[entry]
     fn main() -> ! {
-        paint_stack();
+        stack::paint();
         crate::semihosting::install_logger();
         // The run is recorded as a trace in QEMU's working directory, for the host to replay.
         let mut file = HostFile::create(TRACE_FILE);
@@ -144,21 +109,23 @@ mod target {
         let mut init_peak = None;
         let report = scenario::run_recording(&mut |bytes| {
             if init_peak.is_none() {
-                init_peak = Some(stack_peak_bytes());
-                paint_stack();
+                init_peak = Some(stack::peak_bytes());
+                stack::paint();
             }
             if let Some(f) = file.as_mut() {
                 f.write(bytes);
             }
         });
         let recorded = file.map(HostFile::close).unwrap_or(false);
-        // A log line (the host test compares only the report lines): read by
+        // A log-format line (the host test compares only the report lines): read by
         // scripts/m4f-size.sh.
-        log::info!(
-            target: "m4f",
-            "stack peak {} bytes (rollover_init {} bytes)",
-            stack_peak_bytes(),
-            init_peak.unwrap_or(0)
+        crate::semihosting::info(
+            "m4f",
+            format_args!(
+                "stack peak {} bytes (rollover_init {} bytes)",
+                stack::peak_bytes(),
+                init_peak.unwrap_or(0)
+            ),
         );
         hprint!("{}", report);
         hprintln!("trace {}", if recorded { "written" } else { "failed" });
