@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Instructions per controller tick of the Cortex-M4F image under QEMU, per controller mode.
+# Instructions per controller tick of the scenario image under QEMU, per controller mode, on
+# the Cortex-M4F or, with MCU=m33, v6m or rv32, another target (scripts/m4f-common.sh).
 # A QEMU plugin (scripts/qemu-insn-modes.c, after ../shared/tools/qemu-insn/insnwin.c) counts
 # the instructions from the scenario's marker_tick_start (right before each rollover_tick
 # through the C ABI) to the per-mode end marker the scenario enters right after it
@@ -27,4 +28,4 @@ awk -v names="${modes[*]}" '
   /^insns top/ { k = substr($2, 4) + 1; $1 = ""; $2 = ""; printf "%-12s largest (insns@tick):%s\n", n[k], $0 }
   /^insns total/ { print }
   /^(ticks|modes|chain|digest|error)/ { print }
-  /^log INFO m4f: stack/ { print }' "$work/out"
+  /^log INFO (m4f|rv32): stack/ { print }' "$work/out"

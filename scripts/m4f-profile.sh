@@ -5,6 +5,7 @@
 # by scripts/m4f-insns.sh "at tick N"), and this script attributes each block to the function
 # whose symbol precedes it. Usage: scripts/m4f-profile.sh FROM [TO] (default TO = FROM).
 # Prints the instructions per function, largest first, divided by the number of ticks.
+# MCU=m33, v6m or rv32 profiles another target's image (scripts/m4f-common.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 from="${1:?usage: scripts/m4f-profile.sh FROM [TO]}"

@@ -1,0 +1,214 @@
+//! The on-target scenario on the targets beside the Cortex-M4F (`on_target.rs`): the same
+//! report, line for line, as the host's (so the same digests as the Cortex-M4F's, which
+//! `on_target.rs` checks against the same host run):
+//!
+//! - Cortex-M33 with FPU: image `rollover-m4f` built for thumbv8m.main-none-eabihf, under
+//!   `qemu-system-arm -machine mps2-an505 -cpu cortex-m33`; its trace bytes too;
+//! - ARMv6-M without FPU (Cortex-M0/M0+, RP2040): `rollover-m4f` built for thumbv6m-none-eabi,
+//!   under `-machine mps2-an385 -cpu cortex-m3`. QEMU models no Cortex-M0+ board with the RAM
+//!   the controller needs, and ARMv6-M code is a subset of ARMv7-M, so this checks the
+//!   thumbv6m code (soft float, no compare-and-swap) on a Cortex-M3 core, not an M0+ part;
+//!   its trace bytes too;
+//! - RISC-V RV32IMAC without FPU (ESP32-C3, GD32VF103): image `rollover-rv32`, under
+//!   `qemu-system-riscv32 -machine virt -bios none`, semihosting.
+//!
+//! Building the images is also their link-time proof that no panic path remains
+//! (`firmware-api/m4f/src/semihosting.rs`), for both Arm images of `rollover-m4f`.
+//! Needs the three Rust targets, qemu-system-arm and qemu-system-riscv32 (Debian's
+//! qemu-system-misc); README's test command installs them. These tests fail (they do not
+//! skip) when one is missing.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use rollover_firmware_api::scenario;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The v6m run is the slowest (soft float under emulation); three run at once on two cores.
+const QEMU_TIMEOUT: Duration = Duration::from_secs(900);
+
+/// An image and the QEMU machine it runs on.
+struct Target {
+    name: &'static str,
+    triple: &'static str,
+    package: &'static str,
+    qemu: &'static [&'static str],
+    /// How to install the QEMU binary, for the error when it is missing.
+    qemu_package: &'static str,
+    /// Whether the image writes `m4f-trace.bin` (the Arm images do; the RISC-V one does not).
+    writes_trace: bool,
+}
+
+const M33: Target = Target {
+    name: "Cortex-M33 (thumbv8m.main-none-eabihf, mps2-an505)",
+    triple: "thumbv8m.main-none-eabihf",
+    package: "rollover-m4f",
+    qemu: &["qemu-system-arm", "-cpu", "cortex-m33", "-machine", "mps2-an505"],
+    qemu_package: "qemu-system-arm",
+    writes_trace: true,
+};
+
+const V6M: Target = Target {
+    name: "thumbv6m-none-eabi code on a Cortex-M3 (mps2-an385)",
+    triple: "thumbv6m-none-eabi",
+    package: "rollover-m4f",
+    qemu: &["qemu-system-arm", "-cpu", "cortex-m3", "-machine", "mps2-an385"],
+    qemu_package: "qemu-system-arm",
+    writes_trace: true,
+};
+
+const RV32: Target = Target {
+    name: "RISC-V (riscv32imac-unknown-none-elf, virt)",
+    triple: "riscv32imac-unknown-none-elf",
+    package: "rollover-rv32",
+    qemu: &["qemu-system-riscv32", "-machine", "virt", "-bios", "none"],
+    qemu_package: "qemu-system-misc",
+    writes_trace: false,
+};
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The images' own target directory (the outer `cargo test` holds the main one; the
+/// Cortex-M4F test builds there too).
+fn target_dir() -> PathBuf {
+    workspace_root().join("target").join("m4f")
+}
+
+/// Builds every image of these tests once: `rollover-m4f` (both images, so both are
+/// link-checked) for the two Arm targets in one cargo call, `rollover-rv32` in another.
+fn build_images() {
+    static BUILT: OnceLock<()> = OnceLock::new();
+    BUILT.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let build = |args: &[&str]| {
+            let status = Command::new(&cargo)
+                .current_dir(workspace_root())
+                .args(["build", "--release"])
+                .args(args)
+                .env("CARGO_TARGET_DIR", target_dir())
+                .status()
+                .expect("cannot run cargo to build the images");
+            assert!(
+                status.success(),
+                "building {args:?} failed (a missing target: `rustup target add` it, or run \
+                 README's test command, which installs it)"
+            );
+        };
+        build(&["-p", "rollover-m4f", "--target", M33.triple, "--target", V6M.triple]);
+        build(&["-p", "rollover-rv32", "--target", RV32.triple]);
+    });
+}
+
+/// The host's run of the scenario: its report text and its trace bytes.
+fn host() -> &'static (String, Vec<u8>) {
+    static HOST: OnceLock<(String, Vec<u8>)> = OnceLock::new();
+    HOST.get_or_init(|| {
+        let mut trace = Vec::new();
+        let report = scenario::run_recording(&mut |b| trace.extend_from_slice(b));
+        assert_eq!(report.error, 0, "scenario failed on the host: {report}");
+        assert_eq!(report.ticks, scenario::SCENARIO_TICKS);
+        (report.to_string(), trace)
+    })
+}
+
+/// Runs `image` under the target's QEMU in `cwd`; returns (exit code, stdout).
+fn run_qemu(target: &Target, image: &Path, cwd: &Path) -> (i32, String) {
+    let (program, machine) = target.qemu.split_first().expect("a QEMU command");
+    let mut child = Command::new(program)
+        .current_dir(cwd)
+        .args(machine)
+        .args(["-nographic", "-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(image)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap_or_else(|e| {
+            panic!(
+                "{program} not found ({e}): run README's test command, which installs it \
+                 (Debian: apt-get install {})",
+                target.qemu_package
+            )
+        });
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("waiting for qemu") {
+            let mut out = String::new();
+            use std::io::Read;
+            child.stdout.take().expect("stdout").read_to_string(&mut out).expect("qemu output");
+            return (status.code().unwrap_or(-1), out);
+        }
+        if start.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            panic!("{program} did not finish within {QEMU_TIMEOUT:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The report lines of an output (log and trace lines dropped).
+fn report_lines(text: &str) -> Vec<&str> {
+    text.lines().filter(|l| !l.starts_with("log ") && !l.starts_with("trace ")).collect()
+}
+
+/// Runs the scenario image of `target` under QEMU and compares it with the host's run.
+fn same_bits_as_the_host(target: &Target) {
+    build_images();
+    let (host_text, host_trace) = host();
+    let image = target_dir().join(target.triple).join("release").join(target.package);
+    let cwd = std::env::temp_dir().join(format!(
+        "rollover-qemu-{}-{}",
+        target.triple,
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&cwd).expect("temp dir");
+    let started = Instant::now();
+    let (code, stdout) = run_qemu(target, &image, &cwd);
+    let wall = started.elapsed();
+    assert_eq!(code, 0, "{}: the image exited with {code}:\n{stdout}", target.name);
+    let got = report_lines(&stdout);
+    let expected = report_lines(host_text);
+    for (i, (t, h)) in got.iter().zip(&expected).enumerate() {
+        assert_eq!(t, h, "line {i} differs between {} and the host", target.name);
+    }
+    assert_eq!(got.len(), expected.len(), "{} output:\n{stdout}", target.name);
+    // The image's stack line: it ran through every mode within a firmware's stack.
+    let stack = stdout.lines().find(|l| l.contains("stack peak")).expect("no stack peak line");
+    let stack = stack.split_once(": ").map_or(stack, |(_, s)| s);
+    let peak: usize = stack
+        .split(|c: char| !c.is_ascii_digit())
+        .find_map(|w| w.parse().ok())
+        .expect("stack peak bytes");
+    assert!(peak < 24 * 1024, "{}: {stack}", target.name);
+    if target.writes_trace {
+        assert!(stdout.contains("trace written"), "{stdout}");
+        let trace = std::fs::read(cwd.join("m4f-trace.bin")).expect("m4f-trace.bin");
+        assert!(&trace == host_trace, "{}: the trace differs from the host's", target.name);
+    }
+    let _ = std::fs::remove_dir_all(&cwd);
+    let digest = got.iter().find(|l| l.starts_with("digest ")).expect("digest line");
+    println!(
+        "{}: {digest} (the host's), {stack}, {:.1} s under QEMU",
+        target.name,
+        wall.as_secs_f64()
+    );
+}
+
+#[test]
+fn cortex_m33_and_host_produce_the_same_bits() {
+    same_bits_as_the_host(&M33);
+}
+
+#[test]
+fn thumbv6m_code_on_a_cortex_m3_and_host_produce_the_same_bits() {
+    same_bits_as_the_host(&V6M);
+}
+
+#[test]
+fn riscv32imac_and_host_produce_the_same_bits() {
+    same_bits_as_the_host(&RV32);
+}
