@@ -47,9 +47,9 @@ cargo build --locked --release -p rollover-capi --target thumbv7em-none-eabihf
 
 step "core, C library and images for Cortex-M0+, Cortex-M33 and RISC-V (issue 18)"
 # In the images' target directory, so that tests/tests/more_targets.rs finds them built. An
-# image links only if no panic path remains (firmware-api/m4f/src/semihosting.rs).
+# image links only if no panic path remains (firmware-api/m4f/src/semihosting.rs). The C
+# library's build compiles the core and the firmware API for each target.
 more_targets=(--target thumbv6m-none-eabi --target thumbv8m.main-none-eabihf --target riscv32imac-unknown-none-elf)
-CARGO_TARGET_DIR=target/m4f cargo build --locked -p rollover-core "${more_targets[@]}"
 CARGO_TARGET_DIR=target/m4f cargo build --locked --release -p rollover-capi "${more_targets[@]}"
 CARGO_TARGET_DIR=target/m4f cargo build --locked --release -p rollover-m4f \
   --target thumbv6m-none-eabi --target thumbv8m.main-none-eabihf
