@@ -136,6 +136,19 @@ pub struct StepReport {
     pub play_ticks: u32,
 }
 
+impl StepReport {
+    /// A step that has not run: the placeholder of an empty report slot, and the start of
+    /// every step's report.
+    pub const NOT_RUN: StepReport = StepReport {
+        step: 0,
+        from: 0,
+        to: 0,
+        outcome: StepOutcome::NotRun,
+        wait_ticks: 0,
+        play_ticks: 0,
+    };
+}
+
 /// Why a chain could not be started.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExecError {
@@ -195,22 +208,13 @@ pub struct Executor<const M: usize> {
     dwell: u32,
 }
 
-const NOT_RUN: StepReport = StepReport {
-    step: 0,
-    from: 0,
-    to: 0,
-    outcome: StepOutcome::NotRun,
-    wait_ticks: 0,
-    play_ticks: 0,
-};
-
 impl<const M: usize> Executor<M> {
     /// All bytes 0 (placeholder of a parked controller); [`reset`](Self::reset) before use.
     pub(crate) const PARKED: Self = Self {
         config: ExecutorConfig::ZEROED,
         steps: [Primitive::EMPTY; MAX_CHAIN_STEPS],
         // `Reached`: the code of `NotRun` is not 0.
-        reports: Bounded::new(StepReport { outcome: StepOutcome::Reached, ..NOT_RUN }),
+        reports: Bounded::new(StepReport { outcome: StepOutcome::Reached, ..StepReport::NOT_RUN }),
         phase: ExecPhase::Idle,
         player: None,
         dwell: 0,
@@ -278,8 +282,12 @@ impl<const M: usize> Executor<M> {
     fn begin(&mut self, n: usize) {
         self.reports.clear();
         for (k, p) in self.steps.iter().enumerate().take(n) {
-            let _ =
-                self.reports.push(StepReport { step: k as u8, from: p.from, to: p.to, ..NOT_RUN });
+            let _ = self.reports.push(StepReport {
+                step: k as u8,
+                from: p.from,
+                to: p.to,
+                ..StepReport::NOT_RUN
+            });
         }
         self.phase = ExecPhase::Waiting(0);
         self.player = None;

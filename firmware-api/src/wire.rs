@@ -436,14 +436,6 @@ pub struct PrimitiveSummary {
 
 const NO_STATE: StableState =
     StableState { label: 0, peak_rad: 0.0, lower_rad: 0.0, upper_rad: 0.0, weight: 0.0 };
-const NO_STEP: StepReport = StepReport {
-    step: 0,
-    from: 0,
-    to: 0,
-    outcome: StepOutcome::NotRun,
-    wait_ticks: 0,
-    play_ticks: 0,
-};
 
 /// What the controller has learned and done: the answer to a query, for the host's summary
 /// and its choice of a chain to play.
@@ -480,7 +472,7 @@ impl Learned {
         primitives.iter_mut().zip(library).for_each(|(d, p)| {
             *d = PrimitiveSummary { from: p.from, to: p.to, kept: p.kept() as u16 };
         });
-        let mut steps = [NO_STEP; MAX_CHAIN_STEPS];
+        let mut steps = [StepReport::NOT_RUN; MAX_CHAIN_STEPS];
         let reports = controller.executor().reports();
         steps.iter_mut().zip(reports).for_each(|(d, s)| *d = *s);
         Self {
@@ -921,7 +913,7 @@ impl Message for TargetMessage {
                     *p = PrimitiveSummary { from: r.u8(), to: r.u8(), kept: r.u16() };
                 }
                 let n_steps = count(r.u8(), MAX_CHAIN_STEPS)?;
-                let mut steps = [NO_STEP; MAX_CHAIN_STEPS];
+                let mut steps = [StepReport::NOT_RUN; MAX_CHAIN_STEPS];
                 for s in &mut steps {
                     let [step, from, to, outcome] = r.take::<4>();
                     *s = StepReport {

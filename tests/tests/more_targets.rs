@@ -22,8 +22,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use rollover_firmware_api::scenario;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use rollover_tests::qemu::{self, report_lines};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -35,9 +34,7 @@ struct Target {
     name: &'static str,
     triple: &'static str,
     package: &'static str,
-    qemu: &'static [&'static str],
-    /// How to install the QEMU binary, for the error when it is missing.
-    qemu_package: &'static str,
+    machine: qemu::Machine,
     /// Whether the image writes `m4f-trace.bin` (the Arm images do; the RISC-V one does not).
     writes_trace: bool,
 }
@@ -46,8 +43,10 @@ const M33: Target = Target {
     name: "Cortex-M33 (thumbv8m.main-none-eabihf, mps2-an505)",
     triple: "thumbv8m.main-none-eabihf",
     package: "rollover-m4f",
-    qemu: &["qemu-system-arm", "-cpu", "cortex-m33", "-machine", "mps2-an505"],
-    qemu_package: "qemu-system-arm",
+    machine: qemu::Machine {
+        command: &["qemu-system-arm", "-cpu", "cortex-m33", "-machine", "mps2-an505"],
+        package: "qemu-system-arm",
+    },
     writes_trace: true,
 };
 
@@ -55,8 +54,10 @@ const V6M: Target = Target {
     name: "thumbv6m-none-eabi code on a Cortex-M3 (mps2-an385)",
     triple: "thumbv6m-none-eabi",
     package: "rollover-m4f",
-    qemu: &["qemu-system-arm", "-cpu", "cortex-m3", "-machine", "mps2-an385"],
-    qemu_package: "qemu-system-arm",
+    machine: qemu::Machine {
+        command: &["qemu-system-arm", "-cpu", "cortex-m3", "-machine", "mps2-an385"],
+        package: "qemu-system-arm",
+    },
     writes_trace: true,
 };
 
@@ -64,43 +65,20 @@ const RV32: Target = Target {
     name: "RISC-V (riscv32imac-unknown-none-elf, virt)",
     triple: "riscv32imac-unknown-none-elf",
     package: "rollover-rv32",
-    qemu: &["qemu-system-riscv32", "-machine", "virt", "-bios", "none"],
-    qemu_package: "qemu-system-misc",
+    machine: qemu::Machine {
+        command: &["qemu-system-riscv32", "-machine", "virt", "-bios", "none"],
+        package: "qemu-system-misc",
+    },
     writes_trace: false,
 };
 
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
-}
-
-/// The images' own target directory (the outer `cargo test` holds the main one; the
-/// Cortex-M4F test builds there too).
-fn target_dir() -> PathBuf {
-    workspace_root().join("target").join("m4f")
-}
-
-/// Builds every image of these tests once: `rollover-m4f` (both images, so both are
+/// Builds every image of these tests once: `rollover-m4f` (every image, so all are
 /// link-checked) for the two Arm targets in one cargo call, `rollover-rv32` in another.
 fn build_images() {
     static BUILT: OnceLock<()> = OnceLock::new();
     BUILT.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let build = |args: &[&str]| {
-            let status = Command::new(&cargo)
-                .current_dir(workspace_root())
-                .args(["build", "--release"])
-                .args(args)
-                .env("CARGO_TARGET_DIR", target_dir())
-                .status()
-                .expect("cannot run cargo to build the images");
-            assert!(
-                status.success(),
-                "building {args:?} failed (a missing target: `rustup target add` it, or run \
-                 README's test command, which installs it)"
-            );
-        };
-        build(&["-p", "rollover-m4f", "--target", M33.triple, "--target", V6M.triple]);
-        build(&["-p", "rollover-rv32", "--target", RV32.triple]);
+        qemu::build("rollover-m4f", &[M33.triple, V6M.triple]);
+        qemu::build("rollover-rv32", &[RV32.triple]);
     });
 }
 
@@ -116,50 +94,11 @@ fn host() -> &'static (String, Vec<u8>) {
     })
 }
 
-/// Runs `image` under the target's QEMU in `cwd`; returns (exit code, stdout).
-fn run_qemu(target: &Target, image: &Path, cwd: &Path) -> (i32, String) {
-    let (program, machine) = target.qemu.split_first().expect("a QEMU command");
-    let mut child = Command::new(program)
-        .current_dir(cwd)
-        .args(machine)
-        .args(["-nographic", "-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(image)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap_or_else(|e| {
-            panic!(
-                "{program} not found ({e}): run README's test command, which installs it \
-                 (Debian: apt-get install {})",
-                target.qemu_package
-            )
-        });
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().expect("waiting for qemu") {
-            let mut out = String::new();
-            use std::io::Read;
-            child.stdout.take().expect("stdout").read_to_string(&mut out).expect("qemu output");
-            return (status.code().unwrap_or(-1), out);
-        }
-        if start.elapsed() > QEMU_TIMEOUT {
-            let _ = child.kill();
-            panic!("{program} did not finish within {QEMU_TIMEOUT:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// The report lines of an output (log and trace lines dropped).
-fn report_lines(text: &str) -> Vec<&str> {
-    text.lines().filter(|l| !l.starts_with("log ") && !l.starts_with("trace ")).collect()
-}
-
 /// Runs the scenario image of `target` under QEMU and compares it with the host's run.
 fn same_bits_as_the_host(target: &Target) {
     build_images();
     let (host_text, host_trace) = host();
-    let image = target_dir().join(target.triple).join("release").join(target.package);
+    let image = qemu::images_dir().join(target.triple).join("release").join(target.package);
     let cwd = std::env::temp_dir().join(format!(
         "rollover-qemu-{}-{}",
         target.triple,
@@ -167,7 +106,7 @@ fn same_bits_as_the_host(target: &Target) {
     ));
     std::fs::create_dir_all(&cwd).expect("temp dir");
     let started = Instant::now();
-    let (code, stdout) = run_qemu(target, &image, &cwd);
+    let (code, stdout) = qemu::run(&target.machine, &image, &cwd, &[], QEMU_TIMEOUT);
     let wall = started.elapsed();
     assert_eq!(code, 0, "{}: the image exited with {code}:\n{stdout}", target.name);
     let got = report_lines(&stdout);

@@ -24,87 +24,31 @@ use rollover_core::trace::{HEADER_BYTES, MAX_RECORD_BYTES, Record, Source, Trace
 use rollover_core::{Controller, MUSCLES, Mode};
 use rollover_firmware_api::scenario::{self, Report};
 use rollover_host_sim::experiments::explore;
+use rollover_tests::qemu::{self, report_lines};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 const QEMU_TIMEOUT: Duration = Duration::from_secs(300);
 
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
-}
-
 /// The image of the scenario (`rollover-m4f`) or of the replay (`rollover-m4f-replay`), both
 /// built once for both tests.
 fn image(name: &str) -> PathBuf {
     static IMAGES: OnceLock<PathBuf> = OnceLock::new();
-    IMAGES.get_or_init(build_images).join(name)
-}
-
-/// Builds the images in their own target directory (the outer `cargo test` holds the main
-/// one); returns the directory that holds them.
-fn build_images() -> PathBuf {
-    let root = workspace_root();
-    let target_dir = root.join("target").join("m4f");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
-        .current_dir(&root)
-        .args(["build", "--release", "-p", "rollover-m4f", "--target", "thumbv7em-none-eabihf"])
-        .env("CARGO_TARGET_DIR", &target_dir)
-        .status()
-        .expect("cannot run cargo to build the Cortex-M4F image");
-    assert!(status.success(), "building the Cortex-M4F images failed");
-    target_dir.join("thumbv7em-none-eabihf").join("release")
+    IMAGES
+        .get_or_init(|| qemu::build("rollover-m4f", &["thumbv7em-none-eabihf"]).remove(0))
+        .join(name)
 }
 
 /// Runs the image under QEMU in `cwd` (where it writes its trace) and returns (exit code,
 /// stdout).
-pub fn run_qemu(image: &Path, cwd: &Path) -> (i32, String) {
+fn run_qemu(image: &Path, cwd: &Path) -> (i32, String) {
     run_qemu_with(image, cwd, &[])
 }
 
 /// [`run_qemu`] with a semihosting command line: the image's file name, then `args`.
 fn run_qemu_with(image: &Path, cwd: &Path, args: &[&str]) -> (i32, String) {
-    let mut config = String::from("enable=on,target=native");
-    if !args.is_empty() {
-        let program = image.file_name().and_then(|n| n.to_str()).unwrap_or("image");
-        config.push_str(",arg=");
-        config.push_str(program);
-        for a in args {
-            assert!(!a.contains([',', ' ']), "semihosting argument {a:?}");
-            config.push_str(",arg=");
-            config.push_str(a);
-        }
-    }
-    let mut child = Command::new("qemu-system-arm")
-        .current_dir(cwd)
-        .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-nographic"])
-        .args(["-semihosting-config", &config, "-kernel"])
-        .arg(image)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("qemu-system-arm not found: run README's test command, which installs it");
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().expect("waiting for qemu") {
-            let mut out = String::new();
-            use std::io::Read;
-            child.stdout.take().expect("stdout").read_to_string(&mut out).expect("qemu output");
-            return (status.code().unwrap_or(-1), out);
-        }
-        if start.elapsed() > QEMU_TIMEOUT {
-            let _ = child.kill();
-            panic!("qemu did not finish within {QEMU_TIMEOUT:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-/// The report lines of an output (log lines dropped).
-fn report_lines(text: &str) -> Vec<&str> {
-    text.lines().filter(|l| !l.starts_with("log ") && !l.starts_with("trace ")).collect()
+    qemu::run(&qemu::MPS2_AN386, image, cwd, args, QEMU_TIMEOUT)
 }
 
 /// Sizes of the named sections of a 32-bit little-endian ELF file (the image), in bytes.

@@ -27,38 +27,18 @@ use rollover_host_sim::experiments::explore;
 use rollover_host_sim::pil::{IMAGE_NAME, LineFaults, LinkFault, PilController, PilOptions};
 use rollover_host_sim::plant::{InfantPlant, PlantConfig};
 use rollover_host_sim::results::explore::{ControllerSite, Summary};
+use rollover_tests::qemu;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
-}
-
-/// The image, built once (in its own target directory, as tests/tests/on_target.rs does).
+/// The image, built once (in the images' own target directory, as the on-target tests do).
 fn image() -> PathBuf {
     static IMAGE: OnceLock<PathBuf> = OnceLock::new();
     IMAGE
         .get_or_init(|| {
-            let root = workspace_root();
-            let target_dir = root.join("target").join("m4f");
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let status = Command::new(cargo)
-                .current_dir(&root)
-                .args([
-                    "build",
-                    "--release",
-                    "-p",
-                    "rollover-m4f",
-                    "--target",
-                    "thumbv7em-none-eabihf",
-                ])
-                .env("CARGO_TARGET_DIR", &target_dir)
-                .status()
-                .expect("cannot run cargo to build the Cortex-M4F image");
-            assert!(status.success(), "building the Cortex-M4F images failed");
-            target_dir.join("thumbv7em-none-eabihf").join("release").join(IMAGE_NAME)
+            qemu::build("rollover-m4f", &["thumbv7em-none-eabihf"]).remove(0).join(IMAGE_NAME)
         })
         .clone()
 }
