@@ -7,6 +7,8 @@
 //! - `rollover explore --controller m4f` against `--controller host`: 60 s of the rapier
 //!   body, the target's commands driving it, the same output files byte for byte;
 //! - late replies in the engine: the body gets the safe command, the run goes on;
+//! - an emulator that dies during `explore`: the run is marked incomplete, its run.trace
+//!   replays;
 //! - on a line that drops, changes and inserts bytes: the link recovers (resends) and counts
 //!   what it saw;
 //! - late replies and a dead emulator are faults with a clear message, never a hang.
@@ -187,6 +189,49 @@ fn explore_on_the_m4f_writes_the_hosts_bits_for_60_s() {
     assert_eq!(modes.iter().map(|m| m.ticks).sum::<u64>(), 3000, "{modes:?}");
     assert!(modes[0].mean > 1000, "{modes:?}");
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// An emulator that dies in the middle of `rollover explore --controller m4f` (here QEMU
+/// killed by `timeout` after a few seconds, through `--qemu`): the run stops at once with the
+/// emulator's death as its error, summary.json says `"complete": false` with that reason and
+/// the ticks that ran, and run.trace is whole up to the last answered tick (end marker), so
+/// `rollover replay` checks it.
+#[test]
+fn an_emulator_that_dies_mid_run_leaves_a_run_marked_incomplete() {
+    let dir = std::env::temp_dir().join(format!("rollover-pil-dies-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wrapper = dir.join("dying-qemu.sh");
+    std::fs::write(&wrapper, "#!/bin/sh\nexec timeout -s KILL 4 qemu-system-arm \"$@\"\n").unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = dir.join("run");
+    let args = explore::Args {
+        seconds: 600.0,
+        quiet: true,
+        controller: ControllerSite::M4f,
+        m4f_image: Some(image()),
+        qemu: Some(wrapper),
+        ..explore::Args::defaults(&out).unwrap()
+    };
+    let start = Instant::now();
+    let err = explore::run(&args).unwrap_err().to_string();
+    assert!(start.elapsed() < Duration::from_secs(60), "{:?}", start.elapsed());
+    assert!(err.contains("emulator died"), "{err}");
+    let summary: Summary = rollover_host_sim::output::read_json(&out.join("summary.json")).unwrap();
+    assert!(!summary.complete);
+    assert!(summary.error.as_deref().is_some_and(|e| e.contains("emulator died")), "{summary:?}");
+    assert!(summary.ticks > 0 && summary.ticks < 30_000, "{}", summary.ticks);
+    assert!(summary.controller.link.expect("the link report").link.emulator_died);
+    assert_eq!(summary.controller.learning_digest, None);
+    // run.trace holds every tick that ran, and ends with its end marker.
+    let bytes = std::fs::read(out.join("run.trace")).unwrap();
+    let (header, reader) = rollover_core::trace::TraceReader::new(&bytes).unwrap();
+    let mut fresh = Box::new(Controller::<MUSCLES>::new(header.config).unwrap());
+    let outcome = rollover_core::replay::replay(&header, &mut fresh, reader).unwrap();
+    assert_eq!(outcome.ticks, summary.ticks);
+    assert!(outcome.complete, "{outcome:?}");
+    assert!(!out.join("theta_trace.bin").exists(), "a partial trace was left");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The engine with the target in the loop, every 40th reply held past its deadline: those

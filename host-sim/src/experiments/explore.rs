@@ -110,6 +110,9 @@ pub struct Args {
     /// gets the safe command, ms (1-60000).
     #[arg(long, default_value_t = DEFAULT_LINK_TIMEOUT_MS, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     pub link_timeout_ms: u64,
+    /// With `--controller m4f`: the emulator to run [default: qemu-system-arm on PATH].
+    #[arg(long)]
+    pub qemu: Option<PathBuf>,
 }
 
 impl Args {
@@ -560,6 +563,9 @@ fn site(args: &Args) -> Result<Site> {
     }
     let mut options = PilOptions::new(image);
     options.tick_timeout = std::time::Duration::from_millis(args.link_timeout_ms);
+    if let Some(qemu) = &args.qemu {
+        options.qemu = qemu.clone();
+    }
     // Counting costs no measurable wall time: the emulated UART, not the tick, bounds a
     // round trip (BENCHMARKS.md, "Issue 15").
     options.count_instructions = true;
@@ -604,6 +610,7 @@ fn check_args(args: &Args) -> Result<()> {
         let target_only = [
             ("--m4f-image", args.m4f_image.is_some()),
             ("--link-timeout-ms", args.link_timeout_ms != DEFAULT_LINK_TIMEOUT_MS),
+            ("--qemu", args.qemu.is_some()),
         ];
         if let Some((flag, _)) = target_only.iter().find(|(_, given)| *given) {
             return usage(format!("{flag} needs --controller m4f"));
