@@ -89,10 +89,9 @@ impl ShuffledSeries {
 }
 
 /// Where the controller of a run executes.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub enum Site {
     /// The host build of the core, in this process.
-    #[default]
     Host,
     /// The Cortex-M4F image under QEMU, every tick over its emulated UART ([`crate::pil`]).
     M4f(PilOptions),
@@ -282,14 +281,6 @@ impl Explorer {
     /// The configuration the controller was built from.
     pub fn config(&self) -> &ControllerConfig {
         &self.config
-    }
-
-    /// The host's controller (`None` when it runs on the target).
-    pub fn host_controller(&self) -> Option<&Controller<MUSCLES>> {
-        match &self.controller {
-            InTheLoop::Host(c) => Some(c),
-            InTheLoop::M4f(_) => None,
-        }
     }
 
     /// Passes a request to the controller (it applies from the next step): its own answer,

@@ -493,7 +493,8 @@ pub fn run(args: &Args) -> Result<()> {
     let density = smoothed_density(&hist, SMOOTHING_DEG);
     let peaks = find_peaks(&density);
     let transitions = region_transitions(&thetas, &peaks);
-    let mut summary = Summary {
+    let run_trace_ends_after_tick = recorder.finish()?;
+    let summary = Summary {
         complete: failure.is_none(),
         error: failure.clone(),
         age_months: args.age_months,
@@ -521,11 +522,10 @@ pub fn run(args: &Args) -> Result<()> {
             site: args.controller,
             learning_digest: learned.as_ref().map(|l| format!("{:016x}", l.digest.value())),
             unanswered_ticks,
-            run_trace_ends_after_tick: None,
+            run_trace_ends_after_tick,
             link,
         },
     };
-    summary.controller.run_trace_ends_after_tick = recorder.finish()?;
     if let Some(e) = failure {
         // Keep what was simulated, clearly marked incomplete, and fail.
         output::write_json(&summary_path, &summary)?;
