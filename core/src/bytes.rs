@@ -1,5 +1,6 @@
-//! Little-endian byte cursors, shared by the two byte formats of the core: the primitive
-//! library in flash ([`crate::primitive`]) and the run trace ([`crate::trace`]).
+//! Little-endian byte cursors, shared by every byte format of the workspace: the core's
+//! primitive library in flash ([`crate::primitive`]) and run trace ([`crate::trace`]), and
+//! the serial link of processor-in-the-loop runs (firmware-api's `wire`).
 //!
 //! Past the end of its slice a cursor neither reads nor writes: a read returns `None`, and so
 //! does a write (`#[must_use]`), without moving the cursor. Each format then says what a short
@@ -8,19 +9,19 @@
 
 /// Reads little-endian values from a byte slice, front to back.
 #[derive(Clone, Debug)]
-pub(crate) struct ByteReader<'a> {
+pub struct ByteReader<'a> {
     bytes: &'a [u8],
     pos: usize,
 }
 
 impl<'a> ByteReader<'a> {
     /// A reader at byte `pos` of `bytes`.
-    pub(crate) const fn at(bytes: &'a [u8], pos: usize) -> Self {
+    pub const fn at(bytes: &'a [u8], pos: usize) -> Self {
         Self { bytes, pos }
     }
 
     /// The next `N` bytes, or `None` when fewer are left.
-    pub(crate) fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+    pub fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
         let end = self.pos.checked_add(N)?;
         let b = self.bytes.get(self.pos..end)?.try_into().ok()?;
         self.pos = end;
@@ -28,47 +29,47 @@ impl<'a> ByteReader<'a> {
     }
 
     /// The next byte.
-    pub(crate) fn u8(&mut self) -> Option<u8> {
+    pub fn u8(&mut self) -> Option<u8> {
         self.take::<1>().map(|[b]| b)
     }
 
     /// The next u16.
-    pub(crate) fn u16(&mut self) -> Option<u16> {
+    pub fn u16(&mut self) -> Option<u16> {
         self.take().map(u16::from_le_bytes)
     }
 
     /// The next u32.
-    pub(crate) fn u32(&mut self) -> Option<u32> {
+    pub fn u32(&mut self) -> Option<u32> {
         self.take().map(u32::from_le_bytes)
     }
 
     /// The next u64.
-    pub(crate) fn u64(&mut self) -> Option<u64> {
+    pub fn u64(&mut self) -> Option<u64> {
         self.take().map(u64::from_le_bytes)
     }
 
     /// The next f32 (its bits as a u32).
-    pub(crate) fn f32(&mut self) -> Option<f32> {
+    pub fn f32(&mut self) -> Option<f32> {
         self.u32().map(f32::from_bits)
     }
 }
 
 /// Writes bytes into a slice, front to back.
 #[derive(Debug)]
-pub(crate) struct ByteWriter<'a> {
+pub struct ByteWriter<'a> {
     buf: &'a mut [u8],
     pos: usize,
 }
 
 impl<'a> ByteWriter<'a> {
     /// A writer at the start of `buf`.
-    pub(crate) fn new(buf: &'a mut [u8]) -> Self {
+    pub fn new(buf: &'a mut [u8]) -> Self {
         Self { buf, pos: 0 }
     }
 
     /// Appends `bytes`; `None` (and nothing written) when they do not fit.
     #[must_use]
-    pub(crate) fn put(&mut self, bytes: &[u8]) -> Option<()> {
+    pub fn put(&mut self, bytes: &[u8]) -> Option<()> {
         let end = self.pos.checked_add(bytes.len())?;
         self.buf.get_mut(self.pos..end)?.copy_from_slice(bytes);
         self.pos = end;
@@ -76,12 +77,12 @@ impl<'a> ByteWriter<'a> {
     }
 
     /// Bytes written so far.
-    pub(crate) fn pos(&self) -> usize {
+    pub fn pos(&self) -> usize {
         self.pos
     }
 
     /// The bytes written so far.
-    pub(crate) fn written(&self) -> &[u8] {
+    pub fn written(&self) -> &[u8] {
         self.buf.get(..self.pos).unwrap_or(&[])
     }
 }

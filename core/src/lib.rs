@@ -79,7 +79,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod bounded;
-mod bytes;
+pub mod bytes;
 pub mod command;
 pub mod config;
 pub mod consolidate;

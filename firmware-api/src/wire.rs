@@ -57,6 +57,7 @@
 use crate::{FirmwareController, MUSCLES, Status};
 use core::marker::PhantomData;
 use crc::{CRC_32_ISO_HDLC, Crc};
+use rollover_core::bytes::{ByteReader, ByteWriter};
 use rollover_core::command::ParamError;
 use rollover_core::config::{MAX_CHAIN_STEPS, MAX_PRIMITIVES, MAX_STATES};
 use rollover_core::consolidate::ConsolidationError;
@@ -189,7 +190,8 @@ pub enum FrameError {
     Overlong,
     /// Not a valid COBS encoding (a code byte points past the end).
     Cobs,
-    /// Shorter than a head and a CRC.
+    /// Shorter than a head and a CRC (or a payload read past its end, which only a reader
+    /// that disagreed with its kind's fixed length could do).
     Short,
     /// The CRC does not match: the bytes were damaged.
     Checksum,
@@ -304,9 +306,9 @@ pub struct Frame<M> {
 pub trait Message: Sized {
     /// The kind of this message.
     fn kind(&self) -> Kind;
-    /// Writes the payload into `out`, exactly [`Kind::payload_bytes`] of [`kind`](Self::kind)
-    /// long.
-    fn write_payload(&self, out: &mut [u8]);
+    /// Writes the payload, [`Kind::payload_bytes`] of [`kind`](Self::kind) long; `None` when
+    /// `w` has no room for it.
+    fn write_payload(&self, w: &mut ByteWriter<'_>) -> Option<()>;
     /// Reads a payload of `kind` (its length already checked); [`FrameError::Kind`] for a
     /// kind of the other direction.
     fn parse(kind: Kind, payload: &[u8]) -> Result<Self, FrameError>;
@@ -508,28 +510,36 @@ impl Learned {
 }
 
 /// Encodes `message` with sequence number `seq` into `out` as a whole frame (both
-/// delimiters); returns its length, at most [`MAX_FRAME_BYTES`].
+/// delimiters); returns its length, at most [`MAX_FRAME_BYTES`]. `Err` when `out` is shorter
+/// than the frame, or (which the tests rule out for every kind) when the message's payload
+/// is not its kind's length: nothing is sent padded or cut.
 pub fn encode<M: Message>(seq: u32, message: &M, out: &mut [u8]) -> Result<usize, BufferTooSmall> {
     let kind = message.kind();
     let body_len = HEAD_BYTES + kind.payload_bytes() + CRC_BYTES;
-    let mut body = [0u8; MAX_BODY_BYTES];
-    let body = body.get_mut(..body_len).unwrap_or(&mut []);
-    let mut w = Writer { buf: body, pos: 0 };
-    w.put(&[VERSION, kind as u8]);
-    w.u32(seq);
-    let payload_end = HEAD_BYTES + kind.payload_bytes();
-    message.write_payload(w.buf.get_mut(HEAD_BYTES..payload_end).unwrap_or(&mut []));
-    let crc = CRC32.checksum(w.buf.get(..payload_end).unwrap_or(&[]));
-    w.pos = payload_end;
-    w.u32(crc);
     let needed = body_len + body_len / 254 + 1 + 2;
+    let mut body = [0u8; MAX_BODY_BYTES];
+    let mut w = ByteWriter::new(body.get_mut(..body_len).ok_or(BufferTooSmall { needed })?);
+    write_body(seq, message, &mut w).ok_or(BufferTooSmall { needed })?;
+    if w.pos() != body_len {
+        return Err(BufferTooSmall { needed });
+    }
+    let body = w.written();
     let out = out.get_mut(..needed).ok_or(BufferTooSmall { needed })?;
     let (first, rest) = out.split_first_mut().ok_or(BufferTooSmall { needed })?;
     *first = DELIMITER;
-    let n = cobs_encode(w.buf, rest);
+    let n = cobs_encode(body, rest);
     let last = rest.get_mut(n).ok_or(BufferTooSmall { needed })?;
     *last = DELIMITER;
     Ok(n + 2)
+}
+
+/// Head, payload and CRC of a frame's body.
+fn write_body<M: Message>(seq: u32, message: &M, w: &mut ByteWriter<'_>) -> Option<()> {
+    w.put(&[VERSION, message.kind() as u8])?;
+    w.put(&seq.to_le_bytes())?;
+    message.write_payload(w)?;
+    let crc = CRC32.checksum(w.written());
+    w.put(&crc.to_le_bytes())
 }
 
 /// COBS-encodes `src` into `dst` (at least `src.len() + src.len() / 254 + 1` bytes); returns
@@ -681,18 +691,18 @@ impl<M: Message> Decoder<M> {
             return Err(FrameError::Short);
         }
         let (data, crc) = body.split_at(n - CRC_BYTES);
-        if CRC32.checksum(data) != le_u32(crc) {
+        let crc = ByteReader::at(crc, 0).u32().ok_or(FrameError::Short)?;
+        if CRC32.checksum(data) != crc {
             return Err(FrameError::Checksum);
         }
-        let mut r = Reader { buf: data, pos: 0 };
-        let version = r.u8();
+        let mut r = ByteReader::at(data, 0);
+        let [version, code] = r.take::<2>().ok_or(FrameError::Short)?;
         if version != VERSION {
             return Err(FrameError::Version(version));
         }
-        let code = r.u8();
         let kind = Kind::from_code(code).ok_or(FrameError::Kind(code))?;
-        let seq = r.u32();
-        let payload = data.get(HEAD_BYTES..).unwrap_or(&[]);
+        let seq = r.u32().ok_or(FrameError::Short)?;
+        let payload = data.get(HEAD_BYTES..).ok_or(FrameError::Short)?;
         if payload.len() != kind.payload_bytes() {
             return Err(FrameError::Length { kind, bytes: payload.len() });
         }
@@ -711,17 +721,17 @@ impl Message for HostMessage {
         }
     }
 
-    fn write_payload(&self, out: &mut [u8]) {
-        let mut w = Writer { buf: out, pos: 0 };
+    fn write_payload(&self, w: &mut ByteWriter<'_>) -> Option<()> {
         match self {
             HostMessage::Hello(header) => {
-                // The buffer is exactly HEADER_BYTES long (checked by the encoder's sizes).
-                let _ = TraceEncoder::new().header(header, w.buf);
+                let mut bytes = [0u8; HEADER_BYTES];
+                TraceEncoder::new().header(header, &mut bytes).ok()?;
+                w.put(&bytes)
             }
             HostMessage::Sensor(frame) => {
-                w.u32(frame.seq);
-                w.u64(frame.time_us);
-                frame.gravity_head.iter().for_each(|g| w.f32(*g));
+                w.put(&frame.seq.to_le_bytes())?;
+                w.put(&frame.time_us.to_le_bytes())?;
+                frame.gravity_head.iter().try_for_each(|g| put_f32(w, *g))
             }
             HostMessage::Request(request) => {
                 let (kind, labels) = match request {
@@ -730,17 +740,17 @@ impl Message for HostMessage {
                     Request::Rest => (2, &[][..]),
                     Request::Execute(chain) => (3, chain.labels()),
                 };
-                w.put(&[kind, labels.len() as u8]);
+                w.put(&[kind, labels.len() as u8])?;
                 let mut padded = [0u8; MAX_CHAIN_STEPS + 1];
                 padded.iter_mut().zip(labels).for_each(|(d, s)| *d = *s);
-                w.put(&padded);
+                w.put(&padded)
             }
-            HostMessage::Query | HostMessage::Bye => {}
+            HostMessage::Query | HostMessage::Bye => Some(()),
         }
     }
 
     fn parse(kind: Kind, payload: &[u8]) -> Result<Self, FrameError> {
-        let mut r = Reader { buf: payload, pos: 0 };
+        let mut r = ByteReader::at(payload, 0);
         Ok(match kind {
             Kind::Hello => {
                 let (header, _) =
@@ -748,13 +758,13 @@ impl Message for HostMessage {
                 HostMessage::Hello(header)
             }
             Kind::Sensor => HostMessage::Sensor(SensorFrame {
-                seq: r.u32(),
-                time_us: r.u64(),
-                gravity_head: [r.f32(), r.f32(), r.f32()],
+                seq: r.u32().ok_or(SHORT)?,
+                time_us: r.u64().ok_or(SHORT)?,
+                gravity_head: [f32_of(&mut r)?, f32_of(&mut r)?, f32_of(&mut r)?],
             }),
             Kind::Request => {
-                let kind = r.u8();
-                let len = r.u8() as usize;
+                let [kind, len] = r.take::<2>().ok_or(SHORT)?;
+                let len = len as usize;
                 let labels = payload.get(2..2 + len).ok_or(FrameError::Field("request labels"))?;
                 HostMessage::Request(match kind {
                     0 => Request::Explore,
@@ -785,82 +795,101 @@ impl Message for TargetMessage {
         }
     }
 
-    fn write_payload(&self, out: &mut [u8]) {
-        let mut w = Writer { buf: out, pos: 0 };
+    fn write_payload(&self, w: &mut ByteWriter<'_>) -> Option<()> {
         let link = match self {
             TargetMessage::HelloAck(a) => {
-                w.put(&[a.status as i8 as u8]);
-                w.put(&a.muscles.to_le_bytes());
+                w.put(&[a.status as i8 as u8])?;
+                w.put(&a.muscles.to_le_bytes())?;
                 a.link
             }
             TargetMessage::Commands(t) => {
-                w.u32(t.output.seq);
-                w.put(&[t.status as i8 as u8, t.mode as u8, u8::from(t.consolidated)]);
-                w.u32(t.theta.map_or(THETA_NONE, f32::to_bits));
-                t.output.activation.iter().for_each(|a| w.f32(*a));
+                w.put(&t.output.seq.to_le_bytes())?;
+                w.put(&[t.status as i8 as u8, t.mode as u8, u8::from(t.consolidated)])?;
+                w.put(&t.theta.map_or(THETA_NONE, f32::to_bits).to_le_bytes())?;
+                t.output.activation.iter().try_for_each(|a| put_f32(w, *a))?;
                 t.link
             }
             TargetMessage::RequestAck(a) => {
-                w.put(&[a.status as i8 as u8]);
-                w.put(&refusal_code(a.refused));
-                w.put(&[a.mode as u8]);
+                w.put(&[a.status as i8 as u8])?;
+                w.put(&refusal_code(a.refused))?;
+                w.put(&[a.mode as u8])?;
                 a.link
             }
             TargetMessage::Learned(l) => {
-                w.u64(l.ticks);
-                w.put(&[l.mode as u8, u8::from(l.consolidated)]);
-                l.faults.iter().for_each(|n| w.u32(*n));
+                w.put(&l.ticks.to_le_bytes())?;
+                w.put(&[l.mode as u8, u8::from(l.consolidated)])?;
+                l.faults.iter().try_for_each(|n| w.put(&n.to_le_bytes()))?;
                 let d = &l.digest;
-                [d.states, d.trials, d.primitives].iter().for_each(|n| w.u32(*n));
-                [d.states_digest, d.memory_digest, d.library_digest].iter().for_each(|v| w.u64(*v));
-                w.put(&[l.n_states]);
+                [d.states, d.trials, d.primitives]
+                    .iter()
+                    .try_for_each(|n| w.put(&n.to_le_bytes()))?;
+                [d.states_digest, d.memory_digest, d.library_digest]
+                    .iter()
+                    .try_for_each(|v| w.put(&v.to_le_bytes()))?;
+                w.put(&[l.n_states])?;
                 for s in &l.states {
-                    w.put(&[s.label]);
-                    [s.peak_rad, s.lower_rad, s.upper_rad, s.weight].iter().for_each(|v| w.f32(*v));
+                    w.put(&[s.label])?;
+                    [s.peak_rad, s.lower_rad, s.upper_rad, s.weight]
+                        .iter()
+                        .try_for_each(|v| put_f32(w, *v))?;
                 }
-                w.put(&[l.n_primitives]);
+                w.put(&[l.n_primitives])?;
                 for p in &l.primitives {
-                    w.put(&[p.from, p.to]);
-                    w.put(&p.kept.to_le_bytes());
+                    w.put(&[p.from, p.to])?;
+                    w.put(&p.kept.to_le_bytes())?;
                 }
-                w.put(&[l.n_steps]);
+                w.put(&[l.n_steps])?;
                 for s in &l.steps {
-                    w.put(&[s.step, s.from, s.to, outcome_code(s.outcome)]);
-                    w.u32(s.wait_ticks);
-                    w.u32(s.play_ticks);
+                    w.put(&[s.step, s.from, s.to, outcome_code(s.outcome)])?;
+                    w.put(&s.wait_ticks.to_le_bytes())?;
+                    w.put(&s.play_ticks.to_le_bytes())?;
                 }
                 l.link
             }
             TargetMessage::ByeAck(link) => *link,
             TargetMessage::Nack(n) => {
-                w.put(&[n.error]);
+                w.put(&[n.error])?;
                 n.link
             }
         };
-        w.stats(&link);
+        [link.frames, link.bad_frames, link.discarded_bytes, link.resent]
+            .iter()
+            .try_for_each(|n| w.put(&n.to_le_bytes()))
     }
 
     fn parse(kind: Kind, payload: &[u8]) -> Result<Self, FrameError> {
-        let mut r = Reader { buf: payload, pos: 0 };
-        let stats_at = payload.len().saturating_sub(STATS_BYTES);
-        let link = Reader { buf: payload, pos: stats_at }.stats();
+        let mut r = ByteReader::at(payload, 0);
+        // Every reply ends with the link stats; read only for a kind of this direction.
+        let stats = || {
+            let mut s = ByteReader::at(payload, payload.len().checked_sub(STATS_BYTES)?);
+            Some(LinkStats {
+                frames: s.u32()?,
+                bad_frames: s.u32()?,
+                discarded_bytes: s.u32()?,
+                resent: s.u32()?,
+            })
+        };
+        let link = || stats().ok_or(SHORT);
         Ok(match kind {
             Kind::HelloAck => TargetMessage::HelloAck(HelloAck {
-                status: status(r.u8())?,
-                muscles: r.u16(),
-                link,
+                status: status(r.u8().ok_or(SHORT)?)?,
+                muscles: r.u16().ok_or(SHORT)?,
+                link: link()?,
             }),
             Kind::Commands => {
-                let seq = r.u32();
-                let status = status(r.u8())?;
-                let mode = mode(r.u8())?;
-                let consolidated = flag(r.u8())?;
-                let theta = match r.u32() {
+                let seq = r.u32().ok_or(SHORT)?;
+                let [status_code, mode_code, flags] = r.take::<3>().ok_or(SHORT)?;
+                let status = status(status_code)?;
+                let mode = mode(mode_code)?;
+                let consolidated = flag(flags)?;
+                let theta = match r.u32().ok_or(SHORT)? {
                     THETA_NONE => None,
                     bits => Some(f32::from_bits(bits)),
                 };
                 let mut activation = [0.0f32; MUSCLES];
-                activation.iter_mut().for_each(|a| *a = r.f32());
+                for a in &mut activation {
+                    *a = f32_of(&mut r)?;
+                }
                 let fault = fault_of(status);
                 if (fault.is_some() || status != Status::Ok) && theta.is_some() {
                     return Err(FrameError::Field("theta of a rejected frame"));
@@ -871,58 +900,63 @@ impl Message for TargetMessage {
                     theta,
                     mode,
                     consolidated,
-                    link,
+                    link: link()?,
                 })
             }
             Kind::RequestAck => {
-                let status = status(r.u8())?;
-                let refused = refusal(r.take::<4>())?;
+                let status = status(r.u8().ok_or(SHORT)?)?;
+                let refused = refusal(r.take::<4>().ok_or(SHORT)?)?;
                 if refused.is_some() != (status == Status::ErrRequest) {
                     return Err(FrameError::Field("request refusal"));
                 }
-                TargetMessage::RequestAck(RequestAck { status, refused, mode: mode(r.u8())?, link })
+                let mode = mode(r.u8().ok_or(SHORT)?)?;
+                TargetMessage::RequestAck(RequestAck { status, refused, mode, link: link()? })
             }
             Kind::Learned => {
-                let ticks = r.u64();
-                let mode = mode(r.u8())?;
-                let consolidated = flag(r.u8())?;
+                let ticks = r.u64().ok_or(SHORT)?;
+                let [mode_code, done] = r.take::<2>().ok_or(SHORT)?;
+                let mode = mode(mode_code)?;
+                let consolidated = flag(done)?;
                 let mut faults = [0u32; Fault::COUNT];
-                faults.iter_mut().for_each(|n| *n = r.u32());
+                for n in &mut faults {
+                    *n = r.u32().ok_or(SHORT)?;
+                }
                 let digest = LearningDigest {
-                    states: r.u32(),
-                    trials: r.u32(),
-                    primitives: r.u32(),
-                    states_digest: r.u64(),
-                    memory_digest: r.u64(),
-                    library_digest: r.u64(),
+                    states: r.u32().ok_or(SHORT)?,
+                    trials: r.u32().ok_or(SHORT)?,
+                    primitives: r.u32().ok_or(SHORT)?,
+                    states_digest: r.u64().ok_or(SHORT)?,
+                    memory_digest: r.u64().ok_or(SHORT)?,
+                    library_digest: r.u64().ok_or(SHORT)?,
                 };
-                let n_states = count(r.u8(), MAX_STATES)?;
+                let n_states = count(r.u8().ok_or(SHORT)?, MAX_STATES)?;
                 let mut states = [NO_STATE; MAX_STATES];
                 for s in &mut states {
                     *s = StableState {
-                        label: r.u8(),
-                        peak_rad: r.f32(),
-                        lower_rad: r.f32(),
-                        upper_rad: r.f32(),
-                        weight: r.f32(),
+                        label: r.u8().ok_or(SHORT)?,
+                        peak_rad: f32_of(&mut r)?,
+                        lower_rad: f32_of(&mut r)?,
+                        upper_rad: f32_of(&mut r)?,
+                        weight: f32_of(&mut r)?,
                     };
                 }
-                let n_primitives = count(r.u8(), MAX_PRIMITIVES)?;
+                let n_primitives = count(r.u8().ok_or(SHORT)?, MAX_PRIMITIVES)?;
                 let mut primitives = [PrimitiveSummary::default(); MAX_PRIMITIVES];
                 for p in &mut primitives {
-                    *p = PrimitiveSummary { from: r.u8(), to: r.u8(), kept: r.u16() };
+                    let [from, to] = r.take::<2>().ok_or(SHORT)?;
+                    *p = PrimitiveSummary { from, to, kept: r.u16().ok_or(SHORT)? };
                 }
-                let n_steps = count(r.u8(), MAX_CHAIN_STEPS)?;
+                let n_steps = count(r.u8().ok_or(SHORT)?, MAX_CHAIN_STEPS)?;
                 let mut steps = [StepReport::NOT_RUN; MAX_CHAIN_STEPS];
                 for s in &mut steps {
-                    let [step, from, to, outcome] = r.take::<4>();
+                    let [step, from, to, outcome] = r.take::<4>().ok_or(SHORT)?;
                     *s = StepReport {
                         step,
                         from,
                         to,
                         outcome: outcome_of(outcome)?,
-                        wait_ticks: r.u32(),
-                        play_ticks: r.u32(),
+                        wait_ticks: r.u32().ok_or(SHORT)?,
+                        play_ticks: r.u32().ok_or(SHORT)?,
                     };
                 }
                 TargetMessage::Learned(Learned {
@@ -937,11 +971,11 @@ impl Message for TargetMessage {
                     n_primitives,
                     steps,
                     n_steps,
-                    link,
+                    link: link()?,
                 })
             }
-            Kind::ByeAck => TargetMessage::ByeAck(link),
-            Kind::Nack => TargetMessage::Nack(Nack { error: r.u8(), link }),
+            Kind::ByeAck => TargetMessage::ByeAck(link()?),
+            Kind::Nack => TargetMessage::Nack(Nack { error: r.u8().ok_or(SHORT)?, link: link()? }),
             _ => return Err(FrameError::Kind(kind as u8)),
         })
     }
@@ -1100,78 +1134,14 @@ fn refusal(b: [u8; 4]) -> Result<Option<RequestError>, FrameError> {
     }))
 }
 
-fn le_u32(b: &[u8]) -> u32 {
-    let mut a = [0u8; 4];
-    a.iter_mut().zip(b).for_each(|(d, s)| *d = *s);
-    u32::from_le_bytes(a)
+/// A payload read past its end: the kind's fixed length rules it out for a frame that
+/// passed the length check, so only a reader that disagrees with the sizes table meets it.
+const SHORT: FrameError = FrameError::Short;
+
+fn put_f32(w: &mut ByteWriter<'_>, v: f32) -> Option<()> {
+    w.put(&v.to_bits().to_le_bytes())
 }
 
-/// Sequential writes into a buffer whose length the kind fixes (bytes past its end are
-/// dropped, which the fixed sizes rule out).
-struct Writer<'a> {
-    buf: &'a mut [u8],
-    pos: usize,
-}
-
-impl Writer<'_> {
-    fn put(&mut self, bytes: &[u8]) {
-        let end = self.pos + bytes.len();
-        if let Some(dst) = self.buf.get_mut(self.pos..end) {
-            dst.copy_from_slice(bytes);
-        }
-        self.pos = end;
-    }
-    fn u32(&mut self, v: u32) {
-        self.put(&v.to_le_bytes());
-    }
-    fn u64(&mut self, v: u64) {
-        self.put(&v.to_le_bytes());
-    }
-    fn f32(&mut self, v: f32) {
-        self.u32(v.to_bits());
-    }
-    fn stats(&mut self, s: &LinkStats) {
-        [s.frames, s.bad_frames, s.discarded_bytes, s.resent].iter().for_each(|n| self.u32(*n));
-    }
-}
-
-/// Sequential reads of a payload whose length was checked (reads past its end give 0).
-struct Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> [u8; N] {
-        let mut a = [0u8; N];
-        if let Some(src) = self.buf.get(self.pos..self.pos + N) {
-            a.copy_from_slice(src);
-        }
-        self.pos += N;
-        a
-    }
-    fn u8(&mut self) -> u8 {
-        let [b] = self.take::<1>();
-        b
-    }
-    fn u16(&mut self) -> u16 {
-        u16::from_le_bytes(self.take())
-    }
-    fn u32(&mut self) -> u32 {
-        u32::from_le_bytes(self.take())
-    }
-    fn u64(&mut self) -> u64 {
-        u64::from_le_bytes(self.take())
-    }
-    fn f32(&mut self) -> f32 {
-        f32::from_bits(self.u32())
-    }
-    fn stats(mut self) -> LinkStats {
-        LinkStats {
-            frames: self.u32(),
-            bad_frames: self.u32(),
-            discarded_bytes: self.u32(),
-            resent: self.u32(),
-        }
-    }
+fn f32_of(r: &mut ByteReader<'_>) -> Result<f32, FrameError> {
+    r.f32().ok_or(SHORT)
 }

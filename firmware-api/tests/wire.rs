@@ -3,7 +3,9 @@
 //! - a single flipped byte anywhere in a frame, or a dropped byte of its body, loses that
 //!   frame (it is counted) and never the next one; nothing but sent frames is ever delivered;
 //! - arbitrary garbage never panics the decoder, is counted byte for byte, and the frame
-//!   after it decodes.
+//!   after it decodes;
+//! - the bytes of one message of every kind are pinned (a CRC of them), so that a change of
+//!   the format cannot pass without a new protocol version.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -404,4 +406,63 @@ proptest! {
         let intact = damaged.iter().filter(|d| !**d).count();
         prop_assert!(got.len() >= intact, "{} of {} intact frames", got.len(), intact);
     }
+}
+
+/// One message of every kind with fixed contents, encoded back to back: the bytes a board
+/// built from an earlier commit of this protocol version must still understand. Changing them
+/// is changing the protocol, which needs a new [`wire::VERSION`].
+fn one_of_every_kind() -> Vec<u8> {
+    let link = LinkStats { frames: 1, bad_frames: 2, discarded_bytes: 3, resent: 4 };
+    let mut activation = [0.0f32; MUSCLES];
+    activation.iter_mut().enumerate().for_each(|(i, a)| *a = i as f32 / 146.0);
+    let host = [
+        HostMessage::Hello(TraceHeader {
+            muscles: MUSCLES as u16,
+            source: Source::HostSim,
+            config: ControllerConfig::default(),
+        }),
+        HostMessage::Sensor(SensorFrame {
+            seq: 5,
+            time_us: 100_000,
+            gravity_head: [0.25, -9.81, 0.5],
+        }),
+        HostMessage::Request(Request::Execute(Chain::new(&[0, 1, 0]).unwrap())),
+        HostMessage::Query,
+        HostMessage::Bye,
+    ];
+    let target = [
+        TargetMessage::HelloAck(HelloAck { status: Status::Ok, muscles: MUSCLES as u16, link }),
+        TargetMessage::Commands(TickReply {
+            status: Status::Ok,
+            output: CommandFrame { seq: 5, activation, fault: None },
+            theta: Some(1.5),
+            mode: Mode::Explore,
+            consolidated: false,
+            link,
+        }),
+        TargetMessage::RequestAck(RequestAck {
+            status: Status::ErrRequest,
+            refused: Some(RequestError::Chain(ExecError::MissingPrimitive { from: 2, to: 1 })),
+            mode: Mode::Rest,
+            link,
+        }),
+        TargetMessage::Learned(*learned()),
+        TargetMessage::ByeAck(link),
+        TargetMessage::Nack(Nack { error: 3, link }),
+    ];
+    let mut bytes = Vec::new();
+    for (seq, m) in host.iter().enumerate() {
+        bytes.extend(encoded(seq as u32 + 1, m));
+    }
+    for (seq, m) in target.iter().enumerate() {
+        bytes.extend(encoded(seq as u32 + 1, m));
+    }
+    bytes
+}
+
+#[test]
+fn the_bytes_on_the_line_are_pinned() {
+    let bytes = one_of_every_kind();
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&bytes);
+    assert_eq!((bytes.len(), crc), (1333, 0x977c_3d63), "crc32 {crc:08x}");
 }

@@ -144,20 +144,23 @@ mod tests {
     #[test]
     fn the_first_error_stops_the_rest() {
         let jobs: Vec<u32> = (0..1000).collect();
+        let work = |ran: &AtomicUsize, j: u32| {
+            ran.fetch_add(1, Ordering::SeqCst);
+            if j == 10 { Err(anyhow!("job {j} failed")) } else { Ok(j) }
+        };
+        // One worker takes jobs in order: exactly jobs 0 to 10 run.
+        let ran = AtomicUsize::new(0);
+        let one = Pool { workers: 1, stack_bytes: None };
+        let e = one.run(&jobs, || Ok(()), |_, &j| work(&ran, j)).unwrap_err();
+        assert_eq!(e.to_string(), "job 10 failed");
+        assert_eq!(ran.load(Ordering::SeqCst), 11);
+        // With two, how many jobs the other worker runs while job 10 fails depends on the
+        // scheduler (all of them, if the failing worker is descheduled long enough), so only
+        // the error is certain.
         let ran = AtomicUsize::new(0);
         let pool = Pool { workers: 2, stack_bytes: Some(1 << 20) };
-        let e = pool
-            .run(
-                &jobs,
-                || Ok(()),
-                |_, &j| {
-                    ran.fetch_add(1, Ordering::SeqCst);
-                    if j == 10 { Err(anyhow!("job {j} failed")) } else { Ok(j) }
-                },
-            )
-            .unwrap_err();
+        let e = pool.run(&jobs, || Ok(()), |_, &j| work(&ran, j)).unwrap_err();
         assert_eq!(e.to_string(), "job 10 failed");
-        assert!(ran.load(Ordering::SeqCst) < 100, "{}", ran.load(Ordering::SeqCst));
         // A worker whose state cannot be made is an error too.
         let e = pool.run(&jobs, || -> Result<()> { Err(anyhow!("no body")) }, |_, &j| Ok(j));
         assert_eq!(e.unwrap_err().to_string(), "no body");

@@ -410,7 +410,8 @@ fn late_replies_and_a_dead_emulator_are_faults_not_hangs() {
     let err = pil.tick(&frame).unwrap_err();
     assert!(matches!(err, LinkFault::EmulatorDied { .. }), "{err}");
     assert!(err.to_string().contains("emulator died"), "{err}");
-    assert!(t0.elapsed() < Duration::from_secs(2), "{:?}", t0.elapsed());
+    // No hang (the bound is not a speed: it holds on a loaded CI machine too).
+    assert!(t0.elapsed() < Duration::from_secs(10), "{:?}", t0.elapsed());
     assert_eq!(pil.tick(&frame).unwrap_err(), err);
     assert!(pil.counters().emulator_died);
 }

@@ -13,7 +13,7 @@
 //! 8. the report, DIR/report.html and DIR/rollover.html ([`crate::experiments::report`]).
 //!
 //! All at 5 months, seed 1, unless flags say otherwise. `--quick` is a run of a few minutes
-//! (300 s random walk, 100 s shuffled, 5 starts); explicit flags override it too.
+//! (1500 s random walk, 300 s shuffled, 5 starts); explicit flags override it too.
 //! `--skip-controls` leaves out stages 1, 3 and 5 (what `rollover sweep` runs per cell).
 //!
 //! One line per stage when it starts (`[k/n] stage`) and when it ends (stage, wall time, key
