@@ -92,8 +92,8 @@ impl PilOptions {
 /// Faults injected between this process and QEMU, both directions alike: each byte is
 /// dropped or changed with the given probability, a burst of 1 to 16 non-zero bytes is
 /// inserted between frames, and every `delay_every`-th exchange gets its reply only after its
-/// deadline (a late reply).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// deadline (a late reply). The default is a clean line (every rate 0, no delays).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LineFaults {
     /// Seed of the fault stream.
     pub seed: u64,

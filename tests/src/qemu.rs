@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 /// The workspace's root directory.
@@ -36,6 +37,13 @@ pub fn build(package: &str, triples: &[&str]) -> Vec<PathBuf> {
          or run README's test command, which installs it)"
     );
     triples.iter().map(|t| images_dir().join(t).join("release")).collect()
+}
+
+/// The release directory of the Cortex-M4F images (`rollover-m4f`, `rollover-m4f-replay`,
+/// `rollover-m4f-pil`), built once per test binary.
+pub fn m4f_images() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| build("rollover-m4f", &["thumbv7em-none-eabihf"]).remove(0))
 }
 
 /// A QEMU machine: the emulator, its machine arguments, and the Debian package that has it.
@@ -110,4 +118,27 @@ pub fn run(
 /// The report lines of an image's output (its log and trace lines dropped).
 pub fn report_lines(text: &str) -> Vec<&str> {
     text.lines().filter(|l| !l.starts_with("log ") && !l.starts_with("trace ")).collect()
+}
+
+/// Asserts that an image's report lines are the host's (`host_text`), line for line; `name`
+/// names the image in the message.
+pub fn assert_same_report(name: &str, stdout: &str, host_text: &str) {
+    let got = report_lines(stdout);
+    let expected = report_lines(host_text);
+    for (i, (t, h)) in got.iter().zip(&expected).enumerate() {
+        assert_eq!(t, h, "line {i} differs between {name} and the host");
+    }
+    assert_eq!(got.len(), expected.len(), "{name} output:\n{stdout}");
+}
+
+/// The peaks of the image's stack line (`stack peak T bytes (rollover_init I bytes)`), bytes:
+/// (the ticks', rollover_init's).
+pub fn stack_peaks(stdout: &str) -> (usize, usize) {
+    let line = stdout.lines().find(|l| l.contains("stack peak")).expect("no stack peak line");
+    let numbers: Vec<usize> =
+        line.split(|c: char| !c.is_ascii_digit()).filter_map(|w| w.parse().ok()).collect();
+    let [ticks, init] = numbers[numbers.len().saturating_sub(2)..] else {
+        panic!("stack line: {line}")
+    };
+    (ticks, init)
 }

@@ -22,7 +22,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use rollover_firmware_api::scenario;
-use rollover_tests::qemu::{self, report_lines};
+use rollover_tests::qemu;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -109,29 +109,20 @@ fn same_bits_as_the_host(target: &Target) {
     let (code, stdout) = qemu::run(&target.machine, &image, &cwd, &[], QEMU_TIMEOUT);
     let wall = started.elapsed();
     assert_eq!(code, 0, "{}: the image exited with {code}:\n{stdout}", target.name);
-    let got = report_lines(&stdout);
-    let expected = report_lines(host_text);
-    for (i, (t, h)) in got.iter().zip(&expected).enumerate() {
-        assert_eq!(t, h, "line {i} differs between {} and the host", target.name);
-    }
-    assert_eq!(got.len(), expected.len(), "{} output:\n{stdout}", target.name);
+    qemu::assert_same_report(target.name, &stdout, host_text);
     // The image's stack line: it ran through every mode within a firmware's stack.
-    let stack = stdout.lines().find(|l| l.contains("stack peak")).expect("no stack peak line");
-    let stack = stack.split_once(": ").map_or(stack, |(_, s)| s);
-    let peak: usize = stack
-        .split(|c: char| !c.is_ascii_digit())
-        .find_map(|w| w.parse().ok())
-        .expect("stack peak bytes");
-    assert!(peak < 24 * 1024, "{}: {stack}", target.name);
+    let (peak, init) = qemu::stack_peaks(&stdout);
+    assert!(peak < 24 * 1024, "{}: the ticks used {peak} bytes of stack", target.name);
     if target.writes_trace {
         assert!(stdout.contains("trace written"), "{stdout}");
         let trace = std::fs::read(cwd.join("m4f-trace.bin")).expect("m4f-trace.bin");
         assert!(&trace == host_trace, "{}: the trace differs from the host's", target.name);
     }
     let _ = std::fs::remove_dir_all(&cwd);
-    let digest = got.iter().find(|l| l.starts_with("digest ")).expect("digest line");
+    let digest = stdout.lines().find(|l| l.starts_with("digest ")).expect("digest line");
     println!(
-        "{}: {digest} (the host's), {stack}, {:.1} s under QEMU",
+        "{}: {digest} (the host's), stack peak {peak} bytes (rollover_init {init} bytes), \
+         {:.1} s under QEMU",
         target.name,
         wall.as_secs_f64()
     );

@@ -26,7 +26,6 @@ use rollover_firmware_api::scenario::{self, Report};
 use rollover_host_sim::experiments::explore;
 use rollover_tests::qemu::{self, report_lines};
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 const QEMU_TIMEOUT: Duration = Duration::from_secs(300);
@@ -34,10 +33,7 @@ const QEMU_TIMEOUT: Duration = Duration::from_secs(300);
 /// The image of the scenario (`rollover-m4f`) or of the replay (`rollover-m4f-replay`), both
 /// built once for both tests.
 fn image(name: &str) -> PathBuf {
-    static IMAGES: OnceLock<PathBuf> = OnceLock::new();
-    IMAGES
-        .get_or_init(|| qemu::build("rollover-m4f", &["thumbv7em-none-eabihf"]).remove(0))
-        .join(name)
+    qemu::m4f_images().join(name)
 }
 
 /// Runs the image under QEMU in `cwd` (where it writes its trace) and returns (exit code,
@@ -82,13 +78,10 @@ fn check_memory(image: &Path, stdout: &str) {
     assert!(size(".bss") > 200_000, "the controller is not in .bss: {sections:?}");
     assert!(size(".data") < 1024, "initialised data holds the controller: {sections:?}");
     assert!(size(".rodata") < 64 * 1024, "a controller-sized constant is in flash: {sections:?}");
-    let line = stdout.lines().find(|l| l.contains("stack peak")).expect("no stack peak line");
-    let numbers: Vec<usize> =
-        line.split(|c: char| !c.is_ascii_digit()).filter_map(|w| w.parse().ok()).collect();
-    let [ticks, init] = numbers[numbers.len() - 2..] else { panic!("stack line: {line}") };
+    let (ticks, init) = qemu::stack_peaks(stdout);
     // main's own frame is about 8.4 KB (a 4 KB semihosting buffer).
-    assert!(init < 24 * 1024, "rollover_init used {init} bytes of stack: {line}");
-    assert!(ticks < 24 * 1024, "the ticks used {ticks} bytes of stack: {line}");
+    assert!(init < 24 * 1024, "rollover_init used {init} bytes of stack");
+    assert!(ticks < 24 * 1024, "the ticks used {ticks} bytes of stack");
 }
 
 /// Replays a trace with a fresh host controller; panics on any difference.
@@ -127,13 +120,7 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
     let (code, stdout) = run_qemu(&image, &cwd);
     assert_eq!(code, 0, "the image exited with {code}:\n{stdout}");
     check_memory(&image, &stdout);
-    let host_text = host.to_string();
-    let target = report_lines(&stdout);
-    let expected = report_lines(&host_text);
-    for (i, (t, h)) in target.iter().zip(&expected).enumerate() {
-        assert_eq!(t, h, "line {i} differs between the Cortex-M4F and the host");
-    }
-    assert_eq!(target.len(), expected.len(), "target output:\n{stdout}");
+    qemu::assert_same_report("the Cortex-M4F", &stdout, &host.to_string());
     // The core logged the faults and the mode through the semihosting logger.
     assert!(stdout.contains("log WARN"), "no log records forwarded:\n{stdout}");
     assert!(stdout.contains("trace written"), "{stdout}");

@@ -32,17 +32,11 @@ use rollover_host_sim::results::explore::{ControllerSite, Summary};
 use rollover_tests::qemu;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 /// The image, built once (in the images' own target directory, as the on-target tests do).
 fn image() -> PathBuf {
-    static IMAGE: OnceLock<PathBuf> = OnceLock::new();
-    IMAGE
-        .get_or_init(|| {
-            qemu::build("rollover-m4f", &["thumbv7em-none-eabihf"]).remove(0).join(IMAGE_NAME)
-        })
-        .clone()
+    qemu::m4f_images().join(IMAGE_NAME)
 }
 
 /// The toy plant's frame as the core's type.
@@ -244,13 +238,7 @@ fn a_late_reply_gives_the_body_the_safe_command_and_the_run_goes_on() {
     let body = Body::new(BodyParams::at_age(5.0)).unwrap();
     let mut options = PilOptions::new(image());
     options.tick_timeout = Duration::from_millis(300);
-    options.line_faults = Some(LineFaults {
-        seed: 4,
-        drop_rate: 0.0,
-        flip_rate: 0.0,
-        garbage_rate: 0.0,
-        delay_every: 40,
-    });
+    options.line_faults = Some(LineFaults { seed: 4, delay_every: 40, ..LineFaults::default() });
     let mut explorer = Explorer::with_explore_ticks(
         &body,
         PlantConfig::default(),
@@ -348,8 +336,7 @@ fn garbage_alone_is_counted_byte_for_byte() {
     let config = ControllerConfig::default();
     let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
     let mut options = PilOptions::new(image());
-    let faults =
-        LineFaults { seed: 3, drop_rate: 0.0, flip_rate: 0.0, garbage_rate: 0.1, delay_every: 0 };
+    let faults = LineFaults { seed: 3, garbage_rate: 0.1, ..LineFaults::default() };
     options.line_faults = Some(faults);
     let mut pil = PilController::start(&config, options).unwrap();
     let mut plant = ToyPlant::new();
@@ -369,13 +356,7 @@ fn late_replies_and_a_dead_emulator_are_faults_not_hangs() {
     let mut host = Box::new(Controller::<MUSCLES>::new(config).unwrap());
     let mut options = PilOptions::new(image());
     options.tick_timeout = Duration::from_millis(500);
-    options.line_faults = Some(LineFaults {
-        seed: 1,
-        drop_rate: 0.0,
-        flip_rate: 0.0,
-        garbage_rate: 0.0,
-        delay_every: 40,
-    });
+    options.line_faults = Some(LineFaults { seed: 1, delay_every: 40, ..LineFaults::default() });
     let mut pil = PilController::start(&config, options).unwrap();
     let mut plant = ToyPlant::new();
     let mut late = 0;
