@@ -47,7 +47,7 @@ pub struct ShuffledSeries {
 }
 
 /// A stream of the core's [`splitmix64`] from its state: small and well mixed, for the
-/// permutation (and for realize's random masks).
+/// permutation (and for realize's random masks and authority's search).
 pub(crate) struct SplitMix64(pub(crate) u64);
 
 impl SplitMix64 {
@@ -57,6 +57,16 @@ impl SplitMix64 {
     /// Uniform in [0, n) (Lemire's multiply-shift; the bias is below 2^-32 for n < 2^32).
     pub(crate) fn below(&mut self, n: u64) -> u64 {
         ((self.next() >> 32) * n) >> 32
+    }
+    /// Uniform in [0, 1) (the top 53 bits).
+    pub(crate) fn uniform(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Standard normal (Box-Muller; host tools only, the core has its own f32 ziggurat).
+    pub(crate) fn normal(&mut self) -> f64 {
+        let u = 1.0 - self.uniform();
+        let v = self.uniform();
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
     }
 }
 

@@ -20,6 +20,7 @@ pub mod realisation;
 pub mod results;
 pub mod run_memory;
 pub mod run_trace;
+pub mod starts;
 #[cfg(test)]
 mod test_support;
 pub mod trace_file;

@@ -32,6 +32,9 @@ enum Command {
     Primitives(experiments::primitives::Args),
     /// Play the primitives in the body from many start postures, and chain them (Fig. 15-16).
     Realize(experiments::realize::Args),
+    /// What open-loop commands can do in the body: stored successes and a searched sequence
+    /// from other starts, per transition.
+    Authority(experiments::authority::Args),
     /// The whole scenario on the paper's defaults, one report (DIR/report.html).
     Demo(experiments::demo::Args),
     /// Regenerate DIR/report.html (and DIR/rollover.html) of a demo directory.
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => experiments::replay::run(&args),
         Command::Primitives(args) => experiments::primitives::run(&args),
         Command::Realize(args) => experiments::realize::run(&args),
+        Command::Authority(args) => experiments::authority::run(&args),
         Command::Demo(args) => experiments::demo::run(&args),
         Command::Report(args) => experiments::report::run(&args),
         Command::Sweep(args) => experiments::sweep::run(&args),

@@ -12,7 +12,8 @@ use rollover_core::MUSCLES;
 use rollover_core::executor::{Executor, ExecutorConfig, Sensed, StepReport, state_label};
 use rollover_core::primitive::{Primitive, STATIONARY_MEAN_COMMAND};
 use rollover_core::sense::head_direction;
-use rollover_core::states::StableStates;
+use rollover_core::states::{StableState, StableStates};
+use std::sync::Arc;
 
 /// Ticks between recorded poses of an animated realisation (0.1 s).
 pub const POSE_EVERY_TICKS: usize = 5;
@@ -32,6 +33,18 @@ pub enum Play {
     },
     /// The own-trial check (boxed: it holds a whole primitive).
     Replay(Box<OwnTrial>),
+    /// An open-loop command sequence, column by column from the start posture with no
+    /// waiting, its last column held after it, for up to `ticks` in all, until the body has
+    /// arrived in state `to` (`rollover authority`: what the body permits).
+    Sequence {
+        /// The commands, one column (M activations in [0, 1]) per tick; shared by the many
+        /// starts it is played from.
+        columns: Arc<Vec<[f32; MUSCLES]>>,
+        /// Target state label.
+        to: u8,
+        /// Most ticks played (columns, then the last one held).
+        ticks: u32,
+    },
 }
 
 /// The own-trial check: a primitive's commands column by column (no waiting) from the plant
@@ -86,6 +99,15 @@ pub enum Outcome {
         /// The body arrived in the target state.
         reached: bool,
     },
+    /// An open-loop sequence.
+    Sequenced {
+        /// Ticks from the first column to the arrival (the target dwell's last tick), `None`
+        /// when the body did not arrive.
+        arrived_after: Option<u32>,
+        /// Closest angular distance of theta to the target region over the play, rad (0
+        /// once inside it; the shaping term of the command-authority search).
+        closest_rad: f32,
+    },
 }
 
 /// What every realisation of a run shares.
@@ -131,6 +153,27 @@ impl Player {
                 Ok(Outcome::Held { reached })
             }
             Play::Replay(own) => own.replay(&mut self.plant, scene),
+            Play::Sequence { columns, to, ticks } => {
+                let mut arrival = Arrival::new(scene, *to);
+                let target = scene.states.states().iter().find(|s| s.label == *to).copied();
+                let mut closest = f32::INFINITY;
+                let mut arrived_after = None;
+                let rest = [STATIONARY_MEAN_COMMAND; MUSCLES];
+                for t in 0..*ticks {
+                    let column = columns.get(t as usize).or(columns.last()).unwrap_or(&rest);
+                    self.plant.tick(column).map_err(|e| anyhow!("sequence: {e}"))?;
+                    if let (Some(s), Ok(theta)) =
+                        (target, head_direction(self.plant.gravity_head()))
+                    {
+                        closest = closest.min(distance_to_region(&s, theta));
+                    }
+                    if arrival.observe(&self.plant) {
+                        arrived_after = Some(t + 1);
+                        break;
+                    }
+                }
+                Ok(Outcome::Sequenced { arrived_after, closest_rad: closest })
+            }
         }
     }
 
@@ -231,6 +274,16 @@ impl<'a> Arrival<'a> {
         }
         Ok(false)
     }
+}
+
+/// Angular distance of theta (rad) to the region of `s`, rad: 0 inside it, else the shorter
+/// way to its nearer bound.
+pub fn distance_to_region(s: &StableState, theta: f32) -> f32 {
+    if s.contains(theta) {
+        return 0.0;
+    }
+    let ccw = |from: f32, to: f32| (to - from).rem_euclid(core::f32::consts::TAU);
+    ccw(theta, s.lower_rad).min(ccw(s.upper_rad, theta))
 }
 
 fn poses_of(plant: &InfantPlant) -> Vec<[f32; 7]> {

@@ -9,8 +9,8 @@ use rollover_core::sense::head_direction;
 use rollover_host_sim::body::anthropometry::{Anthropometry, MASS_SCALE, STATURE_SCALE};
 use rollover_host_sim::body::joints::JointKind;
 use rollover_host_sim::body::muscles::{
-    FV_ECCENTRIC_MAX, TAU_ACT_S, TAU_DEACT_S, activation_step, active_force_length, force_velocity,
-    passive_force_length,
+    FV_ECCENTRIC_MAX, MuscleGroups, TAU_ACT_S, TAU_DEACT_S, activation_step, active_force_length,
+    force_velocity, passive_force_length,
 };
 use rollover_host_sim::body::{Body, BodyParams};
 use rollover_host_sim::engine::{CommandKind, Explorer, ShuffledSeries};
@@ -96,6 +96,42 @@ fn the_tables_have_22_dof_and_146_balanced_muscles() {
                 assert!(p.positive > 1.0, "{}: {p:?}", j.name);
             }
         }
+    }
+}
+
+/// The groups a coordinated command and a reader use: every muscle in exactly one group, the
+/// two sides mirrored, each group one side's muscles of one joint.
+#[test]
+fn muscles_group_by_action_and_by_body_part() {
+    let b = body(5.0);
+    let by_action = MuscleGroups::by_action(&b.muscles, &b.joints);
+    assert_eq!(by_action.of_muscle.len(), MUSCLES);
+    // Per side: 2 trunk joints x 5 actions, shoulder and hip 6 each, elbow and knee 2 each.
+    assert_eq!(by_action.names.len(), 2 * (2 * 5 + 6 + 6 + 2 + 2));
+    assert_eq!(by_action.sizes().iter().sum::<usize>(), MUSCLES);
+    assert!(by_action.names.contains(&"left hip flexion".to_string()), "{:?}", by_action.names);
+    assert!(by_action.names.contains(&"right lumbar axial rotation (ipsilateral)".to_string()));
+    for (m, &g) in b.muscles.iter().zip(&by_action.of_muscle) {
+        let side = m.name.split(' ').next().unwrap();
+        assert!(by_action.names[g].starts_with(side), "{} in {}", m.name, by_action.names[g]);
+        assert!(by_action.names[g].ends_with(&m.action), "{} in {}", m.name, by_action.names[g]);
+    }
+    let by_part = MuscleGroups::by_part(&b.muscles, &b.joints);
+    let mut names = by_part.names.clone();
+    names.sort();
+    let mut want: Vec<String> = ["shoulder", "elbow", "hip", "knee"]
+        .iter()
+        .flat_map(|j| ["left", "right"].map(|s| format!("{s} {j}")))
+        .chain(["trunk, left".to_string(), "trunk, right".to_string()])
+        .collect();
+    want.sort();
+    assert_eq!(names, want);
+    // Mirror: each left group has a right group of the same size.
+    let sizes = by_part.sizes();
+    for (n, &k) in by_part.names.iter().zip(&sizes) {
+        let mirror = n.replace("left", "right");
+        let j = by_part.names.iter().position(|x| *x == mirror).unwrap();
+        assert_eq!(sizes[j], k, "{n}");
     }
 }
 

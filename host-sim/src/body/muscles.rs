@@ -706,3 +706,66 @@ fn push_action(
         });
     }
 }
+
+/// The muscles sorted into named groups: each muscle in exactly one group, groups in the
+/// order their first muscle appears in the table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MuscleGroups {
+    /// Group names ("left hip flexion", "trunk, left", ...).
+    pub names: Vec<String>,
+    /// The group of each muscle (index into `names`), in muscle order.
+    pub of_muscle: Vec<usize>,
+}
+
+impl MuscleGroups {
+    /// One group per side, joint and action ("left lumbar flexion", "right hip abduction"):
+    /// the muscles that share an action share its torque, so they are the natural unit of a
+    /// coordinated command (52 groups at M = 146).
+    pub fn by_action(muscles: &[Muscle], joints: &[Joint]) -> Self {
+        Self::from_keys(muscles.iter().map(|m| {
+            let side = m.name.split(' ').next().unwrap_or("");
+            let joint = joints.get(m.joint).map_or("?", |j| j.name.as_str());
+            // Limb joints are named with their side already ("left hip").
+            if joint.starts_with(side) {
+                format!("{joint} {}", m.action)
+            } else {
+                format!("{side} {joint} {}", m.action)
+            }
+        }))
+    }
+
+    /// One group per body part and side, the parts a reader names: the trunk, each
+    /// shoulder, elbow, hip and knee ("trunk, left", "left shoulder", ...).
+    pub fn by_part(muscles: &[Muscle], joints: &[Joint]) -> Self {
+        Self::from_keys(muscles.iter().map(|m| {
+            let side = m.name.split(' ').next().unwrap_or("");
+            let joint = joints.get(m.joint).map_or("?", |j| j.name.as_str());
+            if joint.starts_with(side) { joint.to_string() } else { format!("trunk, {side}") }
+        }))
+    }
+
+    fn from_keys(keys: impl Iterator<Item = String>) -> Self {
+        let mut names: Vec<String> = Vec::new();
+        let mut of_muscle = Vec::new();
+        for k in keys {
+            let g = match names.iter().position(|n| *n == k) {
+                Some(g) => g,
+                None => {
+                    names.push(k);
+                    names.len() - 1
+                }
+            };
+            of_muscle.push(g);
+        }
+        Self { names, of_muscle }
+    }
+
+    /// Muscles per group.
+    pub fn sizes(&self) -> Vec<usize> {
+        let mut n = vec![0; self.names.len()];
+        for &g in &self.of_muscle {
+            n[g] += 1;
+        }
+        n
+    }
+}

@@ -1,6 +1,7 @@
 //! One module per `rollover` subcommand. Each has an `Args` (clap) and a `run(&Args)`.
 
 pub mod analyze;
+pub mod authority;
 pub mod bench;
 pub mod body;
 pub mod commands;

@@ -9,7 +9,7 @@
 //! 2. **Start postures**: ticks of the exploration at which the body had been in the start
 //!    state for at least [`START_DWELL_TICKS`], spread over the whole run (at least
 //!    [`START_SPACING_TICKS`] apart, none in the first [`SETTLE_TICKS`]), never within
-//!    [`OWN_TRIAL_MARGIN_TICKS`] of the representative trial's own departure. The exploration
+//!    [`OWN_TRIAL_MARGIN_TICKS`] of the representative trial's own departure ([`crate::starts`]). The exploration
 //!    is simulated again from its first tick with the recorded controller configuration;
 //!    every tick's theta must equal the recorded one bit for bit (else the body or its build
 //!    changed since the run, and the command stops), and the plant's full state is kept at
@@ -38,12 +38,11 @@
 use crate::body::{Body, BodyParams};
 use crate::chain;
 use crate::cli::parse_contribution;
-use crate::engine::{CommandKind, Explorer, SplitMix64};
+use crate::engine::{CommandKind, SplitMix64};
 use crate::experiments::primitives::consolidate;
 use crate::figures::{self, Band, Series};
 use crate::output;
 use crate::output::transition_name as tname;
-use crate::plant::{PlantConfig, PlantState};
 use crate::pool::Pool;
 use crate::progress::{self, Count};
 use crate::realisation::{Outcome, OwnTrial, POSE_EVERY_TICKS, Play, Player, Realisation, Scene};
@@ -52,11 +51,12 @@ use crate::results::realize::{
     ChainOut, Clip, Counts, LevelOut, OwnOut, Poses, StepOut, Summary, TransitionOut,
 };
 use crate::run_memory::{self, MemorySource, RunMemory};
+use crate::starts::{self, entry_ticks, resimulate, tick_of_step};
 use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
 use rollover_core::config::TICKS_PER_SECOND;
 use rollover_core::consolidate::Consolidation;
-use rollover_core::executor::{ExecutorConfig, StepOutcome, StepReport, state_label};
+use rollover_core::executor::{ExecutorConfig, StepOutcome, StepReport};
 use rollover_core::memory::Outcome as TrialOutcome;
 use rollover_core::primitive::{AfterWindow, MuscleMask, Primitive};
 use rollover_core::states::{StableStates, label_char};
@@ -146,18 +146,6 @@ fn random_mask_of(p: &Primitive<MUSCLES>, seed: u64) -> Primitive<MUSCLES> {
     Primitive { mask, ..*p }
 }
 
-/// A start posture needs this many ticks in the start state before it (0.5 s: the body has
-/// settled there, not passing through).
-pub const START_DWELL_TICKS: usize = TICKS_PER_SECOND as usize / 2;
-/// Start postures of one state are at least this far apart (4 s: twice a trial window, so
-/// no two starts share the commands that shaped their posture; the side-lying states of a
-/// 3000 s run then still give 20 starts).
-pub const START_SPACING_TICKS: usize = 4 * TICKS_PER_SECOND as usize;
-/// No start posture in the first ticks of the run (10 s), while the body settles from the
-/// pose it was built in.
-pub const SETTLE_TICKS: usize = 10 * TICKS_PER_SECOND as usize;
-/// No start posture within this many ticks of the representative trial's departure (10 s).
-pub const OWN_TRIAL_MARGIN_TICKS: u64 = 10 * TICKS_PER_SECOND as u64;
 /// Stack of a worker thread: a plant plus an executor with its chain.
 const WORKER_STACK_BYTES: usize = 32 << 20;
 
@@ -446,7 +434,7 @@ fn choose_starts(
         .chain(chains.iter().map(|c| (c.steps[0].from, 0)));
     let mut sets: Vec<Vec<usize>> = Vec::new();
     for (label, own) in wanted {
-        let ticks = start_ticks(thetas, states, label, own, args.starts as usize);
+        let ticks = starts::start_ticks(thetas, states, label, &[own], args.starts as usize);
         if ticks.is_empty() {
             bail!("no start posture in state {} in this run", label_char(label));
         }
@@ -799,100 +787,6 @@ fn median(v: &mut [u32]) -> Option<u32> {
     Some(v[v.len() / 2])
 }
 
-/// Up to `n` ticks (index into `thetas` = tick - 1) in state `label`, spread over the run.
-fn start_ticks(
-    thetas: &[f32],
-    states: &StableStates,
-    label: u8,
-    own_departure: u64,
-    n: usize,
-) -> Vec<usize> {
-    let mut candidates = Vec::new();
-    let mut dwell = 0usize;
-    let mut last: Option<usize> = None;
-    for (i, &th) in thetas.iter().enumerate() {
-        let inside = th.is_finite() && state_label(states.states(), th) == Some(label);
-        dwell = if inside { dwell + 1 } else { 0 };
-        let tick = i as u64 + 1;
-        let own = own_departure > 0 && tick.abs_diff(own_departure) <= OWN_TRIAL_MARGIN_TICKS;
-        if dwell >= START_DWELL_TICKS
-            && i >= SETTLE_TICKS
-            && !own
-            && last.is_none_or(|l| i - l >= START_SPACING_TICKS)
-        {
-            candidates.push(i);
-            last = Some(i);
-        }
-    }
-    if candidates.len() <= n {
-        return candidates;
-    }
-    // Evenly spaced over the candidates, so starts come from the whole run.
-    (0..n).map(|k| candidates[k * candidates.len() / n]).collect()
-}
-
-/// Simulates the run again from its first tick and returns the plant's state after each of
-/// `ticks` (sorted indices into the recorded thetas).
-fn resimulate(body: &Body, run: &RunMemory, ticks: &[usize]) -> Result<Vec<PlantState>> {
-    let Some(&last) = ticks.last() else { return Ok(Vec::new()) };
-    let mut explorer = Explorer::with_controller(body, PlantConfig::default(), run.header.config)?;
-    let bar = progress::bar(last as u64 + 1, "start postures", Count::Percent);
-    let mut out = Vec::with_capacity(ticks.len());
-    let mut next = 0;
-    for i in 0..=last {
-        explorer.step().map_err(|e| anyhow!("re-simulating tick {}: {e}", i + 1))?;
-        let theta = explorer.answer().and_then(|a| a.theta).unwrap_or(f32::NAN);
-        if theta.to_bits() != run.thetas[i].to_bits() {
-            bail!(
-                "re-simulating the run diverged at tick {} (theta {} rad, recorded {}): the body \
-                 or its build changed since the run was recorded; run explore again",
-                i + 1,
-                theta,
-                run.thetas[i]
-            );
-        }
-        while next < ticks.len() && ticks[next] == i {
-            out.push(explorer.plant().snapshot());
-            next += 1;
-        }
-        if i % 1000 == 0 {
-            bar.set_position(i as u64);
-        }
-    }
-    bar.finish_and_clear();
-    Ok(out)
-}
-
-/// Ticks from a trial's departure to the first tick theta is in its target region.
-fn entry_ticks(
-    thetas: &[f32],
-    states: &StableStates,
-    trial: &rollover_core::memory::Trial<MUSCLES>,
-) -> Option<u32> {
-    let d = trial.departure;
-    let first = usize::try_from(d.tick).ok()?.checked_sub(1)?;
-    thetas
-        .get(first..)?
-        .iter()
-        .position(|&th| th.is_finite() && state_label(states.states(), th) == Some(d.to))
-        .map(|k| k as u32)
-}
-
-/// The index into the recorded thetas of the tick before generator step `step` ran (the
-/// generator steps once per good exploration tick; rejected frames are NaN).
-fn tick_of_step(thetas: &[f32], step: u64) -> Option<usize> {
-    let mut good = 0u64;
-    for (i, th) in thetas.iter().enumerate() {
-        if th.is_finite() {
-            if good == step {
-                return i.checked_sub(1);
-            }
-            good += 1;
-        }
-    }
-    None
-}
-
 /// Fig. 15-16: theta over time while chaining, the stable regions as yellow bands.
 fn chain_figure(path: &Path, name: &str, traces: &[Vec<f32>], states: &StableStates) -> Result<()> {
     let mut pieces: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
@@ -1013,41 +907,6 @@ mod tests {
         }
     }
 
-    #[test]
-    fn start_postures_dwell_spread_out_and_avoid_the_own_trial() {
-        // 600 s in B (180 deg) with a 2 s excursion every 100 s.
-        let n = 600 * TICKS_PER_SECOND as usize;
-        let thetas: Vec<f32> = (0..n)
-            .map(|i| if i % 5000 < 100 { 230f32.to_radians() } else { 180f32.to_radians() })
-            .collect();
-        let s = states();
-        let own = 20_000u64;
-        let ticks = start_ticks(&thetas, &s, 1, own, 20);
-        assert_eq!(ticks.len(), 20);
-        for w in ticks.windows(2) {
-            assert!(w[1] - w[0] >= START_SPACING_TICKS, "{w:?}");
-        }
-        for &t in &ticks {
-            assert!(t >= SETTLE_TICKS, "{t}");
-            assert!((t as u64 + 1).abs_diff(own) > OWN_TRIAL_MARGIN_TICKS, "{t}");
-            // A whole second in B before it.
-            assert!(t + 1 >= START_DWELL_TICKS);
-            assert!(thetas[t + 1 - START_DWELL_TICKS..=t].iter().all(|&x| x == thetas[t]));
-        }
-        assert!(ticks.last().copied().unwrap_or(0) > n / 2, "starts come from the whole run");
-        assert!(start_ticks(&thetas, &s, 0, 0, 20).is_empty(), "never in A");
-    }
-
-    #[test]
-    fn generator_steps_skip_rejected_frames() {
-        let thetas = [0.1, f32::NAN, 0.2, 0.3, f32::NAN, 0.4];
-        // Steps run on the good ticks 0, 2, 3, 5.
-        assert_eq!(tick_of_step(&thetas, 0), None);
-        assert_eq!(tick_of_step(&thetas, 1), Some(1));
-        assert_eq!(tick_of_step(&thetas, 2), Some(2));
-        assert_eq!(tick_of_step(&thetas, 3), Some(4));
-        assert_eq!(tick_of_step(&thetas, 4), None);
-    }
     /// The whole path a primitive takes, end to end on a real run: a trial the memory stored,
     /// regenerated from its snapshot, played in a fresh plant restored to the state its window
     /// started in, gives the recorded theta of every tick of the window, bit for bit.

@@ -22,10 +22,12 @@
 //! | `primitives.json` | [`crate::experiments::primitives`] | [`primitives::Summary`] |
 //! | `realize.json` | [`crate::experiments::realize`] | [`realize::Summary`] |
 //! | `realize_poses.json` | [`crate::experiments::realize`] | [`realize::Poses`] |
+//! | `authority.json` | [`crate::experiments::authority`] | [`authority::Summary`] |
 //! | `demo.json` | [`crate::experiments::demo`] | [`demo::DemoRecord`] |
 //! | `sweep.json` | [`crate::experiments::sweep`] | [`sweep::SweepRecord`] |
 
 pub mod analysis;
+pub mod authority;
 pub mod commands;
 pub mod demo;
 pub mod explore;
