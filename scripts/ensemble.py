@@ -2,7 +2,7 @@
 """Judge the body by an ensemble of seeds, not by one seed's bits (stdlib only).
 
     scripts/ensemble.py --seeds 1-5 --seconds 3000 --age-months 5 --out runs/ensemble \
-        [--shuffled-seeds 1 --shuffled-seconds 1000] [--jobs 2] [--bin target/release/rollover] \
+        [--shuffled-seeds 1 --shuffled-seconds 1000] [--jobs N] [--bin target/release/rollover] \
         [--json FILE] [-- EXTRA EXPLORE ARGS]
 
 Runs `rollover explore` (random walk) and `rollover analyze` for every seed, and the shuffled
@@ -199,7 +199,8 @@ def main():
     ap.add_argument("--age-months", type=float, default=5.0)
     ap.add_argument("--shuffled-seeds", default="1")
     ap.add_argument("--shuffled-seconds", type=float, default=1000.0)
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                    help="child processes at once (default: every core)")
     ap.add_argument("--bin", default="target/release/rollover")
     ap.add_argument("--out", required=True)
     ap.add_argument("--json", help="write the table as JSON here too")

@@ -44,6 +44,7 @@ fn trials() -> (Vec<Trial<M>>, Vec<Trial<M>>) {
             window_start_step: 2000 + 150 * k,
             departure: Departure { tick: k, from: 2, to: 1, direction: Direction::Prev },
             outcome,
+            resolved_after_ticks: 40,
         });
     }
     all.into_iter().partition(|t| t.outcome == Outcome::Success)
@@ -77,6 +78,7 @@ fn one_transition(
         WeightConvention::Magnitude,
         DriftParams::PAPER,
         STATIONARY_MEAN_COMMAND,
+        rollover_core::consolidate::PRIMITIVE_TICKS_COVERING_TRANSIT,
     )
     .unwrap();
     calls.push((0, t0.elapsed()));

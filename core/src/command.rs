@@ -2,9 +2,10 @@
 //!
 //! Each muscle's command m_i is a random walk with a negative drift, clipped to [0, 1]:
 //! Delta a ~ N(-B, sigma^2), a = m + Delta a, m = clip(a, 0, 1), once per Delta t. Muscles are
-//! independent. The commands are a pure function of the generator state (the RNG state and the
-//! M current commands), which is what makes a [`GeneratorSnapshot`] a complete description of
-//! every command that follows it ("trials are seeds", docs/DESIGN.md).
+//! independent. The commands take the 256 levels k / 255 ([`COMMAND_LEVELS`], which says
+//! why). They are a pure function of the generator state (the RNG state and the M current
+//! levels), which is what makes a [`GeneratorSnapshot`] a complete description of every
+//! command that follows it ("trials are seeds", docs/DESIGN.md).
 
 use crate::config::TICK_S;
 use crate::rng::{CoreRng, SeedableRng, rng_from_seed};
@@ -93,45 +94,79 @@ impl core::fmt::Display for ParamError {
 
 impl core::error::Error for ParamError {}
 
+/// Levels of a command: a command is one of the 256 values k / 255, k = 0..=255 (the state
+/// of the walk is the level k, one byte per muscle).
+///
+/// Why a lattice: a trial is stored as a generator snapshot (docs/DESIGN.md, "Trials are
+/// seeds"), and with the commands as bytes instead of f32 a snapshot is 168 instead of 604
+/// bytes at M = 146, which is what lets the transition memory keep 32 successes and 32
+/// failures of every transition in the Cortex-M4F's RAM. The resolution, 1/255 of the range,
+/// is a quarter of a percent of the walk's step sigma = 0.1 (25.5 levels): a motor neuron's
+/// rate over one 20 ms tick is far coarser than that. The walk itself is eq. 1-3 on the
+/// lattice: each step's increment Delta a is rounded to the nearest level (ties away from 0),
+/// which keeps its mean and adds a variance of 1/12 level^2 to its 650.
+pub const COMMAND_LEVELS: usize = 256;
+
+/// Levels per unit of command: the top level, 255, is the command 1.
+pub const LEVELS_PER_UNIT: f32 = (COMMAND_LEVELS - 1) as f32;
+
+/// The command of every level: `COMMAND_OF_LEVEL[k] = k / 255` (correctly rounded, the same
+/// bits on every target; 0 and 1 exact).
+pub const COMMAND_OF_LEVEL: [f32; COMMAND_LEVELS] = {
+    let mut t = [0.0f32; COMMAND_LEVELS];
+    let mut k = 0;
+    while k < COMMAND_LEVELS {
+        t[k] = k as f32 / LEVELS_PER_UNIT;
+        k += 1;
+    }
+    t
+};
+
+/// The command of level `k`, in [0, 1].
+#[inline(always)]
+pub fn command_of(k: u8) -> f32 {
+    // A u8 always indexes a 256-entry table: no bounds check, no panic path.
+    COMMAND_OF_LEVEL[k as usize]
+}
+
 /// The complete state of a [`RandomWalkDrift`] at one tick: restoring it regenerates exactly
-/// the commands of every following tick. 16 + 4 M + 4 bytes (604 bytes at M = 146).
+/// the commands of every following tick. 16 + M + 4 bytes (168 bytes at M = 146).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GeneratorSnapshot<const M: usize> {
     /// xoshiro128++ state as little-endian bytes ([`CoreRng::state`]).
     pub rng_state: [u8; 16],
-    /// The M commands m_i in [0, 1] at the snapshot.
-    pub commands: [f32; M],
+    /// The M command levels k_i (command k_i / 255, [`command_of`]) at the snapshot.
+    pub levels: [u8; M],
     /// Ticks since the last command change, in [0, hold ticks); 0 when Delta t = 1 tick.
     pub phase: u32,
 }
 
-/// Whether [`RandomWalkDrift::step`] runs eq. 2-3 as its own element-wise pass after the
-/// draws ([`RandomWalkDrift::walk_two_pass`]): on targets whose baseline has SIMD lanes for
-/// it (x86_64's SSE2, aarch64's NEON). Elsewhere one loop draws and updates. Both give the
-/// same bits (tested), so a seed gives the same commands on every target either way.
-const SIMD_UPDATE: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarch64"));
-
-/// eq. 2-3 for one muscle: Delta a = x sigma - B, m = clip(m + Delta a, 0, 1). clamp is exact
-/// (no rounding) and compiles branch-free; m + Delta a is never -0.0 (m >= +0), so no target
-/// can differ on a signed zero.
+/// eq. 1-3 on the lattice for one muscle: Delta a = x sigma - B, rounded to the nearest level
+/// (ties away from zero), then k = clip(k + Delta k, 0, 255). Every operation is an f32
+/// multiply or subtract (correctly rounded everywhere) or integer arithmetic, so every target
+/// gives the same level.
 #[inline(always)]
-fn walk(m: f32, x: f32, sigma: f32, drift: f32) -> f32 {
-    (m + (x * sigma - drift)).clamp(0.0, 1.0)
+fn walk(k: u8, x: f32, sigma: f32, drift: f32) -> u8 {
+    let d = (x * sigma - drift) * LEVELS_PER_UNIT;
+    // Float-to-int `as` truncates towards zero and saturates: |d| is far below i32's range.
+    let step = if d >= 0.0 { (d + 0.5) as i32 } else { -((0.5 - d) as i32) };
+    (k as i32 + step).clamp(0, LEVELS_PER_UNIT as i32) as u8
 }
 
-/// Random walk with a drift for `M` muscles (paper, eq. 1-3).
+/// Random walk with a drift for `M` muscles (paper, eq. 1-3), on the 256 command levels of
+/// [`COMMAND_LEVELS`].
 ///
 /// Commands start at 0 (a relaxed infant) and reach their stationary distribution within a
 /// few seconds. With the paper's parameters (20 ms, B = 0.02, sigma = 0.1), measured over
 /// 4 x 10^5 ticks (8000 s) x 146 muscles, seed 1, by `stationary_mean_and_zero_fraction`
-/// below: stationary mean command 0.1835 (the paper's Fig. 4 says 0.18; per-muscle means
-/// 0.178-0.189), 25.5 % of ticks clipped to exactly 0 and 0.37 % to exactly 1.
+/// below: stationary mean command 0.1836 (the paper's Fig. 4 says 0.18; the f32 walk before
+/// the levels gave 0.1835), 25.9 % of ticks at exactly 0 and 0.38 % at exactly 1.
 #[derive(Clone, Debug)]
 pub struct RandomWalkDrift<const M: usize> {
     params: DriftParams,
     hold_ticks: u32,
     rng: CoreRng,
-    commands: [f32; M],
+    levels: [u8; M],
     phase: u32,
 }
 
@@ -139,7 +174,7 @@ impl<const M: usize> RandomWalkDrift<M> {
     /// A generator with validated parameters, its RNG seeded from `seed`, all commands at 0.
     pub fn new(params: DriftParams, seed: u64) -> Result<Self, ParamError> {
         let hold_ticks = params.validate()?;
-        Ok(Self { params, hold_ticks, rng: rng_from_seed(seed), commands: [0.0; M], phase: 0 })
+        Ok(Self { params, hold_ticks, rng: rng_from_seed(seed), levels: [0; M], phase: 0 })
     }
 
     /// A placeholder for const construction of a `static` controller (not a valid generator
@@ -148,7 +183,7 @@ impl<const M: usize> RandomWalkDrift<M> {
         params: DriftParams::ZEROED,
         hold_ticks: 0,
         rng: CoreRng::PLACEHOLDER,
-        commands: [0.0; M],
+        levels: [0; M],
         phase: 0,
     };
 
@@ -158,7 +193,7 @@ impl<const M: usize> RandomWalkDrift<M> {
         self.hold_ticks = params.validate()?;
         self.params = params;
         self.rng = rng_from_seed(seed);
-        self.commands = [0.0; M];
+        self.levels = [0; M];
         self.phase = 0;
         Ok(())
     }
@@ -168,119 +203,67 @@ impl<const M: usize> RandomWalkDrift<M> {
         &self.params
     }
 
-    /// Advances one controller tick and returns the commands to apply during it.
+    /// Advances one controller tick and returns the command levels to apply during it (the
+    /// commands are [`command_of`] them).
     ///
     /// Every `hold_ticks` ticks (1 with the paper's Delta t) each command takes one step of
     /// eq. 1-3; in between they are held. Cost: M normal draws on a step tick.
     //
-    // Without SIMD_UPDATE never inlined: inlined into `Controller::tick` of a `static`
-    // controller (the Cortex-M4F's C ABI), the loop rebuilt the commands' absolute address on
-    // every iteration (9,040 against 8,298 instructions per explore tick); out of line it
-    // addresses them from `self` in a register.
-    #[cfg_attr(not(any(target_arch = "x86_64", target_arch = "aarch64")), inline(never))]
-    pub fn step(&mut self) -> &[f32; M] {
+    // Never inlined: inlined into `Controller::tick` of a `static` controller (the
+    // Cortex-M4F's C ABI), the loop rebuilt the levels' absolute address on every iteration;
+    // out of line it addresses them from `self` in a register.
+    #[inline(never)]
+    pub fn step(&mut self) -> &[u8; M] {
         if self.phase == 0 {
-            if SIMD_UPDATE {
-                self.walk_two_pass(None);
-            } else {
-                self.walk_one_pass();
+            let (sigma, drift) = (self.params.sigma, self.params.drift);
+            // A local copy, whose address never escapes (the ziggurat's slow path gets a
+            // temporary copy of it), keeps the four state words in registers across the loop.
+            let mut rng = self.rng;
+            for k in self.levels.iter_mut() {
+                *k = walk(*k, rng.standard_normal(), sigma, drift);
             }
+            self.rng = rng;
         }
-        self.advance_phase();
-        &self.commands
-    }
-
-    /// [`step`](Self::step), the commands also written into `out`: on x86_64 and aarch64
-    /// by the element-wise (SIMD) pass that updates them, with no copy; elsewhere (the
-    /// Cortex-M4F) by one word-wise copy after the draw loop.
-    //
-    // On the Cortex-M4F the copy measured cheaper than a second store inside the draw loop,
-    // which then spills its registers (the slow path's call clobbers r0-r3, r7 is the frame
-    // pointer): 8,378 and, inlined, 8,962 instructions per explore tick against 8,298.
-    pub fn step_into(&mut self, out: &mut [f32; M]) {
-        if !SIMD_UPDATE {
-            out.copy_from_slice(self.step());
-            return;
-        }
-        if self.phase == 0 {
-            self.walk_two_pass(Some(out));
-        } else {
-            *out = self.commands;
-        }
-        self.advance_phase();
-    }
-
-    /// One step of eq. 1-3 on every muscle in one loop: draw, update, store.
-    #[inline(always)]
-    fn walk_one_pass(&mut self) {
-        let (sigma, drift) = (self.params.sigma, self.params.drift);
-        // A local copy, whose address never escapes (the ziggurat's slow path gets a
-        // temporary copy of it), keeps the four state words in registers across the loop.
-        let mut rng = self.rng;
-        for m in self.commands.iter_mut() {
-            *m = walk(*m, rng.standard_normal(), sigma, drift);
-        }
-        self.rng = rng;
-    }
-
-    /// One step of eq. 1-3 on every muscle in two passes, the commands also stored into
-    /// `out`: the M draws first (muscle 0 first, so the RNG's words are consumed exactly as
-    /// by [`walk_one_pass`](Self::walk_one_pass)), then eq. 2-3 element-wise. The same
-    /// operations on the same values, so the same bits; but the draw loop holds only the
-    /// RNG state and the stores, and the update, free of any loop-carried dependency, runs
-    /// four muscles per SSE instruction (x86_64: about 500 instructions and 8 % fewer
-    /// nanoseconds per step, and `step_into` needs no copy).
-    #[inline(always)]
-    fn walk_two_pass(&mut self, out: Option<&mut [f32; M]>) {
-        let (sigma, drift) = (self.params.sigma, self.params.drift);
-        let mut rng = self.rng;
-        // `from_fn` calls the closure in index order (documented), once per muscle.
-        let draws: [f32; M] = core::array::from_fn(|_| rng.standard_normal());
-        self.rng = rng;
-        match out {
-            Some(out) => {
-                for ((m, o), &x) in self.commands.iter_mut().zip(out.iter_mut()).zip(&draws) {
-                    let a = walk(*m, x, sigma, drift);
-                    *m = a;
-                    *o = a;
-                }
-            }
-            None => {
-                for (m, &x) in self.commands.iter_mut().zip(&draws) {
-                    *m = walk(*m, x, sigma, drift);
-                }
-            }
-        }
-    }
-
-    /// The hold counter: 0 again after `hold_ticks` ticks.
-    #[inline(always)]
-    fn advance_phase(&mut self) {
         self.phase += 1;
         if self.phase >= self.hold_ticks {
             self.phase = 0;
         }
+        &self.levels
+    }
+
+    /// [`step`](Self::step), the commands written into `out`.
+    pub fn step_into(&mut self, out: &mut [f32; M]) {
+        self.step();
+        self.commands_into(out);
+    }
+
+    /// The command levels of the last [`step`](Self::step) (all 0 before the first).
+    pub fn levels(&self) -> &[u8; M] {
+        &self.levels
+    }
+
+    /// The commands of the last [`step`](Self::step), written into `out`.
+    pub fn commands_into(&self, out: &mut [f32; M]) {
+        for (o, &k) in out.iter_mut().zip(&self.levels) {
+            *o = command_of(k);
+        }
     }
 
     /// The commands of the last [`step`](Self::step) (all 0 before the first).
-    pub fn commands(&self) -> &[f32; M] {
-        &self.commands
+    pub fn commands(&self) -> [f32; M] {
+        self.levels.map(command_of)
     }
 
     /// The state that regenerates every command after this point.
     pub fn snapshot(&self) -> GeneratorSnapshot<M> {
-        GeneratorSnapshot {
-            rng_state: self.rng.state(),
-            commands: self.commands,
-            phase: self.phase,
-        }
+        GeneratorSnapshot { rng_state: self.rng.state(), levels: self.levels, phase: self.phase }
     }
 
     /// Returns to a snapshot: the following [`step`](Self::step)s repeat, bit for bit, the
     /// commands that followed it. A phase outside [0, hold ticks) is taken modulo hold ticks.
     pub fn restore(&mut self, snapshot: &GeneratorSnapshot<M>) {
         self.rng = CoreRng::from_seed(snapshot.rng_state);
-        self.commands = snapshot.commands;
+        self.levels = snapshot.levels;
         self.phase = snapshot.phase % self.hold_ticks.max(1);
     }
 }
@@ -323,11 +306,11 @@ mod tests {
         let mut zeros = 0u64;
         let mut ones = 0u64;
         for _ in 0..ticks {
-            for (s, &m) in sums.iter_mut().zip(g.step()) {
+            for (s, &k) in sums.iter_mut().zip(g.step()) {
+                let m = command_of(k);
                 *s += m as f64;
                 zeros += (m == 0.0) as u64;
                 ones += (m == 1.0) as u64;
-                assert!((0.0..=1.0).contains(&m));
             }
         }
         for (i, s) in sums.iter().enumerate() {
@@ -336,10 +319,30 @@ mod tests {
         }
         let all = (ticks * MUSCLES) as f64;
         let overall = sums.iter().sum::<f64>() / all;
-        assert!((overall - 0.183).abs() < 0.002, "overall mean {overall}");
+        assert!((overall - 0.1836).abs() < 0.0005, "overall mean {overall}");
         let zero_fraction = zeros as f64 / all;
-        assert!((zero_fraction - 0.255).abs() < 0.005, "zero fraction {zero_fraction}");
+        assert!((zero_fraction - 0.259).abs() < 0.003, "zero fraction {zero_fraction}");
         assert!(ones > 0, "the walk should touch 1 now and then");
+    }
+
+    #[test]
+    fn levels_are_the_commands_k_over_255() {
+        assert_eq!(command_of(0), 0.0);
+        assert_eq!(command_of(255), 1.0);
+        for k in 0..=255u8 {
+            let m = command_of(k);
+            assert_eq!((m * LEVELS_PER_UNIT + 0.5) as u8, k, "level {k}");
+            assert!((0.0..=1.0).contains(&m));
+        }
+        // The step rounds the increment to the nearest level, ties away from 0, and clips.
+        let (s, b) = (0.1, 0.02);
+        assert_eq!(walk(100, 0.2, s, b), 100); // (0.02 - 0.02) * 255 = 0
+        assert_eq!(walk(100, 1.0, s, b), 100 + 20); // 0.08 * 255 = 20.4
+        assert_eq!(walk(100, -1.0, s, b), 100 - 31); // -0.12 * 255 = -30.6
+        assert_eq!(walk(3, -1.0, s, b), 0);
+        assert_eq!(walk(250, 3.0, s, b), 255);
+        assert_eq!(walk(0, f32::MAX, s, b), 255);
+        assert_eq!(walk(255, f32::MIN, s, b), 0);
     }
 
     #[test]
@@ -350,38 +353,10 @@ mod tests {
         let mut out = [0.5f32; 146];
         for _ in 0..500 {
             b.step_into(&mut out);
-            assert_eq!(a.step().map(f32::to_bits), out.map(f32::to_bits));
+            assert_eq!(a.step().map(command_of).map(f32::to_bits), out.map(f32::to_bits));
+            assert_eq!(a.commands(), out);
         }
         assert_eq!(a.snapshot(), b.snapshot());
-    }
-
-    /// The one-loop and the two-pass step (whichever this target's `step` uses) give the
-    /// same bits and consume the same words, through the ziggurat's slow paths (about 1.2 %
-    /// of draws) and both clips, at M = 146 and at an M that is no multiple of 4.
-    #[test]
-    fn one_and_two_pass_steps_are_the_same_bits() {
-        fn check<const M: usize>(params: DriftParams, seed: u64, steps: usize) {
-            let mut one = RandomWalkDrift::<M>::new(params, seed).unwrap();
-            let (mut two, mut into) = (one.clone(), one.clone());
-            let mut out = [f32::NAN; M];
-            let mut ones = 0usize;
-            for t in 0..steps {
-                one.walk_one_pass();
-                two.walk_two_pass(None);
-                into.walk_two_pass(Some(&mut out));
-                let bits = one.commands.map(f32::to_bits);
-                assert_eq!(two.commands.map(f32::to_bits), bits, "seed {seed} step {t}");
-                assert_eq!(into.commands.map(f32::to_bits), bits, "seed {seed} step {t}");
-                assert_eq!(out.map(f32::to_bits), bits, "seed {seed} step {t}");
-                assert_eq!((two.rng, into.rng), (one.rng, one.rng), "seed {seed} step {t}");
-                ones += one.commands.iter().filter(|&&m| m == 1.0).count();
-            }
-            assert!(ones > 0, "no command was clipped to 1");
-        }
-        for seed in 0..4 {
-            check::<MUSCLES>(DriftParams::PAPER, seed, 5_000);
-        }
-        check::<7>(DriftParams { drift: 0.0, sigma: 0.5, ..DriftParams::PAPER }, 11, 20_000);
     }
 
     #[test]
@@ -391,16 +366,16 @@ mod tests {
             g.step();
         }
         let snap = g.snapshot();
-        let mut first = [[0u32; MUSCLES]; 1000];
+        let mut first = [[0u8; MUSCLES]; 1000];
         for row in first.iter_mut() {
-            *row = g.step().map(f32::to_bits);
+            *row = *g.step();
         }
         // A different generator, restored, regenerates the same bits.
         let mut h = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, 9).unwrap();
         h.step();
         h.restore(&snap);
         for (t, row) in first.iter().enumerate() {
-            assert_eq!(&h.step().map(f32::to_bits), row, "tick {t}");
+            assert_eq!(h.step(), row, "tick {t}");
         }
     }
 
@@ -415,8 +390,8 @@ mod tests {
         // A snapshot mid-hold keeps the phase.
         g.step();
         let snap = g.snapshot();
-        let next: [f32; 8] = *g.step();
-        let after: [f32; 8] = *g.step();
+        let next: [u8; 8] = *g.step();
+        let after: [u8; 8] = *g.step();
         g.restore(&snap);
         assert_eq!(*g.step(), next);
         assert_eq!(*g.step(), after);

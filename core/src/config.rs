@@ -65,18 +65,19 @@ pub const TRIAL_AFTER: usize = 50;
 /// T = Tm + Tp + 1: columns of a trial's data matrix H (101).
 pub const TRIAL_LEN: usize = TRIAL_BEFORE + TRIAL_AFTER + 1;
 
-/// Stored trials per transition and outcome (success, failure). The paper's Table 1 has at
-/// most 17 trials of a kind in 3000 s; 8 + 8 per transition is enough for the shrunk Fisher
-/// map (docs/DESIGN.md, "The science, as built"): a bank of 16 trials is 16 generator
-/// snapshots of about 4 M bytes each. When full,
-/// the oldest trial of that kind is overwritten (newer trials were segmented with a more
-/// refined density) and the overwrite is counted.
-pub const TRIALS_PER_OUTCOME: usize = 8;
+/// Stored trials per transition and outcome (success, failure): 32. The paper's Table 1 has
+/// at most 17 trials of a kind in 3000 s, the body here up to 50 successes and 120 failures
+/// of a transition (BENCHMARKS.md, "Issue 13"), and a Fisher map in 146 dimensions is mostly
+/// noise on 8 + 8. A trial is a generator snapshot of about M bytes (the commands are
+/// levels, [`crate::command::COMMAND_LEVELS`]), so a bank of 64 is 13 KB at M = 146. When
+/// full, the oldest trial of that kind is overwritten (newer trials were segmented with a
+/// more refined density) and the overwrite is counted.
+pub const TRIALS_PER_OUTCOME: usize = 32;
 
 /// Transitions that hold stored trials at once (banks of [`TRIALS_PER_OUTCOME`] successes and
 /// as many failures, given to a transition when its first trial is stored). 8 is every
 /// transition of the paper's four states (Table 1); [`TRANSITIONS`] = 12 would reserve room
-/// for six states, at 10 KB per bank at M = 146, that the body shows only for a while (on
+/// for six states, at 13 KB per bank at M = 146, that the body shows only for a while (on
 /// seeds 1-5 x 3000 s, 1 trial was evicted in all, on seed 4 while it had 5 states;
 /// BENCHMARKS.md "Issue 14"). When a ninth transition stores a trial, the bank stored into
 /// least recently is given to it and its trials are counted as evicted.
@@ -114,7 +115,7 @@ const _: () = assert!(TRIAL_BANKS >= 1 && TRIAL_BANKS <= TRANSITIONS && TRANSITI
 /// Most trials of one class (success or failure) a Fisher weight map takes. At least
 /// [`TRIALS_PER_OUTCOME`] (all a transition stores) and at least 16, so that host tools and
 /// the consolidation benchmark can run the paper's 16-17 trials of a kind (Table 1). Each
-/// trial costs its lock-step generator (16 + 4 M + 20 bytes) and a row of x = H' w (4 T
+/// trial costs its lock-step generator (16 + M + 20 bytes) and a row of x = H' w (4 T
 /// bytes) in the [`crate::fisher::FisherWorkspace`].
 pub const FISHER_TRIALS_PER_CLASS: usize =
     if TRIALS_PER_OUTCOME > 16 { TRIALS_PER_OUTCOME } else { 16 };
@@ -134,7 +135,7 @@ pub const MAX_PRIMITIVES: usize = TRANSITIONS;
 
 /// Most steps of an executor chain. The paper chains two (CtoB, BtoC: Fig. 15) and six (all
 /// primitives, Fig. 16); 8 leaves room for a round trip over four states. Each step holds a
-/// copy of its primitive (about 4 M + 60 bytes).
+/// copy of its primitive (about M + 80 bytes).
 pub const MAX_CHAIN_STEPS: usize = 8;
 
 const _: () = assert!(FISHER_TRIALS_PER_CLASS >= TRIALS_PER_OUTCOME);

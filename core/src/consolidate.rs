@@ -31,8 +31,7 @@
 //! M = 146 are in BENCHMARKS.md.
 
 use crate::command::{DriftParams, RandomWalkDrift};
-use crate::config::TRANSITIONS;
-use crate::config::TRIAL_LEN;
+use crate::config::{TRANSITIONS, TRIAL_BEFORE, TRIAL_LEN};
 use crate::fisher::{
     DRAW_OPS, FisherConfig, FisherError, FisherMap, FisherWeightMap, FisherWorkspace, Progress,
 };
@@ -43,6 +42,46 @@ use crate::primitive::{
 };
 use crate::states::StableStates;
 use crate::tagged::Tagged;
+
+/// Ticks a primitive plays by default: from t_d - Tm to t_d + 250 ([`TRIAL_BEFORE`] + 250 + 1
+/// = 301 ticks, 6 s). Why 250: the rolls of the body take their time, and a primitive that
+/// stops before the roll ends leaves its end to chance. Over 5 seeds x 3000 s (5 months,
+/// 712 successes) 90 % of the successes had entered their target 249 ticks after departure
+/// (the median 52; per seed the 90th percentile was 82-343). The analysis window H of the
+/// Fisher map stays the paper's Tm = Tp = 50 ([`TRIAL_LEN`]): the commands after it are
+/// mostly after the outcome, and on seed 1 a map over the whole 301 ticks (every third
+/// column) realised 13 of 120 starts at 90 % against 23 of 120 with the paper's H.
+/// BENCHMARKS.md, "Issue 24", has the figures.
+pub const PRIMITIVE_TICKS_COVERING_TRANSIT: u16 = (TRIAL_BEFORE + 250 + 1) as u16;
+
+/// Ticks a primitive plays in the paper: its trial's window H ([`TRIAL_LEN`], 101).
+pub const PRIMITIVE_TICKS_PAPER: u16 = TRIAL_LEN as u16;
+
+/// Most ticks a primitive may play (60 s).
+pub const MAX_PRIMITIVE_TICKS: u16 = 3000;
+
+/// Which stored success of a transition becomes its primitive.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Representative {
+    /// The paper's choice: the success whose discriminant score is farthest from the failed
+    /// trials' mean (section 3.4.1), "the most successful trial".
+    #[default]
+    FarthestFromFailures = 0,
+    /// The success that confirmed its entry into the target soonest after its departure.
+    ShortestTransit = 1,
+}
+
+impl Representative {
+    /// The choice of a byte (trace encoding), `None` when unknown.
+    pub const fn from_u8(b: u8) -> Option<Self> {
+        match b {
+            0 => Some(Self::FarthestFromFailures),
+            1 => Some(Self::ShortestTransit),
+            _ => None,
+        }
+    }
+}
 
 /// What consolidation makes, and from which transitions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,6 +100,14 @@ pub struct ConsolidationConfig {
     /// Command of the muscles a primitive does not keep, in [0, 1]. Default
     /// [`STATIONARY_MEAN_COMMAND`] (the paper's 0.18).
     pub rest_command: f32,
+    /// Ticks a primitive plays its trial's commands, from its window's first column (t_d -
+    /// Tm), in [1, [`MAX_PRIMITIVE_TICKS`]]. Default [`PRIMITIVE_TICKS_COVERING_TRANSIT`];
+    /// the paper's is [`PRIMITIVE_TICKS_PAPER`].
+    pub primitive_ticks: u16,
+    /// Which success becomes the primitive. It is chosen among the successes whose outcome
+    /// was confirmed within the primitive's ticks (all of them if none was). Default
+    /// [`Representative::FarthestFromFailures`].
+    pub representative: Representative,
 }
 
 impl ConsolidationConfig {
@@ -73,6 +120,8 @@ impl ConsolidationConfig {
         min_successes: 0,
         min_failures: 0,
         rest_command: 0.0,
+        primitive_ticks: 0,
+        representative: Representative::FarthestFromFailures,
     };
 
     /// The documented defaults of every field, as a constant (what [`Default`] gives).
@@ -83,6 +132,8 @@ impl ConsolidationConfig {
         min_successes: 2,
         min_failures: 1,
         rest_command: STATIONARY_MEAN_COMMAND,
+        primitive_ticks: PRIMITIVE_TICKS_COVERING_TRANSIT,
+        representative: Representative::FarthestFromFailures,
     };
 }
 
@@ -95,7 +146,8 @@ impl Default for ConsolidationConfig {
 /// Why consolidation could not run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ConsolidationError {
-    /// The configuration is invalid (contribution, rest command, minimum counts).
+    /// The configuration is invalid (contribution, rest command, minimum counts, primitive
+    /// ticks).
     Config,
     /// The Fisher regularisation is invalid.
     Fisher(FisherError),
@@ -127,6 +179,7 @@ pub(crate) fn check(
         && (0.0..=1.0).contains(&config.rest_command)
         && config.min_successes >= 1
         && config.min_failures >= 1
+        && (1..=MAX_PRIMITIVE_TICKS).contains(&config.primitive_ticks)
         && params.validate().is_ok();
     if ok { Ok(()) } else { Err(ConsolidationError::Config) }
 }
@@ -370,8 +423,9 @@ impl<const M: usize> Consolidation<M> {
                 Some(Stage::Map(map)) if map.result().is_some()
             );
             if map_finished {
-                // Its own unit, at the start of a call (its copies are the largest part).
-                spent = spent.saturating_add(self.map_done(memory));
+                // A call of its own: its copies of the map and the selection's set-up are the
+                // largest unit of consolidation.
+                spent = spent.saturating_add(self.map_done(memory)).max(budget_ops);
             } else if let Some(cur) = self.current.as_mut() {
                 let from = cur.summary.from;
                 let dir = cur.summary.direction;
@@ -418,7 +472,7 @@ impl<const M: usize> Consolidation<M> {
                                 direction: cur.summary.direction,
                                 snapshot: generator.snapshot(),
                                 params: self.params,
-                                length: TRIAL_LEN as u16,
+                                length: self.config.primitive_ticks,
                                 mask: match mask {
                                     Some(Ok(m)) => m,
                                     _ => MuscleMask::EMPTY,
@@ -441,6 +495,10 @@ impl<const M: usize> Consolidation<M> {
                 }
             } else if self.slot < 2 * self.n_states {
                 spent = spent.saturating_add(self.visit(memory, states));
+                if self.current.is_some() {
+                    // A new map was built: its construction ends the call.
+                    spent = spent.max(budget_ops);
+                }
             } else {
                 self.done = true;
                 log::info!(
@@ -519,11 +577,15 @@ impl<const M: usize> Consolidation<M> {
         // units): charged like a generator step.
         let ops = M as u32 * DRAW_OPS;
         let successes = memory.trials(summary.from, summary.direction, Outcome::Success);
-        let Some(trial) = successes.get(map.representative as usize) else {
+        let chosen = representative(map, successes, &self.config);
+        let Some(trial) = successes.get(chosen) else {
             summary.status = TransitionStatus::Fisher(FisherError::InputsChanged);
             self.record(summary);
             return ops;
         };
+        if let Some(kept) = summary.map.and_then(|i| self.maps.get_mut(i as usize)) {
+            kept.set_representative(chosen);
+        }
         summary.representative_step = trial.window_start_step;
         let selection = match MuscleSelection::new(
             &map.weights,
@@ -559,6 +621,37 @@ impl<const M: usize> Consolidation<M> {
             self.n_summaries += 1;
         }
     }
+}
+
+/// The index (into `successes`) of the success the primitive is made of: by
+/// `config.representative`, among the successes confirmed within `config.primitive_ticks`
+/// (all of them when none was), the first on ties. O(successes).
+fn representative<const M: usize>(
+    map: &FisherMap<M>,
+    successes: &[crate::memory::Trial<M>],
+    config: &ConsolidationConfig,
+) -> usize {
+    let covered = |t: &crate::memory::Trial<M>| {
+        (t.resolved_after_ticks as usize + TRIAL_BEFORE) < config.primitive_ticks as usize
+    };
+    let any_covered = successes.iter().any(covered);
+    let mut best: Option<(usize, f32)> = None;
+    for (k, t) in successes.iter().enumerate() {
+        if any_covered && !covered(t) {
+            continue;
+        }
+        // Larger is better.
+        let merit = match config.representative {
+            Representative::FarthestFromFailures => {
+                libm::fabsf(map.scores.get(k).copied().unwrap_or(0.0) - map.failure_mean)
+            }
+            Representative::ShortestTransit => -(t.resolved_after_ticks as f32),
+        };
+        if best.is_none_or(|(_, m)| merit > m) {
+            best = Some((k, merit));
+        }
+    }
+    best.map_or(map.representative as usize, |(k, _)| k)
 }
 
 #[cfg(test)]
@@ -618,6 +711,7 @@ mod tests {
             WeightConvention::Magnitude,
             DriftParams::PAPER,
             STATIONARY_MEAN_COMMAND,
+            PRIMITIVE_TICKS_COVERING_TRANSIT,
         )
         .unwrap();
         assert_eq!(*p, one);
@@ -639,11 +733,18 @@ mod tests {
 
     #[test]
     fn relabelling_and_bad_config() {
-        let cfg = ConsolidationConfig { contribution: 1.5, ..ConsolidationConfig::default() };
-        assert_eq!(
-            Consolidation::<8>::new(cfg, DriftParams::PAPER).err(),
-            Some(ConsolidationError::Config)
-        );
+        let d = ConsolidationConfig::default();
+        for cfg in [
+            ConsolidationConfig { contribution: 1.5, ..d },
+            ConsolidationConfig { primitive_ticks: 0, ..d },
+            ConsolidationConfig { primitive_ticks: MAX_PRIMITIVE_TICKS + 1, ..d },
+        ] {
+            assert_eq!(
+                Consolidation::<8>::new(cfg, DriftParams::PAPER).err(),
+                Some(ConsolidationError::Config),
+                "{cfg:?}"
+            );
+        }
         let (mem, mut st) = recorded_memory::<8>(1, 10);
         let mut ws = Box::new(FisherWorkspace::<8>::new());
         let mut c =
@@ -662,5 +763,36 @@ mod tests {
         c.restart();
         assert!(c.work(&mut ws, &mem, &st, 100).unwrap().done);
         assert_eq!(c.summaries().count(), 0);
+    }
+
+    /// The representative: among the successes the primitive covers, the farthest from the
+    /// failures or the soonest confirmed; every success when none is covered.
+    #[test]
+    fn the_representative_is_chosen_among_the_covered_successes() {
+        use crate::fisher::test_support::random_trial;
+        let mut map = FisherMap::<8>::EMPTY;
+        map.successes = 4;
+        map.failures = 2;
+        map.failure_mean = 0.0;
+        map.scores[..6].copy_from_slice(&[3.0, -9.0, 1.0, 5.0, 0.0, 0.0]);
+        let mut s: Vec<crate::memory::Trial<8>> =
+            (0..4).map(|k| random_trial(k, Outcome::Success)).collect();
+        for (t, after) in s.iter_mut().zip([40u16, 60, 20, 400]) {
+            t.resolved_after_ticks = after;
+        }
+        let far = ConsolidationConfig::default();
+        let soon = ConsolidationConfig { representative: Representative::ShortestTransit, ..far };
+        // 301 ticks cover 40, 60 and 20 (+ Tm = 50 < 301), not 400.
+        assert_eq!(representative(&map, &s, &far), 1, "|-9| is the farthest covered");
+        assert_eq!(representative(&map, &s, &soon), 2);
+        // The paper's 101 ticks cover only the 20 and 40 (70 and 90 < 101).
+        let paper = ConsolidationConfig { primitive_ticks: PRIMITIVE_TICKS_PAPER, ..far };
+        assert_eq!(representative(&map, &s, &paper), 0);
+        // None covered: all count.
+        let short = ConsolidationConfig { primitive_ticks: 10, ..far };
+        assert_eq!(representative(&map, &s, &short), 1);
+        let short_soon =
+            ConsolidationConfig { representative: Representative::ShortestTransit, ..short };
+        assert_eq!(representative(&map, &s, &short_soon), 2);
     }
 }

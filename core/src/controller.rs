@@ -659,7 +659,7 @@ mod tests {
             let out = *c.tick(&frame(seq, FACE_UP));
             assert_eq!(out.fault, None);
             assert_eq!(out.seq, seq);
-            assert_eq!(out.activation, *g.step());
+            assert_eq!(out.activation, g.step().map(crate::command::command_of));
             assert_eq!(c.theta(), Some(core::f32::consts::PI));
         }
         assert_eq!(c.faults().total(), 0);

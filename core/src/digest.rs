@@ -78,12 +78,13 @@ fn f32s(d: &mut Digest<'_, u64>, values: &[f32]) {
 
 fn trial<const M: usize>(d: &mut Digest<'_, u64>, t: &Trial<M>) {
     d.update(&t.snapshot.rng_state);
-    f32s(d, &t.snapshot.commands);
+    d.update(&t.snapshot.levels);
     d.update(&t.snapshot.phase.to_le_bytes());
     d.update(&[t.replay_offset]);
     d.update(&t.window_start_step.to_le_bytes());
     d.update(&t.departure.tick.to_le_bytes());
     d.update(&[t.departure.from, t.departure.to, t.departure.direction as u8, t.outcome as u8]);
+    d.update(&t.resolved_after_ticks.to_le_bytes());
 }
 
 /// The digest of what `controller` has learned (module docs for what is hashed).
@@ -147,7 +148,7 @@ pub fn learning_digest<const M: usize>(controller: &Controller<M>) -> LearningDi
         );
         d.update(&p.snapshot.phase.to_le_bytes());
         d.update(&p.snapshot.rng_state);
-        f32s(&mut d, &p.snapshot.commands);
+        d.update(&p.snapshot.levels);
         for w in p.mask.words() {
             d.update(&w.to_le_bytes());
         }

@@ -39,8 +39,9 @@ pub struct ExecutorConfig {
     pub target_dwell_ticks: u32,
     /// Ticks a step may wait for its start state. Default 500 (10 s).
     pub start_timeout_ticks: u32,
-    /// Ticks a step may play (its primitive, then rest) before it times out. Default 250
-    /// (5 s: the 2 s window, then 3 s to settle).
+    /// Ticks a step may play (its primitive, then its after-window policy) before it times
+    /// out. Default 450 (9 s: the 6 s of a primitive that covers the roll,
+    /// [`crate::consolidate::PRIMITIVE_TICKS_COVERING_TRANSIT`], then 3 s to settle).
     pub step_timeout_ticks: u32,
     /// What the kept muscles get after the primitive's window until the step ends. Default
     /// [`AfterWindow::HoldLast`] (BENCHMARKS.md, "After the window", has the measurement
@@ -64,7 +65,7 @@ impl ExecutorConfig {
         start_dwell_ticks: 5,
         target_dwell_ticks: 5,
         start_timeout_ticks: 500,
-        step_timeout_ticks: 250,
+        step_timeout_ticks: 450,
         after_window: AfterWindow::HoldLast,
     };
 }
@@ -195,7 +196,7 @@ pub enum ExecPhase {
     Finished,
 }
 
-/// Plays and chains primitives (module docs). About `MAX_CHAIN_STEPS` x (4 M + 60) bytes.
+/// Plays and chains primitives (module docs). About `MAX_CHAIN_STEPS` x (M + 80) bytes.
 #[derive(Clone, Debug)]
 pub struct Executor<const M: usize> {
     config: ExecutorConfig,
@@ -416,9 +417,16 @@ mod tests {
     fn prim(from: u8, to: u8) -> Primitive<8> {
         let t = random_trial::<8>(from as u64 * 7 + to as u64, Outcome::Success);
         let w = [1.0, 0.0, 2.0, 0.0, 0.0, 3.0, 0.0, 0.0];
-        let mut p =
-            Primitive::build(&t, &w, 1.0, WeightConvention::Magnitude, DriftParams::PAPER, 0.2)
-                .unwrap();
+        let mut p = Primitive::build(
+            &t,
+            &w,
+            1.0,
+            WeightConvention::Magnitude,
+            DriftParams::PAPER,
+            0.2,
+            101,
+        )
+        .unwrap();
         p.from = from;
         p.to = to;
         p

@@ -315,16 +315,21 @@ pub struct Trial<const M: usize> {
     pub departure: Departure,
     /// The outcome.
     pub outcome: Outcome,
+    /// Generator steps (exploration ticks) from the departure to the tick the outcome was
+    /// confirmed (the entry into the target, or back into the start, plus the entry dwell),
+    /// saturated at `u16::MAX`.
+    pub resolved_after_ticks: u16,
 }
 
 impl<const M: usize> Trial<M> {
     /// The placeholder of an empty slot (all bytes 0).
     const EMPTY: Self = Self {
-        snapshot: GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 },
+        snapshot: GeneratorSnapshot { rng_state: [0; 16], levels: [0; M], phase: 0 },
         replay_offset: 0,
         window_start_step: 0,
         departure: PARKED_DEPARTURE,
         outcome: Outcome::Success,
+        resolved_after_ticks: 0,
     };
 
     /// Starts regenerating the window with the exploration parameters `params` (those of the
@@ -347,13 +352,15 @@ pub struct TrialReplay<const M: usize> {
 }
 
 impl<const M: usize> TrialReplay<M> {
-    /// The next column (t_d - Tm first), or `None` after [`TRIAL_LEN`] columns. O(M).
-    pub fn next_column(&mut self) -> Option<&[f32; M]> {
+    /// The next column's commands (t_d - Tm first), or `None` after [`TRIAL_LEN`] columns.
+    /// O(M).
+    pub fn next_column(&mut self) -> Option<[f32; M]> {
         if self.remaining == 0 {
             return None;
         }
         self.remaining -= 1;
-        Some(self.generator.step())
+        self.generator.step();
+        Some(self.generator.commands())
     }
 }
 
@@ -849,6 +856,7 @@ impl<const M: usize> TransitionMemory<M> {
                     f.trial.window_start_step = start;
                     f.trial.departure = d;
                     f.trial.outcome = Outcome::Failure;
+                    f.trial.resolved_after_ticks = 0;
                     f.resolved = false;
                     f.active = true;
                 }
@@ -861,6 +869,9 @@ impl<const M: usize> TransitionMemory<M> {
                 {
                     f.resolved = true;
                     f.trial.outcome = outcome;
+                    let after =
+                        step.saturating_sub(f.trial.window_start_step + TRIAL_BEFORE as u64);
+                    f.trial.resolved_after_ticks = u16::try_from(after).unwrap_or(u16::MAX);
                 }
             }
             SegmentEvent::Dropped(d, reason) => {
@@ -1317,7 +1328,9 @@ mod tests {
         let size = core::mem::size_of::<TransitionMemory<{ crate::config::MUSCLES }>>();
         let trial = core::mem::size_of::<Trial<{ crate::config::MUSCLES }>>();
         std::println!("TransitionMemory<146>: {size} bytes, Trial<146>: {trial} bytes");
-        assert!(trial <= 640, "{trial}");
-        assert!(size < 95_000, "{size}");
+        // 32 + 32 trials in each of 8 banks: 512 x 200 bytes, plus the ring and the trials in
+        // flight.
+        assert!(trial <= 200, "{trial}");
+        assert!(size < 110_000, "{size}");
     }
 }

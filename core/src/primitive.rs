@@ -31,28 +31,29 @@
 //! | offset | size | field |
 //! |---|---|---|
 //! | 0 | 8 | magic `RLVRPRIM` |
-//! | 8 | 2 | version (1) |
+//! | 8 | 2 | version (2; version 1 held f32 commands, before the 256-level generator) |
 //! | 10 | 2 | muscles M |
 //! | 12 | 2 | count of primitives (<= [`MAX_PRIMITIVES`]) |
-//! | 14 | 2 | record length ([`record_len`]: 48 + 4 M + ceil(M / 8), 651 at M = 146) |
+//! | 14 | 2 | record length ([`record_len`]: 48 + M + ceil(M / 8), 213 at M = 146) |
 //! | 16 | count x record length | records |
 //! | end | 4 | CRC-32 (ISO-HDLC) of every byte before it |
 //!
 //! A record: from u8, to u8, direction u8 (0 next, 1 prev), reserved u8 = 0, length u16
 //! (ticks), reserved u16 = 0, contribution f32, rest command f32, Delta t f32, B f32,
-//! sigma f32, generator phase u32, rng state 16 bytes, M commands f32, mask ceil(M / 8) bytes
-//! (muscle i is bit i % 8 of byte i / 8).
+//! sigma f32, generator phase u32, rng state 16 bytes, M command levels u8 (the command is
+//! level / 255, [`crate::command::COMMAND_LEVELS`]), mask ceil(M / 8) bytes (muscle i is bit
+//! i % 8 of byte i / 8).
 //!
 //! Decoding checks, in order: length of the header ([`FormatError::Truncated`]), magic,
 //! version, muscle count, record length, count, total length, CRC, then each record's fields
 //! ([`FormatError::BadRecord`]). Bytes after the CRC are ignored (a flash sector is larger
-//! than the library). Encoded size at M = 146: 16 + 12 x 651 + 4 = 7,832 bytes for 12
+//! than the library). Encoded size at M = 146: 16 + 12 x 213 + 4 = 2,576 bytes for 12
 //! primitives.
 
 use crate::bounded::Bounded;
 use crate::bytes::{ByteReader, ByteWriter};
-use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift};
-use crate::config::{MASK_CAPACITY, MASK_WORDS, MAX_PRIMITIVES, TRIAL_LEN};
+use crate::command::{DriftParams, GeneratorSnapshot, ParamError, RandomWalkDrift, command_of};
+use crate::config::{MASK_CAPACITY, MASK_WORDS, MAX_PRIMITIVES};
 use crate::memory::{Direction, Trial};
 use crc::{CRC_32_ISO_HDLC, Crc};
 
@@ -137,6 +138,8 @@ pub enum PrimitiveError {
     NoPositiveWeight,
     /// The rest command is not in [0, 1].
     BadRestCommand,
+    /// The length is 0 ticks.
+    BadLength,
     /// The random-walk parameters are invalid.
     Params(ParamError),
 }
@@ -148,6 +151,7 @@ impl core::fmt::Display for PrimitiveError {
             Self::NonFiniteWeight => f.write_str("a Fisher weight is NaN or infinite"),
             Self::NoPositiveWeight => f.write_str("the weights' total is not positive"),
             Self::BadRestCommand => f.write_str("the rest command must be in [0, 1]"),
+            Self::BadLength => f.write_str("a primitive plays at least one tick"),
             Self::Params(e) => write!(f, "invalid random walk: {e}"),
         }
     }
@@ -370,7 +374,8 @@ pub struct Primitive<const M: usize> {
     pub snapshot: GeneratorSnapshot<M>,
     /// The exploration parameters that regenerate the commands.
     pub params: DriftParams,
-    /// Ticks of commands (the trial window: [`TRIAL_LEN`]).
+    /// Ticks of commands from the window's first column
+    /// ([`crate::consolidate::ConsolidationConfig::primitive_ticks`]).
     pub length: u16,
     /// The muscles driven by the regenerated commands.
     pub mask: MuscleMask,
@@ -386,7 +391,7 @@ impl<const M: usize> Primitive<M> {
         from: 0,
         to: 0,
         direction: Direction::Next,
-        snapshot: GeneratorSnapshot { rng_state: [0; 16], commands: [0.0; M], phase: 0 },
+        snapshot: GeneratorSnapshot { rng_state: [0; 16], levels: [0; M], phase: 0 },
         // Zero (invalid) parameters: an empty primitive cannot be played, and its bytes are
         // all 0, so that the libraries of a `static` controller are in `.bss`.
         params: DriftParams::ZEROED,
@@ -397,7 +402,8 @@ impl<const M: usize> Primitive<M> {
     };
 
     /// The primitive of `trial` (the representative of its transition) with the muscles
-    /// [`select_muscles`] keeps from `weights`. Work: the mask's sort plus up to
+    /// [`select_muscles`] keeps from `weights`, playing `length` ticks from the trial's
+    /// window start. Work: the mask's sort plus up to
     /// [`SNAPSHOT_STRIDE`](crate::config::SNAPSHOT_STRIDE) - 1 generator steps (to move the
     /// snapshot to the window's first column).
     pub fn build(
@@ -407,7 +413,11 @@ impl<const M: usize> Primitive<M> {
         convention: WeightConvention,
         params: DriftParams,
         rest_command: f32,
+        length: u16,
     ) -> Result<Self, PrimitiveError> {
+        if length == 0 {
+            return Err(PrimitiveError::BadLength);
+        }
         if !(0.0..=1.0).contains(&rest_command) {
             return Err(PrimitiveError::BadRestCommand);
         }
@@ -423,7 +433,7 @@ impl<const M: usize> Primitive<M> {
             direction: trial.departure.direction,
             snapshot: g.snapshot(),
             params,
-            length: TRIAL_LEN as u16,
+            length,
             mask,
             contribution,
             rest_command,
@@ -504,20 +514,20 @@ impl<const M: usize> PrimitivePlayer<M> {
     pub fn next(&mut self, out: &mut [f32; M]) -> bool {
         let playing = self.remaining > 0;
         let after = AfterWindow::from_u8(self.after).unwrap_or(AfterWindow::Rest);
-        let commands = match (playing, after) {
+        let levels = match (playing, after) {
             (false, AfterWindow::Rest) => {
                 *out = [self.rest; M];
                 return false;
             }
             // The generator holds the last column it produced.
-            (false, AfterWindow::HoldLast) => self.generator.commands(),
+            (false, AfterWindow::HoldLast) => self.generator.levels(),
             (true, _) | (false, AfterWindow::Continue) => {
                 self.remaining = self.remaining.saturating_sub(1);
                 self.generator.step()
             }
         };
-        for (i, (o, &c)) in out.iter_mut().zip(commands.iter()).enumerate() {
-            *o = if self.mask.contains(i) { c } else { self.rest };
+        for (i, (o, &k)) in out.iter_mut().zip(levels.iter()).enumerate() {
+            *o = if self.mask.contains(i) { command_of(k) } else { self.rest };
         }
         playing
     }
@@ -529,7 +539,7 @@ impl<const M: usize> PrimitivePlayer<M> {
 }
 
 /// Version of the byte format written by [`PrimitiveLibrary::encode`].
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 
 /// The magic bytes at the start of an encoded library.
 pub const MAGIC: [u8; 8] = *b"RLVRPRIM";
@@ -538,7 +548,7 @@ const HEADER_LEN: usize = 16;
 
 /// Bytes of one encoded primitive for M muscles.
 pub const fn record_len(m: usize) -> usize {
-    48 + 4 * m + m.div_ceil(8)
+    48 + m + m.div_ceil(8)
 }
 
 /// Bytes of an encoded library of `count` primitives for M muscles.
@@ -563,8 +573,6 @@ pub enum RecordField {
     RestCommand,
     /// The random-walk parameters are invalid.
     Params,
-    /// A command is not in [0, 1].
-    Command,
 }
 
 /// Why a library could not be encoded or decoded.
@@ -735,9 +743,7 @@ impl<const M: usize> PrimitiveLibrary<M> {
             }
             w.put(&p.snapshot.phase.to_le_bytes())?;
             w.put(&p.snapshot.rng_state)?;
-            for c in p.snapshot.commands.iter() {
-                w.put(&c.to_le_bytes())?;
-            }
+            w.put(&p.snapshot.levels)?;
             let mut byte = 0u8;
             for i in 0..M {
                 if p.mask.contains(i) {
@@ -822,9 +828,9 @@ fn read_record<const M: usize>(
     let params = DriftParams { interval_s: r.f32()?, drift: r.f32()?, sigma: r.f32()? };
     let phase = r.u32()?;
     let rng_state = r.take::<16>()?;
-    let mut commands = [0.0f32; M];
-    for c in commands.iter_mut() {
-        *c = r.f32()?;
+    let mut levels = [0u8; M];
+    for k in levels.iter_mut() {
+        *k = r.u8()?;
     }
     let mut mask = MuscleMask::EMPTY;
     let mut extra = false;
@@ -858,8 +864,6 @@ fn read_record<const M: usize>(
         Some(RecordField::RestCommand)
     } else if params.validate().is_err() {
         Some(RecordField::Params)
-    } else if !commands.iter().all(|c| (0.0..=1.0).contains(c)) {
-        Some(RecordField::Command)
     } else {
         None
     };
@@ -869,7 +873,7 @@ fn read_record<const M: usize>(
             from,
             to,
             direction,
-            snapshot: GeneratorSnapshot { rng_state, commands, phase },
+            snapshot: GeneratorSnapshot { rng_state, levels, phase },
             params,
             length,
             mask,
@@ -883,6 +887,7 @@ fn read_record<const M: usize>(
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
+    use crate::config::TRIAL_LEN;
     use crate::fisher::test_support::random_trial;
     use crate::memory::Outcome;
 
@@ -1087,6 +1092,7 @@ mod tests {
                 WeightConvention::Magnitude,
                 DriftParams::PAPER,
                 STATIONARY_MEAN_COMMAND,
+                TRIAL_LEN as u16,
             )
             .unwrap();
             p.from = k as u8;
@@ -1100,7 +1106,7 @@ mod tests {
     fn library_round_trip() {
         let lib = library();
         let mut buf = vec![0u8; lib.encoded_len() + 10];
-        assert_eq!(lib.encoded_len(), 16 + 3 * 651 + 4);
+        assert_eq!(lib.encoded_len(), 16 + 3 * 213 + 4);
         let n = lib.encode(&mut buf).unwrap();
         let mut back = PrimitiveLibrary::<146>::new();
         // Trailing bytes (the rest of a flash sector) are ignored.
@@ -1143,8 +1149,8 @@ mod tests {
         b[0] = b'X';
         assert_eq!(out.decode(&b), Err(FormatError::BadMagic));
         let mut b = buf.clone();
-        b[8] = 2;
-        assert_eq!(out.decode(&b), Err(FormatError::UnknownVersion(2)));
+        b[8] = 1;
+        assert_eq!(out.decode(&b), Err(FormatError::UnknownVersion(1)));
         let mut b = buf.clone();
         b[10] = 100;
         assert_eq!(out.decode(&b), Err(FormatError::MuscleCount { expected: 146, found: 100 }));
@@ -1172,17 +1178,24 @@ mod tests {
         let mut w = [0.0f32; 16];
         w[1] = 1.0;
         w[9] = 3.0;
-        let p =
-            Primitive::build(&t, &w, 1.0, WeightConvention::Magnitude, DriftParams::PAPER, 0.25)
-                .unwrap();
+        let p = Primitive::build(
+            &t,
+            &w,
+            1.0,
+            WeightConvention::Magnitude,
+            DriftParams::PAPER,
+            0.25,
+            TRIAL_LEN as u16,
+        )
+        .unwrap();
         // The window's last column, and the two columns the random walk would give next.
         let mut g = RandomWalkDrift::<16>::new(DriftParams::PAPER, 0).unwrap();
         g.restore(&p.snapshot);
         for _ in 0..TRIAL_LEN {
             g.step();
         }
-        let last = *g.commands();
-        let next = [*g.step(), *g.step()];
+        let last = g.commands();
+        let next = [g.step().map(command_of), g.step().map(command_of)];
         let kept = |i: usize| i == 1 || i == 9;
         for after in [AfterWindow::Rest, AfterWindow::HoldLast, AfterWindow::Continue] {
             let mut pl = p.player_with(after).unwrap();
@@ -1226,9 +1239,16 @@ mod tests {
         let mut w = [0.0f32; 16];
         w[2] = 1.0;
         w[5] = -2.0;
-        let p =
-            Primitive::build(&t, &w, 1.0, WeightConvention::Magnitude, DriftParams::PAPER, 0.25)
-                .unwrap();
+        let p = Primitive::build(
+            &t,
+            &w,
+            1.0,
+            WeightConvention::Magnitude,
+            DriftParams::PAPER,
+            0.25,
+            TRIAL_LEN as u16,
+        )
+        .unwrap();
         assert_eq!(p.kept(), 2);
         let mut replay = t.replay(DriftParams::PAPER).unwrap();
         let mut pl = p.player().unwrap();

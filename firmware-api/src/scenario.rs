@@ -34,9 +34,10 @@ use rollover_core::trace::{
     HEADER_BYTES, MAX_WRITE_BYTES, Record, Source, TickRecord, TraceEncoder, TraceHeader,
 };
 
-/// Ticks of the scenario: 3,500 s of plant time at 20 ms (exploring, the automatic
-/// consolidation at 2,000 ops per tick, rest, one chain played, rest).
-pub const SCENARIO_TICKS: u32 = 175_000;
+/// Ticks of the scenario: 4,000 s of plant time at 20 ms (exploring, the automatic
+/// consolidation at 2,000 ops per tick, about 128,000 ticks with 32 + 32 trials per
+/// transition, rest, one chain played, rest).
+pub const SCENARIO_TICKS: u32 = 200_000;
 /// Seed of the scenario's controller.
 pub const SCENARIO_SEED: u64 = 2007;
 /// A fault is injected every this many ticks (a prime, so it meets every phase of the plant).

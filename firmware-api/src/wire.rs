@@ -27,7 +27,7 @@
 //!
 //! | kind | message | payload bytes | payload |
 //! |---|---|---|---|
-//! | `H` | hello | 129 | a trace header ([`rollover_core::trace`]): muscles, source, the whole [`ControllerConfig`](rollover_core::ControllerConfig) |
+//! | `H` | hello | 132 | a trace header ([`rollover_core::trace`]): muscles, source, the whole [`ControllerConfig`](rollover_core::ControllerConfig) |
 //! | `S` | sensor | 24 | frame seq u32, time_us u64, gravity x, y, z (3 f32, any unit) |
 //! | `R` | request | 11 | kind u8 (0 explore, 1 consolidate, 2 rest, 3 execute), labels len u8, labels 9 x u8 |
 //! | `Q` | query | 0 | (asks for [`Learned`]) |
@@ -72,8 +72,9 @@ use rollover_core::{CommandFrame, Fault, Mode, SensorFrame};
 static CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// Protocol version: the first byte of every body. A frame of another version is rejected
-/// ([`FrameError::Version`]), never guessed at.
-pub const VERSION: u8 = 1;
+/// ([`FrameError::Version`]), never guessed at. 2: the hello carries a version-4 trace header
+/// (the primitives' length and representative, 132 bytes; version 1 had 129).
+pub const VERSION: u8 = 2;
 /// The frame delimiter; COBS keeps it out of every body.
 pub const DELIMITER: u8 = 0x00;
 /// Bytes of version, kind and seq.

@@ -253,7 +253,7 @@ fn every_kind_fits_the_largest_frame_and_has_no_zero_inside() {
 fn payload_lengths_are_the_documented_ones() {
     use wire::Kind::*;
     let documented = [
-        (Hello, 129),
+        (Hello, 132),
         (Sensor, 24),
         (Request, 11),
         (Query, 0),
@@ -464,5 +464,5 @@ fn one_of_every_kind() -> Vec<u8> {
 fn the_bytes_on_the_line_are_pinned() {
     let bytes = one_of_every_kind();
     let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&bytes);
-    assert_eq!((bytes.len(), crc), (1333, 0x977c_3d63), "crc32 {crc:08x}");
+    assert_eq!((bytes.len(), crc), (1336, 0xc14d_8412), "crc32 {crc:08x}");
 }

@@ -80,8 +80,10 @@ impl ShuffledSeries {
         frames.try_reserve_exact(n).map_err(|_| {
             anyhow!("cannot allocate the shuffled series ({:.1} GB)", n as f64 * 584.0 / 1e9)
         })?;
+        let mut column = [0.0f32; MUSCLES];
         for _ in 0..n {
-            frames.push(*g.step());
+            g.step_into(&mut column);
+            frames.push(column);
         }
         let mut rng = SplitMix64(seed ^ 0x5348_5546_464C_4544);
         for i in (1..n).rev() {

@@ -213,8 +213,14 @@ fn banded_chart(
         let mut any_label = false;
         for s in series {
             let color = s.color;
+            // Segment by segment: a 2-pixel polyline joins its segments with mitres, which at
+            // a sharp turn (a command dropping to 0) stick out of the axes by many pixels.
+            let segments = s
+                .points
+                .windows(2)
+                .map(|w| PathElement::new(vec![w[0], w[1]], color.stroke_width(2)));
             let drawn = chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
+                .draw_series(segments)
                 .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
             if !s.label.is_empty() {
                 any_label = true;
@@ -259,6 +265,72 @@ pub fn bar_chart(
                 Rectangle::new([(a, 0.0), (a + width, h)], BLUE.mix(0.7).filled())
             }))
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+        root.present().map_err(|e| present_error(path, e))?;
+        Ok(())
+    })
+}
+
+/// Bars in named groups, side by side in the order given, each group in its own colour and
+/// named under its bars (Fig. 12-13 by body part: a reader sees which parts carry weight).
+pub fn grouped_bar_chart(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    groups: &[(String, Vec<f64>)],
+) -> Result<()> {
+    atomic_png(path, |out| {
+        init_fonts();
+        let all = groups.iter().flat_map(|(_, v)| v.iter().copied());
+        let top = all.fold(0.0f64, f64::max).max(1e-12) * 1.15;
+        let n: usize = groups.iter().map(|(_, v)| v.len()).sum();
+        let root = BitMapBackend::new(out, SIZE).into_drawing_area();
+        let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..n.max(1) as f64, 0.0..top)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .x_desc("muscles, grouped by body part")
+            .y_desc(y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let mut x = 0.0f64;
+        for (k, (name, values)) in groups.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let start = x;
+            chart
+                .draw_series(values.iter().enumerate().map(|(i, &h)| {
+                    let a = start + i as f64;
+                    Rectangle::new([(a + 0.1, 0.0), (a + 0.9, h)], color.mix(0.8).filled())
+                }))
+                .map_err(|e| err(&e))?;
+            x += values.len() as f64;
+            // The group's name above its bars, alternating heights so neighbours never meet.
+            let y = top * if k % 2 == 0 { 0.97 } else { 0.91 };
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    name.clone(),
+                    (start + 0.3, y),
+                    ("sans-serif", 13).into_font().color(&color),
+                )))
+                .map_err(|e| err(&e))?;
+            if k + 1 < groups.len() {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(x, 0.0), (x, top)],
+                        BLACK.mix(0.25).stroke_width(1),
+                    )))
+                    .map_err(|e| err(&e))?;
+            }
+        }
         root.present().map_err(|e| present_error(path, e))?;
         Ok(())
     })

@@ -22,6 +22,11 @@ impl std::fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
+/// Worker threads when a command's `--jobs` is not given: every core this process may use.
+pub fn default_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Workers and their stack.
 #[derive(Clone, Copy, Debug)]
 pub struct Pool {

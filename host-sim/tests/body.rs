@@ -269,10 +269,12 @@ fn sixty_seconds() {
     // Rapier's limits are solver constraints that act once a limit is passed, so a fast limb
     // overshoots briefly by up to a step's travel plus the correction, and an arm pinned under
     // the rolling trunk is pressed past its limit by the contact until the solver balances the
-    // two: allow 0.25 rad (14 deg; this seed's worst, 0.18 rad at a shoulder during a roll
-    // onto that arm, is printed; it was 0.15 before the stiffer joints of issue 13 made the
-    // body roll over its arms).
-    let tolerance = 0.25;
+    // two. How far, measured over seeds 1-12 x 60 s with the 256-level generator: 0.04-0.58
+    // rad (this seed's, 0.58 rad at the left shoulder during a roll onto that arm, is the
+    // largest; it was 0.18 with the f32 generator's trajectory of this seed, which set the old
+    // bound of 0.25). Allow 0.6 rad: a limit that fails (a free limb, a joint coming apart) is
+    // far beyond it, and the separation check below catches a joint coming apart.
+    let tolerance = 0.6;
     let mut worst = 0.0f32;
     for t in 0..3000 {
         let theta = e.step().unwrap_or_else(|err| panic!("{err}"));
@@ -343,12 +345,13 @@ fn a_snapshot_restores_the_same_future() {
 
 #[test]
 fn the_shuffled_series_is_a_permutation_of_the_random_walk() {
+    use rollover_core::command::command_of;
     use rollover_core::{DriftParams, RandomWalkDrift};
     let n = 400;
     let s = ShuffledSeries::new(9, n).unwrap();
     let mut g = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, 9).unwrap();
     let mut want: Vec<Vec<u32>> =
-        (0..n).map(|_| g.step().iter().map(|x| x.to_bits()).collect()).collect();
+        (0..n).map(|_| g.step().iter().map(|&k| command_of(k).to_bits()).collect()).collect();
     let mut got: Vec<Vec<u32>> =
         (0..n).map(|t| s.get(t).iter().map(|x| x.to_bits()).collect()).collect();
     let unchanged = (0..n as usize).filter(|&t| want[t] == got[t]).count();

@@ -21,6 +21,7 @@ use rollover_host_sim::experiments::sweep;
 use rollover_host_sim::figures;
 use rollover_host_sim::output::{prepare_dir, write_json};
 use rollover_host_sim::results::analysis::{self, Agreement, Analysis, MixtureOut, StateOut};
+use rollover_host_sim::results::authority;
 use rollover_host_sim::results::commands;
 use rollover_host_sim::results::demo::{Config, DemoRecord, RunFacts, StageRecord};
 use rollover_host_sim::results::explore::{self, FaultSummary, Peak};
@@ -265,6 +266,44 @@ fn fixture(dir: &Path) {
         wall_seconds: 1.0,
     };
     write_json(&ex.join("realize.json"), &realize).unwrap();
+    let stored = |tick, reached| authority::StoredSuccess {
+        departure_tick: tick,
+        entry_ticks: Some(30),
+        sequence_ticks: 85,
+        reached,
+        starts: 2,
+    };
+    let auth = authority::Summary {
+        run: ex.display().to_string(),
+        memory: "batch-states".into(),
+        stable_states: vec!["A at 90.0 deg".into(), "B at 180.0 deg".into()],
+        starts_requested: 2,
+        play_ticks: 450,
+        search: authority::SearchSettings {
+            iterations: 0,
+            population: 20,
+            elite: 5,
+            batch: 5,
+            segments: 5,
+            sequence_ticks: 100,
+            groups: 52,
+            seed: 1,
+        },
+        transitions: vec![authority::TransitionAuthority {
+            transition: "AtoB".into(),
+            held_out_ticks: vec![50, 450],
+            training_ticks: vec![],
+            control_reached: 0,
+            stored: vec![stored(200, 2), stored(300, 1)],
+            stored_best: Some(2),
+            stored_median: Some(2),
+            stored_worst: Some(1),
+            robust_choice: None,
+            search: None,
+        }],
+        wall_seconds: 1.0,
+    };
+    write_json(&ex.join("authority.json"), &auth).unwrap();
     let frames: Vec<Vec<[f32; 7]>> = (0..12)
         .map(|k| {
             rolled(&body, k as f32 / 11.0 * std::f32::consts::PI)
@@ -318,6 +357,7 @@ fn fixture(dir: &Path) {
             contributions: "0.85,0.9,0.95,1.0".into(),
             sequences: vec!["A,B".into(), "longest".into()],
             realize_jobs: 1,
+            authority_iterations: 0,
         },
         command_line: "rollover demo --seconds 10".into(),
         equivalent_commands: vec!["rollover explore --seconds 10".into()],
@@ -406,6 +446,8 @@ fn report_loads_in_chromium() {
     assert_eq!((f.primitives, f.kept_fraction_90), (Some(1), Some(95.0 / 146.0)));
     assert_eq!((f.success_at(0.9), f.realize_control), (Some(0.8), Some((0, 5))));
     assert_eq!((f.chains.len(), f.unavailable_chains.len()), (2, 1));
+    let a = f.authority.as_ref().expect("authority.json is read");
+    assert_eq!((a.starts, a.control, a.stored_best, a.search), (2, 0, 2, None));
     let path = report::write_report(&dir).unwrap();
     let html = std::fs::read_to_string(&path).unwrap();
     assert!(html.contains("<pre>rollover demo --seconds 10</pre>"), "demo.json's configuration");
@@ -431,6 +473,8 @@ fn report_loads_in_chromium() {
         "0.1835",
         "AtoB",
         "rollover-clips",
+        "command authority",
+        "2 / 2 / 1",
     ] {
         assert!(html.contains(needle), "report lacks {needle}");
     }

@@ -5,8 +5,8 @@
 //! - The fixed scenario (image `rollover-m4f`; a toy plant, every fault kind): CRC-64
 //!   digests, a checkpoint every 2500 ticks to locate a divergence, and the trace the image
 //!   records.
-//! - A recorded rapier body run (`rollover explore --seconds 800 --explore-seconds 600`:
-//!   600 s of exploration, then the consolidation and rest, the body in the loop), fed to
+//! - A recorded rapier body run (`rollover explore --seconds 1000 --explore-seconds 600
+//!   --seed 2`: 600 s of exploration, then the consolidation and rest, the body in the loop), fed to
 //!   image `rollover-m4f-replay` through semihosting file input: it replays the run, checking
 //!   every output bit against the recording, and prints the digests of its outputs and of
 //!   what it learned (stable states, transition memory, primitive library), which must be
@@ -135,9 +135,13 @@ fn cortex_m4f_and_host_produce_the_same_bits() {
 
 /// Seconds of the recorded body run, and of its exploration: the controller consolidates
 /// after 600 s (30,000 ticks) by itself and then rests, the body still in the loop, until
-/// the run ends.
-const BODY_RUN_S: f64 = 800.0;
+/// the run ends. Seed 2: in its first 600 s the body rolls between its side and its
+/// propped half-side often enough for two primitives (on seed 1 it lay on its side and made
+/// none); their consolidation, 32 + 32 trials at most per transition, takes about 16,300
+/// ticks at the controller's default 4,000 ops per tick, so the run is 1,000 s.
+const BODY_RUN_S: f64 = 1000.0;
 const BODY_EXPLORE_S: f64 = 600.0;
+const BODY_SEED: u64 = 2;
 
 /// What the image prints for a replay (its report lines), computed on the host with the same
 /// core code: replays `bytes` on a fresh host controller. Ok(lines) for a complete identical
@@ -190,6 +194,7 @@ fn cortex_m4f_replays_a_recorded_body_run_with_the_hosts_bits() {
     let started = Instant::now();
     explore::run(&explore::Args {
         seconds: BODY_RUN_S,
+        seed: BODY_SEED,
         quiet: true,
         explore_seconds: Some(BODY_EXPLORE_S),
         ..explore::Args::defaults(&cwd.join("run")).unwrap()

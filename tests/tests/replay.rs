@@ -86,6 +86,7 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         dir: dir.clone(),
         contribution: 0.9,
         memory: MemorySource::BatchStates,
+        choice: Default::default(),
     };
     rollover_host_sim::experiments::primitives::run(&args).unwrap();
     let json: serde_json::Value =
@@ -120,7 +121,12 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
                         let mut r = trial.replay(run.header.config.drift).unwrap();
                         let mut tick = trial.window_start_step as usize; // no faults: step = tick - 1
                         while let Some(column) = r.next_column() {
-                            assert_eq!(commands_digest(column), digests[tick], "tick {}", tick + 1);
+                            assert_eq!(
+                                commands_digest(&column),
+                                digests[tick],
+                                "tick {}",
+                                tick + 1
+                            );
                             tick += 1;
                         }
                         stored += 1;
@@ -139,9 +145,11 @@ fn a_recorded_host_sim_run_replays_bit_for_bit() {
         starts: 2,
         chain_contribution: 0.9,
         memory: MemorySource::BatchStates,
-        jobs: 1,
+        jobs: Some(1),
         random_masks: 1,
         after_window: None,
+        choice: Default::default(),
+        step_timeout_ticks: None,
     })
     .unwrap_err();
     let msg = err.to_string();

@@ -8,7 +8,7 @@
 use super::cholesky::{Cholesky, back_ops, back_row, forward_ops, forward_row};
 use super::cost::{max_of, ops};
 use super::lockstep::{Restore, advance, step_ops};
-use super::packed::{dot, pget, prow_mut, tri, vget, vset};
+use super::packed::{dot, dot_levels, pget, prow_mut, tri, vget, vset};
 use super::workspace::{FisherWorkspace, X_BASE};
 use super::{ACTIVE_VARIANCE_FLOOR, FisherError, FisherMap, Problem, T, Trials};
 use crate::config::FISHER_MAX_TRIALS;
@@ -186,7 +186,7 @@ impl Discriminant {
 /// x_jt = h_t . w: trial j's generator stepped to column t.
 fn project<const M: usize>(ws: &mut FisherWorkspace<M>, w: &[f32; M], t: usize, j: usize) {
     if let Some(h) = advance(&mut ws.tail, j) {
-        let v = dot(h, w);
+        let v = dot_levels(h, w);
         vset(&mut ws.packed, X_BASE + j * T + t, v);
     }
 }

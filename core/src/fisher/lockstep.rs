@@ -4,10 +4,9 @@
 //! means of a column are exact without a buffer per trial.
 
 use super::cost::{DRAW_OPS, max_of, ops};
-use super::packed::vget;
 use super::workspace::Tail;
 use super::{FisherError, Trials};
-use crate::command::{DriftParams, ParamError, RandomWalkDrift};
+use crate::command::{DriftParams, ParamError, RandomWalkDrift, command_of};
 use crate::memory::Trial;
 
 /// The generators being restored: trial `trial`'s from its snapshot (`step` 0), then its
@@ -89,8 +88,8 @@ const fn gens_switch_ops(m: usize) -> u32 {
     ops(150 + 55 * m)
 }
 
-/// Generator `trial` one step on; its new column.
-pub(super) fn advance<const M: usize>(tail: &mut Tail<M>, trial: usize) -> Option<&[f32; M]> {
+/// Generator `trial` one step on; its new column, as command levels ([`command_of`]).
+pub(super) fn advance<const M: usize>(tail: &mut Tail<M>, trial: usize) -> Option<&[u8; M]> {
     match tail.gens().get_mut(trial) {
         Some(Some(g)) => Some(g.step()),
         _ => None,
@@ -121,7 +120,7 @@ pub(super) fn class_means<const M: usize>(
     let mut s = 0.0f32;
     let mut f = 0.0f32;
     for (k, g) in gens.iter().take(n).enumerate() {
-        let v = g.as_ref().map_or(0.0, |g| vget(g.commands(), i));
+        let v = g.as_ref().and_then(|g| g.levels().get(i)).map_or(0.0, |&k| command_of(k));
         if k < ns {
             s += v;
         } else {
@@ -148,7 +147,8 @@ mod tests {
             b.step();
         }
         for _ in 0..TRIAL_LEN {
-            assert_eq!(a.next_column().unwrap(), b.step());
+            b.step();
+            assert_eq!(a.next_column().unwrap(), b.commands());
         }
     }
 }

@@ -320,6 +320,17 @@ impl<const M: usize> FisherMap<M> {
         representative_distance: 0.0,
     };
 
+    /// Makes success `k` (index into the successes given) the representative, with its
+    /// distance from the failures' mean score (consolidation's choice,
+    /// [`crate::consolidate::Representative`]); nothing for an index past the successes.
+    pub fn set_representative(&mut self, k: usize) {
+        if k < self.successes as usize {
+            self.representative = k as u8;
+            self.representative_distance =
+                libm::fabsf(self.scores.get(k).copied().unwrap_or(0.0) - self.failure_mean);
+        }
+    }
+
     /// Number of muscles kept in the problem.
     pub fn active_count(&self) -> u32 {
         self.active.count()
@@ -398,12 +409,27 @@ const fn begin_ops(m: usize, n: usize) -> u32 {
     cost::ops(1000 + 7 * m + 10 * n)
 }
 
+/// The trials' window start steps in order, folded into one word (FNV-1a over their bytes):
+/// two different lists of trials of a transition give different words unless their steps
+/// collide in all 64 bits.
+fn fingerprint<const M: usize>(successes: &[Trial<M>], failures: &[Trial<M>]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for t in successes.iter().chain(failures) {
+        for b in t.window_start_step.to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
 /// One Fisher weight map in progress (small: the buffers are in the [`FisherWorkspace`]).
 #[derive(Clone, Copy, Debug)]
 pub struct FisherWeightMap<const M: usize> {
     problem: Problem,
-    /// Each trial's window start step, to detect changed inputs.
-    fingerprint: [u64; FISHER_MAX_TRIALS],
+    /// A digest of the trials' window start steps, in order, to detect changed inputs (8
+    /// bytes instead of one step per trial: the map is moved whole between the
+    /// consolidation's stages, and every byte of it costs instructions on those ticks).
+    fingerprint: u64,
     stage: Stage,
     error: Option<FisherError>,
     result: FisherMap<M>,
@@ -428,10 +454,7 @@ impl<const M: usize> FisherWeightMap<M> {
         if ns < 1 || nf < 1 || ns + nf < 3 {
             return Err(FisherError::TooFewTrials);
         }
-        let mut fingerprint = [0u64; FISHER_MAX_TRIALS];
-        for (f, t) in fingerprint.iter_mut().zip(successes.iter().chain(failures)) {
-            *f = t.window_start_step;
-        }
+        let fingerprint = fingerprint(successes, failures);
         let mut result = FisherMap::EMPTY;
         result.successes = ns as u8;
         result.failures = nf as u8;
@@ -479,11 +502,7 @@ impl<const M: usize> FisherWeightMap<M> {
         }
         let same = successes.len() == self.problem.ns
             && failures.len() == self.problem.nf
-            && successes
-                .iter()
-                .chain(failures)
-                .zip(self.fingerprint.iter())
-                .all(|(t, &f)| t.window_start_step == f);
+            && fingerprint(successes, failures) == self.fingerprint;
         if !same {
             self.error = Some(FisherError::InputsChanged);
             return Err(FisherError::InputsChanged);

@@ -2,6 +2,8 @@
 //! panics on the tick path), and packed lower triangles: row i holds its i + 1 elements
 //! (i, 0..=i), from index [`tri`]`(i)`.
 
+use crate::command::command_of;
+
 /// Index of row i of a packed lower triangle.
 pub(super) const fn tri(i: usize) -> usize {
     i * (i + 1) / 2
@@ -12,6 +14,15 @@ pub(super) fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut s = 0.0f32;
     for (x, y) in a.iter().zip(b) {
         s += x * y;
+    }
+    s
+}
+
+/// The column of command levels `h` ([`command_of`]) dotted with `w`, summed in index order.
+pub(super) fn dot_levels(h: &[u8], w: &[f32]) -> f32 {
+    let mut s = 0.0f32;
+    for (&k, y) in h.iter().zip(w) {
+        s += command_of(k) * y;
     }
     s
 }

@@ -7,6 +7,7 @@ use super::lockstep::{Restore, advance, class_means, step_ops};
 use super::packed::{pget, prow_mut, vget, vset};
 use super::workspace::FisherWorkspace;
 use super::{ACTIVE_VARIANCE_FLOOR, FisherError, Problem, T, Trials};
+use crate::command::command_of;
 use crate::config::FISHER_MAX_TRIALS;
 use crate::primitive::MuscleMask;
 
@@ -166,8 +167,8 @@ fn outer<const M: usize>(
     if row == 0 {
         let mean = if j < ns { &ws.mean_s } else { &ws.mean_f };
         if let Some(Some(g)) = ws.tail.gens().get(j) {
-            for ((c, &h), &mu) in ws.cen.iter_mut().zip(g.commands()).zip(mean) {
-                *c = h - mu;
+            for ((c, &k), &mu) in ws.cen.iter_mut().zip(g.levels()).zip(mean) {
+                *c = command_of(k) - mu;
             }
         }
     }

@@ -13,20 +13,21 @@ use crate::rng::{open_unit_f32, rng_from_seed};
 /// commands).
 pub(crate) fn random_trial<const M: usize>(seed: u64, outcome: Outcome) -> Trial<M> {
     let mut rng = rng_from_seed(seed);
-    let mut commands = [0.0f32; M];
-    for c in commands.iter_mut() {
-        *c = open_unit_f32(&mut rng) * 0.6;
+    let mut levels = [0u8; M];
+    for k in levels.iter_mut() {
+        *k = (open_unit_f32(&mut rng) * 0.6 * 255.0) as u8;
     }
     let mut rng_state = [0u8; 16];
     for (k, b) in rng_state.iter_mut().enumerate() {
         *b = (open_unit_f32(&mut rng) * 255.0) as u8 ^ k as u8;
     }
     Trial {
-        snapshot: GeneratorSnapshot { rng_state, commands, phase: 0 },
+        snapshot: GeneratorSnapshot { rng_state, levels, phase: 0 },
         replay_offset: (seed % 10) as u8,
         window_start_step: 1000 + seed,
         departure: Departure { tick: seed, from: 0, to: 1, direction: Direction::Next },
         outcome,
+        resolved_after_ticks: (seed % 97) as u16,
     }
 }
 

@@ -49,7 +49,7 @@ fn never_active_muscles_are_dropped() {
     let mut s: Vec<Trial<8>> = (0..3).map(|k| random_trial(k, Outcome::Success)).collect();
     let mut f: Vec<Trial<8>> = (10..13).map(|k| random_trial(k, Outcome::Failure)).collect();
     for t in s.iter_mut().chain(f.iter_mut()) {
-        t.snapshot.commands = [0.0; 8];
+        t.snapshot.levels = [0; 8];
     }
     let (r, _, _) = run(p, FisherConfig::default(), &s, &f, 50_000);
     assert_eq!(r.err(), Some(FisherError::NoActiveMuscles));
@@ -226,7 +226,9 @@ fn map_bits<const M: usize>(r: &FisherMap<M>) -> u64 {
 /// Issue 14 (the Fisher workspace's RAM): the maps are those of the workspace before it
 /// (every buffer its own, B kept whole), bit for bit: a digest of the maps of the dense
 /// solver tests, of unequal and tiny classes and of the recorded trials, at several
-/// budgets per call, pinned from the code before the change.
+/// budgets per call, pinned from the code before the change; pinned again when the
+/// generator's commands became levels (issue 24), which changed the trials' commands and so
+/// the maps, not the workspace.
 #[test]
 fn maps_are_bit_identical_to_the_full_workspace() {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
@@ -261,7 +263,7 @@ fn maps_are_bit_identical_to_the_full_workspace() {
     while !map.work(&mut ws, s, f, 4_000).unwrap().done {}
     let direct = run(DriftParams::PAPER, d, s, f, u32::MAX).0.unwrap();
     assert_eq!(map_bits(map.result().unwrap()), map_bits(&direct));
-    assert_eq!(h, 0x42d6_3046_3330_c1ee);
+    assert_eq!(h, 0xb073_1f0b_ab34_76d6);
 }
 
 #[test]
@@ -271,7 +273,7 @@ fn workspace_size_at_146_muscles() {
         "FisherWorkspace<146>: {size} bytes, FisherWeightMap<146>: {} bytes",
         core::mem::size_of::<FisherWeightMap<146>>()
     );
-    assert_eq!(size, 103_308);
+    assert_eq!(size, 98_908);
     std::println!(
         "flat rows {FLAT_ROWS}, G rows shared with the generators {TAIL_ROWS}, B columns \
          per Gram pass {} ({} passes); max_unit_ops::<146>() = {}",

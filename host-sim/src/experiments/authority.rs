@@ -13,7 +13,9 @@
 //! 2. **Stored successes** (a): every stored success of the transition, its recorded
 //!    commands from its window's first column to its confirmed arrival (the generator
 //!    regenerated from the trial's snapshot and run on past the window), played from every
-//!    held-out start with its last column held, for up to `--play-ticks`.
+//!    held-out start with its last column held, for up to `--play-ticks`. The same
+//!    sequences from the training starts choose one of them (the most arrivals), as a
+//!    controller that practised could, and its held-out arrivals are reported.
 //! 3. **Search** (b): the cross-entropy method (Rubinstein 1999; de Boer et al. 2005) over
 //!    open-loop sequences of `--sequence-ticks` with one command per muscle group (side,
 //!    joint and action: [`MuscleGroups::by_action`]) and `--segments` piecewise-constant
@@ -38,7 +40,8 @@ use crate::pool::Pool;
 use crate::progress::{self, Count};
 use crate::realisation::{Outcome, Play, Player, Realisation, Scene, distance_to_region};
 use crate::results::authority::{
-    SearchIteration, SearchOut, SearchSettings, StoredSuccess, Summary, TransitionAuthority,
+    RobustChoice, SearchIteration, SearchOut, SearchSettings, StoredSuccess, Summary,
+    TransitionAuthority,
 };
 use crate::results::explore;
 use crate::run_memory::{self, MemorySource, RunMemory};
@@ -98,11 +101,6 @@ pub struct Args {
     pub jobs: Option<u32>,
 }
 
-/// Worker threads when `--jobs` is not given: every core.
-pub fn default_jobs() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
 /// Stack of a worker thread: a plant plus an executor.
 const WORKER_STACK_BYTES: usize = 32 << 20;
 
@@ -135,16 +133,22 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let run = run_memory::load(&args.dir, args.memory)?;
     let states = run.states().clone();
-    let body = Body::new(BodyParams { strength: explored.strength, ..BodyParams::at_age(explored.age_months) })
-        .map_err(|e| anyhow!("{e}"))?;
+    let body = Body::new(BodyParams {
+        strength: explored.strength,
+        ..BodyParams::at_age(explored.age_months)
+    })
+    .map_err(|e| anyhow!("{e}"))?;
     let groups = MuscleGroups::by_action(&body.muscles, &body.joints);
     let exec = run.header.config.executor;
     let play_ticks = args.play_ticks.unwrap_or(exec.step_timeout_ticks);
-    let jobs = args.jobs.map_or_else(default_jobs, |j| j as usize);
+    let jobs = args.jobs.map_or_else(crate::pool::default_workers, |j| j as usize);
 
     let measured = choose(args, &run, &states)?;
     if measured.is_empty() {
-        bail!("{}: no transition with a stored success (see rollover primitives)", args.dir.display());
+        bail!(
+            "{}: no transition with a stored success (see rollover primitives)",
+            args.dir.display()
+        );
     }
     let mut ticks: Vec<usize> =
         measured.iter().flat_map(|m| m.held_out.iter().chain(&m.training)).copied().collect();
@@ -186,6 +190,31 @@ pub fn run(args: &Args) -> Result<()> {
             .collect();
         let mut reached: Vec<u32> = stored.iter().map(|s| s.reached).collect();
         reached.sort_unstable();
+        // The same recorded sequences from the training starts: the choice a practising
+        // controller could make, judged on the held-out starts it never saw.
+        let robust_choice = if train.is_empty() || m.successes.is_empty() {
+            None
+        } else {
+            let on_train =
+                ctx.play_all(&sequences[1..], &train, m.to, &format!("{name} stored, training"))?;
+            on_train
+                .iter()
+                .zip(&stored)
+                .enumerate()
+                .max_by_key(|(i, (a, s))| {
+                    (
+                        count(a),
+                        std::cmp::Reverse(s.entry_ticks.unwrap_or(u32::MAX)),
+                        std::cmp::Reverse(*i),
+                    )
+                })
+                .map(|(i, (a, s))| RobustChoice {
+                    index: i as u32,
+                    training_reached: count(a),
+                    training_starts: train.len() as u32,
+                    held_out_reached: s.reached,
+                })
+        };
         let search = if args.iterations > 0 && !train.is_empty() {
             Some(search(args, &ctx, &groups, m, &train, &held, &run.thetas)?)
         } else {
@@ -200,6 +229,7 @@ pub fn run(args: &Args) -> Result<()> {
             stored_best: reached.last().copied(),
             stored_median: reached.get(reached.len() / 2).copied(),
             stored_worst: reached.first().copied(),
+            robust_choice,
             search,
         };
         print_transition(&t);
@@ -272,7 +302,13 @@ fn recorded_columns(t: &Trial<MUSCLES>, run: &RunMemory, len: u32) -> Result<Vec
     for _ in 0..t.replay_offset {
         g.step();
     }
-    Ok((0..len).map(|_| *g.step()).collect())
+    let mut column = [0.0f32; MUSCLES];
+    Ok((0..len)
+        .map(|_| {
+            g.step_into(&mut column);
+            column
+        })
+        .collect())
 }
 
 /// What every play shares.
@@ -340,7 +376,12 @@ fn elite_count(population: u32) -> u32 {
 }
 
 /// The columns of a candidate: group `g`'s level of segment `s` drives its muscles.
-fn columns_of(levels: &[f64], groups: &MuscleGroups, segments: usize, ticks: usize) -> Vec<[f32; MUSCLES]> {
+fn columns_of(
+    levels: &[f64],
+    groups: &MuscleGroups,
+    segments: usize,
+    ticks: usize,
+) -> Vec<[f32; MUSCLES]> {
     (0..ticks)
         .map(|t| {
             let s = (t * segments / ticks).min(segments - 1);
@@ -464,10 +505,8 @@ fn search(
     let held_arrivals = on_held.first().cloned().unwrap_or_default();
     let mut t: Vec<u32> = held_arrivals.iter().filter_map(|a| a.after).collect();
     t.sort_unstable();
-    let levels = finalists[best]
-        .chunks(segments)
-        .map(|c| c.iter().map(|&x| x as f32).collect())
-        .collect();
+    let levels =
+        finalists[best].chunks(segments).map(|c| c.iter().map(|&x| x as f32).collect()).collect();
     Ok(SearchOut {
         curve,
         training_reached: count(&on_train[best]),
@@ -483,16 +522,24 @@ fn search(
 fn print_transition(t: &TransitionAuthority) {
     let n = t.held_out_ticks.len();
     let stored = match (t.stored_best, t.stored_median, t.stored_worst) {
-        (Some(b), Some(m), Some(w)) => format!("{} stored: best {b}, median {m}, worst {w} of {n}", t.stored.len()),
+        (Some(b), Some(m), Some(w)) => {
+            format!("{} stored: best {b}, median {m}, worst {w} of {n}", t.stored.len())
+        }
         _ => "no stored success".into(),
     };
+    let robust = t.robust_choice.map_or(String::new(), |r| {
+        format!(
+            "; chosen on training starts ({}/{}): {}/{n} held out",
+            r.training_reached, r.training_starts, r.held_out_reached
+        )
+    });
     let search = t.search.as_ref().map_or("no search".to_string(), |s| {
         format!(
             "search: {}/{} training, {}/{} held out",
             s.training_reached, s.training_starts, s.held_out_reached, s.held_out_starts
         )
     });
-    println!("  {:5} control {}/{n}; {stored}; {search}", t.transition, t.control_reached);
+    println!("  {:5} control {}/{n}; {stored}{robust}; {search}", t.transition, t.control_reached);
 }
 
 #[cfg(test)]

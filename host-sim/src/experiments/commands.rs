@@ -107,8 +107,9 @@ pub fn run(args: &Args) -> Result<()> {
         None
     };
     let mut row = [0u8; MUSCLES * 4];
+    let mut m = [0.0f32; MUSCLES];
     for t in 0..ticks {
-        let m = generator.step();
+        generator.step_into(&mut m);
         if let Some((tmp, w)) = raw.as_mut() {
             for (b, &a) in row.chunks_exact_mut(4).zip(m.iter()) {
                 b.copy_from_slice(&a.to_le_bytes());
@@ -231,7 +232,9 @@ mod tests {
                 gravity_head: [-9.81 * a.cos(), 9.81 * a.sin(), 0.5],
             };
             let out = c.tick(&frame).activation;
-            assert_eq!(out, *g.step(), "tick {t}");
+            let mut want = [0.0f32; MUSCLES];
+            g.step_into(&mut want);
+            assert_eq!(out, want, "tick {t}");
         }
         let h = raw_header(3, seed);
         assert_eq!(&h[..8], b"RLVRCMD1");

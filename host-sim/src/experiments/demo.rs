@@ -10,10 +10,13 @@
 //! 6. `primitives DIR/explore --contribution 0.9` (Fig. 11-14);
 //! 7. `realize DIR/explore --contribution 0.85,0.9,0.95,1.0 --sequence C,B,C --sequence
 //!    longest --starts 20` (Fig. 15-16);
-//! 8. the report, DIR/report.html and DIR/rollover.html ([`crate::experiments::report`]).
+//! 8. `authority DIR/explore --starts 20 --iterations 10 --population 20 --batch 5`: what
+//!    open-loop commands can do in the body, per transition;
+//! 9. the report, DIR/report.html and DIR/rollover.html ([`crate::experiments::report`]).
 //!
 //! All at 5 months, seed 1, unless flags say otherwise. `--quick` is a run of a few minutes
-//! (1500 s random walk, 300 s shuffled, 5 starts); explicit flags override it too.
+//! (1500 s random walk, 300 s shuffled, 5 starts, no authority search); explicit flags
+//! override it too.
 //! `--skip-controls` leaves out stages 1, 3 and 5 (what `rollover sweep` runs per cell).
 //!
 //! One line per stage when it starts (`[k/n] stage`) and when it ends (stage, wall time, key
@@ -28,7 +31,7 @@
 
 use crate::cli::parse_args;
 use crate::experiments::report::{self, COMMANDS_DIR, DEMO_FILE, EXPLORE_DIR, SHUFFLED_DIR};
-use crate::experiments::{analyze, commands, explore, primitives, realize};
+use crate::experiments::{analyze, authority, commands, explore, primitives, realize};
 use crate::output;
 use crate::results::demo::{Config, DemoRecord, RunFacts, StageRecord};
 use anyhow::{Result, anyhow, bail};
@@ -62,9 +65,13 @@ pub struct Args {
     /// Start postures per transition and contribution in realize [default: 20, --quick 5].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub starts: Option<u32>,
-    /// Worker threads of realize.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub realize_jobs: u32,
+    /// Worker threads of realize and authority [default: every core].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub realize_jobs: Option<u32>,
+    /// Iterations of the command-authority search (0: only the stored successes and the
+    /// control) [default: 10, --quick 0].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=1000))]
+    pub authority_iterations: Option<u32>,
     /// Leave out the controls (the commands-only run and the shuffled exploration).
     #[arg(long)]
     pub skip_controls: bool,
@@ -87,7 +94,14 @@ impl Config {
             starts: args.starts.unwrap_or(st),
             contributions: "0.85,0.9,0.95,1.0".into(),
             sequences: vec!["C,B,C".into(), "longest".into()],
-            realize_jobs: args.realize_jobs,
+            realize_jobs: args
+                .realize_jobs
+                .unwrap_or_else(|| crate::pool::default_workers() as u32),
+            authority_iterations: args.authority_iterations.unwrap_or(if args.quick {
+                0
+            } else {
+                10
+            }),
         }
     }
 }
@@ -101,6 +115,7 @@ enum Kind {
     AnalyzeShuffled,
     Primitives,
     Realize,
+    Authority,
 }
 
 struct Stage {
@@ -195,6 +210,25 @@ fn stages(c: &Config, dir: &Path) -> Vec<Stage> {
         argv,
         needs: vec![Kind::Explore, Kind::Primitives],
     });
+    v.push(Stage {
+        name: "authority",
+        kind: Kind::Authority,
+        sub: "authority",
+        argv: vec![
+            d(EXPLORE_DIR),
+            s("--starts"),
+            s(c.starts),
+            s("--iterations"),
+            s(c.authority_iterations),
+            s("--population"),
+            s(20),
+            s("--batch"),
+            s(5),
+            s("--jobs"),
+            s(c.realize_jobs),
+        ],
+        needs: vec![Kind::Explore, Kind::Primitives],
+    });
     v
 }
 
@@ -207,6 +241,7 @@ fn run_stage(st: &Stage) -> Result<()> {
         }
         Kind::Primitives => primitives::run(&parse_args::<primitives::Args>(&st.argv)?),
         Kind::Realize => realize::run(&parse_args::<realize::Args>(&st.argv)?),
+        Kind::Authority => authority::run(&parse_args::<authority::Args>(&st.argv)?),
     }
 }
 
@@ -277,6 +312,16 @@ fn key_figure(kind: Kind, r: &RunFacts) -> String {
             }
             None => na(),
         },
+        Kind::Authority => match &r.authority {
+            Some(a) => format!(
+                "open-loop authority: stored successes realise best {} of {} held-out starts \
+                 pooled; the search {}",
+                a.stored_best,
+                a.starts,
+                a.search.map_or("did not run".into(), |(k, n)| format!("{k} of {n}"))
+            ),
+            None => na(),
+        },
     }
 }
 
@@ -300,7 +345,10 @@ fn command_line(c: &Config, args: &Args) -> String {
         )),
         None => l.push_str(" --skip-controls"),
     }
-    l.push_str(&format!(" --starts {} --realize-jobs {}", c.starts, c.realize_jobs));
+    l.push_str(&format!(
+        " --starts {} --realize-jobs {} --authority-iterations {}",
+        c.starts, c.realize_jobs, c.authority_iterations
+    ));
     l
 }
 
@@ -456,7 +504,7 @@ mod tests {
     fn every_stage_parses_its_flags() {
         let a: Args = parse_args(&[] as &[&str]).unwrap_or_else(|e| unreachable!("{e}"));
         let st = stages(&Config::of(&a), Path::new("/tmp/x"));
-        assert_eq!(st.len(), 7);
+        assert_eq!(st.len(), 8);
         for stage in &st {
             let parsed = match stage.kind {
                 Kind::Commands => parse_args::<commands::Args>(&stage.argv).map(|_| ()),
@@ -468,6 +516,7 @@ mod tests {
                 }
                 Kind::Primitives => parse_args::<primitives::Args>(&stage.argv).map(|_| ()),
                 Kind::Realize => parse_args::<realize::Args>(&stage.argv).map(|_| ()),
+                Kind::Authority => parse_args::<authority::Args>(&stage.argv).map(|_| ()),
             };
             assert!(parsed.is_ok(), "{}: {:?}", stage.name, parsed.err());
         }

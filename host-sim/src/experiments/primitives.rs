@@ -16,6 +16,8 @@
 //! - DIR/discriminant.png: every trial's discriminant score, successes and failures (Fig. 11);
 //! - DIR/remaining_muscles.png: muscles kept against the contribution (Fig. 14).
 
+use crate::body::muscles::MuscleGroups;
+use crate::body::{Body, BodyParams};
 use crate::figures;
 use crate::output;
 use crate::output::transition_name as name;
@@ -24,7 +26,9 @@ use crate::results::primitives::{Kept, SliceTiming, Summary, TransitionOut};
 use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Result, anyhow};
 use rollover_core::MUSCLES;
-use rollover_core::consolidate::{Consolidation, ConsolidationConfig, TransitionStatus};
+use rollover_core::consolidate::{
+    Consolidation, ConsolidationConfig, Representative, TransitionStatus,
+};
 use rollover_core::fisher::FisherWorkspace;
 use rollover_core::primitive::select_muscles;
 use std::path::{Path, PathBuf};
@@ -40,6 +44,60 @@ pub struct Args {
     /// Which trials to consolidate.
     #[arg(long, value_enum, default_value_t = MemorySource::BatchStates)]
     pub memory: MemorySource,
+    /// The primitives' length and representative (default: the run's configuration).
+    #[command(flatten)]
+    pub choice: PrimitiveChoice,
+}
+
+/// What a primitive is made of, overriding the run's consolidation configuration (its trace
+/// header): how long it plays and which success it plays.
+#[derive(clap::Args, Clone, Copy, Debug, Default)]
+pub struct PrimitiveChoice {
+    /// Ticks a primitive plays from its window's first column, 1-3000 (default: the run's;
+    /// 301 covers 90 % of the body's rolls, 101 is the paper's window).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=3000))]
+    pub primitive_ticks: Option<u16>,
+    /// Which stored success becomes the primitive (default: the run's).
+    #[arg(long, value_enum)]
+    pub representative: Option<RepresentativeArg>,
+}
+
+/// `--representative`: the core's [`Representative`] choices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RepresentativeArg {
+    /// The paper's: the success farthest from the failures in discriminant space.
+    FarthestFromFailures,
+    /// The success that entered its target soonest after departing.
+    ShortestTransit,
+}
+
+impl RepresentativeArg {
+    /// The core's choice.
+    pub fn choice(self) -> Representative {
+        match self {
+            Self::FarthestFromFailures => Representative::FarthestFromFailures,
+            Self::ShortestTransit => Representative::ShortestTransit,
+        }
+    }
+}
+
+/// The name of a choice in result files.
+pub fn representative_name(r: Representative) -> &'static str {
+    match r {
+        Representative::FarthestFromFailures => "farthest-from-failures",
+        Representative::ShortestTransit => "shortest-transit",
+    }
+}
+
+impl PrimitiveChoice {
+    /// `config` with the overrides applied.
+    pub fn apply(&self, config: ConsolidationConfig) -> ConsolidationConfig {
+        ConsolidationConfig {
+            primitive_ticks: self.primitive_ticks.unwrap_or(config.primitive_ticks),
+            representative: self.representative.map_or(config.representative, |r| r.choice()),
+            ..config
+        }
+    }
 }
 
 /// Contribution levels reported for every transition (the paper's Fig. 14-16 levels).
@@ -49,14 +107,16 @@ pub const OPS_PER_CALL: u32 = 4_000;
 /// Library file name.
 pub const LIBRARY_FILE: &str = "primitives.bin";
 
-/// Every Fisher map and primitive of a run's memory at `contribution`, in the controller's
-/// slices ([`OPS_PER_CALL`] ops each); returns the consolidation and its timing.
+/// Every Fisher map and primitive of a run's memory at `contribution`, with the run's
+/// consolidation configuration as `choice` overrides it, in the controller's slices
+/// ([`OPS_PER_CALL`] ops each); returns the consolidation and its timing.
 pub fn consolidate(
     run: &RunMemory,
     contribution: f32,
+    choice: &PrimitiveChoice,
 ) -> Result<(Box<Consolidation<MUSCLES>>, SliceTiming)> {
     let header = &run.header;
-    let config = ConsolidationConfig { contribution, ..header.config.consolidation };
+    let config = choice.apply(ConsolidationConfig { contribution, ..header.config.consolidation });
     let mut consolidation = Box::new(
         Consolidation::<MUSCLES>::new(config, header.config.drift)
             .map_err(|e| anyhow!("the run's consolidation parameters are invalid: {e}"))?,
@@ -112,11 +172,15 @@ pub fn run(args: &Args) -> Result<()> {
             args.dir.display()
         );
     }
-    let (consolidation, timing) = consolidate(&run, args.contribution)?;
+    let (consolidation, timing) = consolidate(&run, args.contribution, &args.choice)?;
     let wall = timing.total_s;
     let config = *consolidation.config();
 
     let maps = consolidation.maps();
+    // The muscle table's names, joints and actions are the same at every age and strength,
+    // so the figure's groups need no run (an interrupted run may have no summary.json).
+    let body = Body::new(BodyParams::at_age(5.0)).map_err(|e| anyhow!("{e}"))?;
+    let parts = MuscleGroups::by_part(&body.muscles, &body.joints);
     let mut transitions = Vec::new();
     let mut discriminant: Vec<(f64, f64)> = Vec::new();
     let mut discriminant_fail: Vec<(f64, f64)> = Vec::new();
@@ -149,7 +213,7 @@ pub fn run(args: &Args) -> Result<()> {
                     discriminant_fail.push(point);
                 }
             }
-            fisher_figure(&args.dir, &tname, &m.weights)?;
+            fisher_figure(&args.dir, &tname, &m.weights, &parts)?;
         }
         transitions.push(TransitionOut {
             transition: tname,
@@ -189,12 +253,15 @@ pub fn run(args: &Args) -> Result<()> {
     let own = run.controller.consolidation();
     let same_as_controller_library = (args.memory == MemorySource::Online
         && own.is_done()
-        && own.config().contribution == args.contribution)
-        .then(|| {
-            let mut mine = vec![0u8; own.library().encoded_len()];
-            let m = own.library().encode(&mut mine).unwrap_or(0);
-            mine.get(..m) == buf.get(..)
-        });
+        && *own.config()
+            == args
+                .choice
+                .apply(ConsolidationConfig { contribution: args.contribution, ..*own.config() }))
+    .then(|| {
+        let mut mine = vec![0u8; own.library().encoded_len()];
+        let m = own.library().encode(&mut mine).unwrap_or(0);
+        mine.get(..m) == buf.get(..)
+    });
     if let Some(same) = same_as_controller_library {
         println!(
             "the controller's own library (consolidated in the run): {}",
@@ -253,16 +320,26 @@ pub fn run(args: &Args) -> Result<()> {
 }
 
 /// Fig. 12-13: the weight of every muscle.
-fn fisher_figure(dir: &std::path::Path, name: &str, w: &[f32; MUSCLES]) -> Result<()> {
-    let bins: Vec<f64> = w.iter().map(|&x| x.abs() as f64).collect();
-    figures::bar_chart(
+/// Fig. 12-13: a Fisher weight map, |w| per muscle, the muscles grouped by body part (the
+/// trunk and each shoulder, elbow, hip and knee, left and right) in table order within each.
+fn fisher_figure(
+    dir: &std::path::Path,
+    name: &str,
+    w: &[f32; MUSCLES],
+    parts: &MuscleGroups,
+) -> Result<()> {
+    let mut groups: Vec<(String, Vec<f64>)> =
+        parts.names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for (&x, &g) in w.iter().zip(&parts.of_muscle) {
+        if let Some((_, v)) = groups.get_mut(g) {
+            v.push(x.abs() as f64);
+        }
+    }
+    figures::grouped_bar_chart(
         &dir.join(format!("fisher_{name}.png")),
-        &format!("Fisher weight map {name} (|w| per muscle)"),
-        "muscle",
+        &format!("Fisher weight map {name} (|w| per muscle, Fig. 12-13)"),
         "|w|",
-        0.0,
-        1.0,
-        &bins,
+        &groups,
     )
 }
 

@@ -39,7 +39,7 @@ use crate::body::{Body, BodyParams};
 use crate::chain;
 use crate::cli::parse_contribution;
 use crate::engine::{CommandKind, SplitMix64};
-use crate::experiments::primitives::consolidate;
+use crate::experiments::primitives::{PrimitiveChoice, consolidate};
 use crate::figures::{self, Band, Series};
 use crate::output;
 use crate::output::transition_name as tname;
@@ -84,9 +84,10 @@ pub struct Args {
     /// Which trials the primitives come from (as for `rollover primitives`).
     #[arg(long, value_enum, default_value_t = MemorySource::BatchStates)]
     pub memory: MemorySource,
-    /// Worker threads for the realisations (each has its own copy of the body).
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub jobs: u32,
+    /// Worker threads for the realisations, each with its own copy of the body (default:
+    /// every core).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub jobs: Option<u32>,
     /// Random masks per transition and contribution level: each keeps as many muscles as the
     /// Fisher mask of that level, drawn uniformly, and is played from the same starts (the
     /// chance level the Fisher masks are compared with).
@@ -96,6 +97,13 @@ pub struct Args {
     /// configuration). The control and the own-trial check follow the same policy.
     #[arg(long, value_enum)]
     pub after_window: Option<AfterWindowArg>,
+    /// The primitives' length and representative (default: the run's configuration).
+    #[command(flatten)]
+    pub choice: PrimitiveChoice,
+    /// Ticks a step may play before it times out (default: the run's executor
+    /// configuration).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub step_timeout_ticks: Option<u32>,
 }
 
 /// `--after-window`: the executor's [`AfterWindow`] policies.
@@ -279,7 +287,7 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("{}: only random-walk runs have primitives", args.dir.display());
     }
     let run = run_memory::load(&args.dir, args.memory)?;
-    let (consolidation, _) = consolidate(&run, args.chain_contribution)?;
+    let (consolidation, _) = consolidate(&run, args.chain_contribution, &args.choice)?;
     let states = run.states().clone();
     if consolidation.library().is_empty() {
         bail!("{}: the run yields no primitive (see rollover primitives)", args.dir.display());
@@ -295,9 +303,13 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(a) = args.after_window {
         exec.after_window = a.policy();
     }
+    if let Some(t) = args.step_timeout_ticks {
+        exec.step_timeout_ticks = t;
+    }
     let jobs = build_jobs(args, &built, &chains, &starts, exec);
     let scene = Scene { postures: &postures, states: &states, recorded: &run.thetas, exec };
-    let outcomes = run_jobs(&body, &scene, &jobs, args.jobs as usize)?;
+    let workers = args.jobs.map_or_else(crate::pool::default_workers, |j| j as usize);
+    let outcomes = run_jobs(&body, &scene, &jobs, workers)?;
     let gathered = gather(args, &built, &chains, &starts, outcomes)?;
 
     for (c, traces) in chains.iter().zip(&gathered.traces) {
@@ -360,6 +372,7 @@ fn build_transitions(
                 config.convention,
                 run.header.config.drift,
                 config.rest_command,
+                config.primitive_ticks,
             )
         };
         let per_level = args
@@ -875,7 +888,7 @@ fn success_figure(path: &Path, transitions: &[TransitionOut]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::{primitive, states};
+    use crate::test_support::primitive;
     use rollover_core::memory::Direction;
     use rollover_core::primitive::STATIONARY_MEAN_COMMAND;
 
@@ -937,6 +950,7 @@ mod tests {
             run.header.config.consolidation.convention,
             run.header.config.drift,
             STATIONARY_MEAN_COMMAND,
+            rollover_core::config::TRIAL_LEN as u16,
         )
         .unwrap();
         let index = tick_of_step(&run.thetas, trial.window_start_step).unwrap();

@@ -25,9 +25,9 @@ use crate::body::{Body, BodyParams};
 use crate::output;
 use crate::results::analysis::{Analysis, StateOut};
 use crate::results::demo::{
-    ChainFacts, DemoRecord, LevelFacts, PrimitiveFacts, RunFacts, TrialCounts,
+    AuthorityFacts, ChainFacts, DemoRecord, LevelFacts, PrimitiveFacts, RunFacts, TrialCounts,
 };
-use crate::results::{commands, explore, primitives, realize};
+use crate::results::{authority, commands, explore, primitives, realize};
 use crate::trace_file::read_trace;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
@@ -244,6 +244,33 @@ pub fn facts(dir: &Path) -> RunFacts {
             });
         }
         r.unavailable_chains = z.unavailable_chains;
+    }
+    if let Some(a) = read_optional::<authority::Summary>(&ex.join("authority.json")) {
+        let mut f = AuthorityFacts::default();
+        let mut search = (0u64, 0u64, false);
+        let n = |v: Option<u32>| v.map_or(-1, i64::from);
+        for t in &a.transitions {
+            let starts = t.held_out_ticks.len() as u64;
+            f.starts += starts;
+            f.control += u64::from(t.control_reached);
+            f.stored_best += u64::from(t.stored_best.unwrap_or(0));
+            if let Some(s) = &t.search {
+                search.0 += u64::from(s.held_out_reached);
+                search.1 += u64::from(s.held_out_starts);
+                search.2 = true;
+            }
+            f.rows.push((
+                t.transition.clone(),
+                starts,
+                u64::from(t.control_reached),
+                n(t.stored_best),
+                n(t.stored_median),
+                n(t.stored_worst),
+                n(t.search.as_ref().map(|s| s.held_out_reached)),
+            ));
+        }
+        f.search = search.2.then_some((search.0, search.1));
+        r.authority = Some(f);
     }
     r
 }
@@ -1128,6 +1155,39 @@ fn config_html(dir: &Path) -> String {
     h
 }
 
+/// authority.json as a table: per transition the control, the stored successes' recorded
+/// commands and the searched open-loop sequence, each from the same held-out starts.
+fn authority_table(dir: &Path, r: &RunFacts) -> String {
+    let Some(a) = &r.authority else { return stage_note(dir, "authority") };
+    let cell = |v: i64| if v < 0 { "-".to_string() } else { v.to_string() };
+    let mut h = String::from(
+        "<table><tr><th>transition</th><th>held-out starts</th><th>control</th>\
+         <th>stored successes: best / median / worst</th><th>searched sequence</th></tr>\n",
+    );
+    for (t, n, control, best, median, worst, search) in &a.rows {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td class=\"n\">{n}</td><td class=\"n\">{control}</td>\
+             <td class=\"n\">{} / {} / {}</td><td class=\"n\">{}</td></tr>",
+            esc(t),
+            cell(*best),
+            cell(*median),
+            cell(*worst),
+            cell(*search)
+        );
+    }
+    h.push_str("</table>\n");
+    h.push_str(
+        "<p class=\"muted\">Each stored success's recorded commands, from its window's first \
+         column to its arrival, and a sequence found by the cross-entropy method over one \
+         command per muscle group (side, joint and action) from training starts, played \
+         open-loop from held-out start postures of the start state (never within 10 s of a \
+         stored success); the control holds every muscle at the stationary mean \
+         (<code>rollover authority</code>, authority.json).</p>\n",
+    );
+    h
+}
+
 fn page(title: &str, body: &str) -> String {
     format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
@@ -1187,6 +1247,14 @@ pub fn write_report(dir: &Path) -> Result<PathBuf> {
         b.push_str(&figure_html(dir, f));
     }
     b.push_str(&realize_table(&r));
+    b.push_str(
+        "<p class=\"muted\">The paper: at 90 % accumulated contribution the primitives CtoB and \
+         BtoC, combined, generate the movements like the original commands, at 85 % they do not \
+         (Fig. 15); all six movements are realised by the original commands (100 %), some not \
+         at 95 % (Fig. 16).</p>\n",
+    );
+    b.push_str("<h3>What open-loop commands can do in this body (command authority)</h3>\n");
+    b.push_str(&authority_table(dir, &r));
     b.push_str(
         "<h2>The body in motion</h2>\n<p>Recorded link poses drawn as capsules and balls \
                 (the body's own segment dimensions), simple perspective, slowly orbiting camera; \

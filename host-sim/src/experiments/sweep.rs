@@ -543,7 +543,7 @@ pub fn run(args: &Args) -> Result<()> {
     let jobs = args
         .jobs
         .map(|j| j as usize)
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        .unwrap_or_else(crate::pool::default_workers)
         .clamp(1, todo.len().max(1));
     println!(
         "sweep: {} cells ({} ages x {} seeds), {} already finished and skipped, {} to run on {} worker(s) into {}",

@@ -71,9 +71,27 @@ pub struct TransitionAuthority {
     /// See `stored_best`.
     #[serde(deserialize_with = "nullable")]
     pub stored_worst: Option<u32>,
+    /// The stored success chosen by its arrivals from the training starts (the most; ties:
+    /// the shortest transit), as a representative could be chosen by practice: its index in
+    /// `stored` and its held-out arrivals, judged on starts its choice never saw.
+    #[serde(deserialize_with = "nullable")]
+    pub robust_choice: Option<RobustChoice>,
     /// The search (`None` when it did not run).
     #[serde(deserialize_with = "nullable")]
     pub search: Option<SearchOut>,
+}
+
+/// The stored success chosen on the training starts.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustChoice {
+    /// Index into `stored`.
+    pub index: u32,
+    /// Training starts it reached.
+    pub training_reached: u32,
+    /// Training starts played.
+    pub training_starts: u32,
+    /// Held-out starts it reached.
+    pub held_out_reached: u32,
 }
 
 /// One stored success played from the held-out starts.

@@ -54,6 +54,10 @@ pub struct Config {
     pub sequences: Vec<String>,
     /// Realize threads.
     pub realize_jobs: u32,
+    /// Iterations of the command-authority search (0: stored successes and control only).
+    /// Absent from demo.json files written before the authority stage, which read as 0.
+    #[serde(default)]
+    pub authority_iterations: u32,
 }
 
 /// One stage's record.
@@ -130,6 +134,28 @@ pub struct RunFacts {
     pub chains: Vec<ChainFacts>,
     /// Requested chains the library could not play.
     pub unavailable_chains: Vec<String>,
+    /// What open-loop commands can do in the body (`None`: authority did not run). Absent
+    /// from records written before the authority stage, which read as `None`.
+    #[serde(default)]
+    pub authority: Option<AuthorityFacts>,
+}
+
+/// authority.json, pooled over the transitions and per transition.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AuthorityFacts {
+    /// Held-out starts, summed over the transitions.
+    pub starts: u64,
+    /// The control from the held-out starts, reached (summed).
+    pub control: u64,
+    /// The best stored success of each transition, reached (summed).
+    pub stored_best: u64,
+    /// The searched sequence from the held-out starts: (reached, starts) summed, `None`
+    /// when the search did not run.
+    #[serde(deserialize_with = "nullable")]
+    pub search: Option<(u64, u64)>,
+    /// Per transition: (transition, held-out starts, control, stored best, median, worst,
+    /// search reached or -1).
+    pub rows: Vec<(String, u64, u64, i64, i64, i64, i64)>,
 }
 
 /// Success and failure counts of one transition (Table 1).
