@@ -588,4 +588,94 @@ mod tests {
         assert_eq!(elite_count(4), 2);
         assert_eq!(elite_count(25), 7);
     }
+
+    /// The whole command on a short run (90 s, seed 5: two transitions with stored
+    /// successes): every stored success is played from every held-out start, the starts are
+    /// in their state, apart from each other and from the stored departures, the counts add
+    /// up, the file reads back, and a second run gives the same file (the search is seeded,
+    /// the plays deterministic).
+    #[test]
+    fn a_short_run_measures_every_stored_success_from_its_starts_and_repeats() {
+        use crate::experiments::explore;
+        use crate::output;
+        use crate::starts::{OWN_TRIAL_MARGIN_TICKS, START_SPACING_TICKS};
+        use rollover_core::executor::state_label;
+        let dir = std::env::temp_dir().join(format!("rollover-authority-{}", std::process::id()));
+        explore::run(&explore::Args {
+            seconds: 90.0,
+            seed: 5,
+            quiet: true,
+            ..explore::Args::defaults(&dir).unwrap()
+        })
+        .unwrap();
+        let args = Args {
+            dir: dir.clone(),
+            starts: 2,
+            train_starts: 1,
+            iterations: 1,
+            population: 4,
+            batch: 1,
+            segments: 2,
+            sequence_ticks: 20,
+            play_ticks: Some(150),
+            seed: 3,
+            transitions: Vec::new(),
+            memory: MemorySource::BatchStates,
+            jobs: Some(2),
+        };
+        run(&args).unwrap();
+        let path = dir.join("authority.json");
+        let a: Summary = output::read_json(&path).unwrap();
+        let first = std::fs::read(&path).unwrap();
+        assert!(!a.transitions.is_empty(), "the run has stored successes");
+        let memory = run_memory::load(&dir, MemorySource::BatchStates).unwrap();
+        for t in &a.transitions {
+            let n = t.held_out_ticks.len() as u32;
+            assert!(n >= 1 && n <= 2, "{}", t.transition);
+            assert!(t.control_reached <= n);
+            for s in &t.stored {
+                assert_eq!(s.starts, n, "{}", t.transition);
+                assert!(s.reached <= n);
+            }
+            let mut r: Vec<u32> = t.stored.iter().map(|s| s.reached).collect();
+            r.sort_unstable();
+            assert_eq!(t.stored_best, r.last().copied());
+            assert_eq!(t.stored_worst, r.first().copied());
+            let from = t.transition.as_bytes()[0] - b'A';
+            for &tick in t.held_out_ticks.iter().chain(&t.training_ticks) {
+                let theta = memory.thetas[tick as usize];
+                assert_eq!(state_label(memory.states().states(), theta), Some(from), "{tick}");
+                for s in &t.stored {
+                    assert!((tick + 1).abs_diff(s.departure_tick) > OWN_TRIAL_MARGIN_TICKS);
+                }
+            }
+            for &h in &t.held_out_ticks {
+                for &tr in &t.training_ticks {
+                    assert!(h.abs_diff(tr) >= START_SPACING_TICKS as u64, "{h} {tr}");
+                }
+            }
+            if let Some(search) = &t.search {
+                assert_eq!(search.curve.len(), 1);
+                assert_eq!(search.held_out_starts, n);
+                assert_eq!(search.levels.len(), search.group_names.len());
+                assert!(search.levels.iter().all(|l| l.len() == 2));
+                assert!(search.levels.iter().flatten().all(|x| (0.0..=1.0).contains(x)));
+            }
+        }
+        run(&args).unwrap();
+        let again = std::fs::read(&path).unwrap();
+        // Everything but the wall time (and the checksum over it) is the same.
+        let strip = |b: &[u8]| {
+            let mut v: serde_json::Value = serde_json::from_slice(b).unwrap();
+            v.as_object_mut().unwrap().remove("wall_seconds");
+            v.as_object_mut().unwrap().remove("checksum");
+            v
+        };
+        assert_eq!(strip(&first), strip(&again));
+        // No run there: one line naming the file.
+        let missing = Args { dir: dir.join("nothing"), ..args };
+        let e = run(&missing).unwrap_err().to_string();
+        assert!(e.contains("summary.json") && !e.contains('\n'), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
