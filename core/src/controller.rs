@@ -110,6 +110,9 @@ pub enum ConfigError {
     ConsolidationBudget,
     /// The consolidation parameters are invalid.
     Consolidation(ConsolidationError),
+    /// The executor's step timeout is shorter than a primitive: every step would time out
+    /// before its primitive had played.
+    StepTimeout,
 }
 
 impl core::fmt::Display for ConfigError {
@@ -120,6 +123,10 @@ impl core::fmt::Display for ConfigError {
             Self::FrozenAfterTicks => write!(f, "frozen_after_ticks must be 0 (off) or >= 2"),
             Self::ConsolidationBudget => write!(f, "consolidation_ops_per_tick must be > 0"),
             Self::Consolidation(e) => write!(f, "invalid consolidation parameters: {e}"),
+            Self::StepTimeout => write!(
+                f,
+                "the executor's step_timeout_ticks must be at least the primitives' primitive_ticks"
+            ),
         }
     }
 }
@@ -346,7 +353,11 @@ impl<const M: usize> Controller<M> {
             return Err(ConfigError::ConsolidationBudget);
         }
         crate::consolidate::check(&config.consolidation, &config.drift)
-            .map_err(ConfigError::Consolidation)
+            .map_err(ConfigError::Consolidation)?;
+        if config.executor.step_timeout_ticks < u32::from(config.consolidation.primitive_ticks) {
+            return Err(ConfigError::StepTimeout);
+        }
+        Ok(())
     }
 
     /// The value [`new_in`](Self::new_in) writes before configuring. Every byte of it is 0
@@ -917,6 +928,10 @@ mod tests {
             Controller::new_in(&mut slot, bad).err(),
             Some(ConfigError::ConsolidationBudget)
         );
+        let d = ControllerConfig::default();
+        let short = ExecutorConfig { step_timeout_ticks: 300, ..d.executor };
+        let bad = ControllerConfig { executor: short, ..d };
+        assert_eq!(Controller::new_in(&mut slot, bad).err(), Some(ConfigError::StepTimeout));
 
         let again = Controller::new_in(&mut slot, ControllerConfig::default()).unwrap();
         let mut fresh = Box::new(controller());
