@@ -31,6 +31,18 @@ What it does, on one thread each:
 The MuJoCo wall time covers the stepping loop with its per-tick Python work (setting ctrl,
 reading theta), about 1 % of it; the rapier figure covers the controller's tick too.
 
+The twin's muscles (`--muscles`, default `plant`) are the plant's own law: the export's
+actuators are tension controls on the tendons (`rollover body --mjcf-muscles plant`), and
+this script integrates each muscle's activation and computes its Hill force from the tendon's
+length and velocity every 2 ms step, with the formulas of host-sim/src/body/muscles.rs
+(`PlantMuscles`). `--muscles mujoco` drives MuJoCo's own muscle actuators (curves fitted to
+the plant's) instead. `--timeconst`, `--friction`, `--timestep`, `--integrator` and `--vmax`
+change one thing of the twin at a time for a difference table. `--check-twin` only exports
+the twin, checks that it loads and that a tension written to an actuator is that pull on its
+tendon, and prints the plant law's tension at three operating points of three muscles
+(host-sim/tests/mujoco_twin.rs compares them with the plant's); `--install-only` only
+prepares MuJoCo (what `scripts/test-all.sh` runs before the tests).
+
 mujoco and numpy come from PyPI: when this interpreter lacks them the script makes a venv
 (ROLLOVER_MUJOCO_VENV, default ~/.cache/rollover/mujoco-venv), installs the pinned versions
 below with pip and re-runs itself there.
@@ -279,17 +291,98 @@ def read_commands(path: Path):
     return body.reshape(ticks, muscles), tick_us, seed
 
 
-def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None, vmax=None):
+# --- the plant's muscle law (host-sim/src/body/muscles.rs), for the plant-law twin ------------
+
+TAU_ACT_S = 0.015
+TAU_DEACT_S = 0.050
+FL_GAMMA = 0.45
+V_MAX_PER_S = 10.0
+FV_A = 0.25
+FV_ECCENTRIC_MAX = 1.8
+PASSIVE_K = 4.0
+PASSIVE_STRAIN = 0.6
+
+
+class PlantMuscles:
+    """The plant's activation dynamics and Hill force for every muscle, vectorised: the same
+    formulas as `activation_step` and `HillParams::force` (host-sim/src/body/muscles.rs), in
+    f64 (the plant computes in f32; the twin is judged by its statistics, not its bits)."""
+
+    def __init__(self, model):
+        """From a plant-law twin (`rollover body --mjcf-muscles plant`): each actuator's `user`
+        data holds its muscle's fmax (N), optimal fibre length (m), tendon length (m) and
+        maximum shortening velocity (m/s), the plant's f32 values."""
+        import numpy as np
+
+        if model.nuser_actuator < 4:
+            raise ValueError("not a plant-law twin: its actuators carry no Hill constants "
+                             "(export it with rollover body --mjcf-muscles plant)")
+        u = np.array(model.actuator_user[:, :4], dtype=np.float64)
+        self.fmax, self.lopt, self.tendon, self.vmax = u[:, 0], u[:, 1], u[:, 2], u[:, 3]
+        self.a = np.zeros(model.nu)
+
+    def step_activation(self, u, dt):
+        import numpy as np
+
+        a = self.a
+        tau = np.where(u > a, TAU_ACT_S * (0.5 + 1.5 * a), TAU_DEACT_S / (0.5 + 1.5 * a))
+        self.a = u + (a - u) * np.exp(-dt / tau)
+
+    def force(self, a, length, velocity):
+        """Tension in N for activations `a`, path lengths `length` (m) and lengthening
+        velocities `velocity` (m/s)."""
+        import numpy as np
+
+        l = (length - self.tendon) / self.lopt
+        v = velocity / self.vmax
+        fl = np.exp(-((l - 1.0) ** 2) / FL_GAMMA)
+        c2 = (1.0 + 1.0 / FV_A) / (FV_ECCENTRIC_MAX - 1.0)
+        c1 = FV_ECCENTRIC_MAX * c2
+        short = np.where(v <= -1.0, 0.0, (1.0 + v) / (1.0 - v / FV_A))
+        long_ = (1.0 + c1 * v) / (1.0 + c2 * v)
+        fv = np.where(v <= 0.0, short, long_)
+        fp = np.where(
+            l <= 1.0, 0.0, (np.exp(PASSIVE_K * (l - 1.0) / PASSIVE_STRAIN) - 1.0) / (math.exp(PASSIVE_K) - 1.0)
+        )
+        return np.maximum(self.fmax * (a * fl * fv + fp), 0.0)
+
+
+def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None, vmax=None,
+               plant: bool = False, timeconst=None, friction=None,
+               timestep=None, range_slack=None, strength=None):
+    """Drives the model with `commands` held over each tick. With `plant` the actuators are
+    the plant-law twin's tension controls (`rollover body --mjcf-muscles plant`): each step
+    the plant's activation and Hill force are computed from the tendons' length and
+    velocity and written to `ctrl` (`strength` scales every fmax). `timeconst` (contact solref time constant, s),
+    `friction` (every geom's sliding friction) and `timestep` (s, must divide the tick)
+    override the export's for a sensitivity run."""
     import mujoco
     import numpy as np
 
     m = mujoco.MjModel.from_xml_path(str(xml))
+    if plant is True:
+        plant = PlantMuscles(m)
+        if strength is not None:
+            plant.fmax = plant.fmax * strength
     if integrator:
         m.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + integrator.upper())
     if vmax is not None:
+        if plant:
+            raise ValueError("--vmax is a parameter of MuJoCo's muscles, not of the plant's law")
         # Muscle parameter 6 (vmax, optimal lengths per second) of gain and bias.
         m.actuator_gainprm[:, 6] = vmax
         m.actuator_biasprm[:, 6] = vmax
+    if timeconst is not None:
+        m.geom_solref[:, 0] = timeconst
+    if friction is not None:
+        m.geom_friction[:, 0] = friction
+    if timestep is not None:
+        m.opt.timestep = timestep
+    if range_slack is not None:
+        # Every hinge's range widened by this much at both ends (rad).
+        hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+        m.jnt_range[hinge, 0] -= range_slack
+        m.jnt_range[hinge, 1] += range_slack
     d = mujoco.MjData(m)
     if m.nu != commands.shape[1]:
         raise ValueError(f"model has {m.nu} actuators, commands have {commands.shape[1]}")
@@ -304,10 +397,19 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
     xmat = d.xmat
     max_ncon = 0
     bad_tick = None
+    dt = m.opt.timestep
     start = time.perf_counter()
     for t in range(ticks):
-        ctrl[:] = commands[t]
-        mujoco.mj_step(m, d, nstep=steps)
+        if not plant:
+            ctrl[:] = commands[t]
+            mujoco.mj_step(m, d, nstep=steps)
+        else:
+            u = commands[t].astype(np.float64)
+            for _ in range(steps):
+                # As the plant: the activation first, then the force from it and the path.
+                plant.step_activation(u, dt)
+                ctrl[:] = plant.force(plant.a, d.ten_length, d.ten_velocity)
+                mujoco.mj_step(m, d)
         r = xmat[chest].reshape(3, 3)
         g = r.T @ g_world  # chest local: x cranial, y anterior, z left
         thetas[t] = math.atan2(g[2], g[1]) % (2 * math.pi)
@@ -330,13 +432,69 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         "mass_kg": float(m.body_mass.sum()),
         "timestep_s": float(m.opt.timestep),
         "integrator": mujoco.mjtIntegrator(m.opt.integrator).name,
-        "muscle_vmax": float(m.actuator_gainprm[0, 6]),
+        "muscles": "plant" if plant else "mujoco",
+        "muscle_vmax": None if plant else float(m.actuator_gainprm[0, 6]),
+        "contact_timeconst_s": float(m.geom_solref[0, 0]),
+        "friction": float(m.geom_friction[0, 0]),
         "steps_per_tick": steps,
         "max_contacts": int(max_ncon),
         "warnings": warnings,
         "non_finite_at_tick": bad_tick,
     }
     return thetas[: (bad_tick if bad_tick is not None else ticks)], wall, info
+
+
+# Operating points of the twin check: (activation, normalised fibre length, lengthening
+# velocity over v_max), and the muscles checked (command order).
+CHECK_POINTS = [(0.2, 1.0, 0.0), (0.7, 0.85, -0.2), (1.0, 1.15, 0.3)]
+CHECK_MUSCLES = [0, 50, 100]
+
+
+def check_twin(xml: Path) -> None:
+    """The plant-law twin loads; every actuator is a -1 gain on its own tendon; a tension
+    written to ctrl becomes that pull on the tendon (actuator_force = -tension, and the
+    joint torques are the tendon's moment arms times it); prints, one JSON object per line,
+    the plant law's tension at CHECK_POINTS for CHECK_MUSCLES (the constants from the
+    model's actuator user data)."""
+    import mujoco
+    import numpy as np
+
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    plant = PlantMuscles(m)
+    n = len(plant.fmax)
+    if m.nu != n or m.ntendon != n:
+        sys.exit(f"check-twin: {m.nu} actuators and {m.ntendon} tendons for {n} muscles")
+    if not (np.all(m.actuator_gainprm[:, 0] == -1.0) and np.all(m.actuator_trnid[:, 0] == np.arange(n))):
+        sys.exit("check-twin: the actuators are not -1 gains on their own tendons")
+    d = mujoco.MjData(m)
+    tension = 0.5 * plant.fmax
+    d.ctrl[:] = tension
+    mujoco.mj_forward(m, d)
+    if not np.allclose(d.actuator_force, -tension, rtol=1e-9, atol=1e-9):
+        sys.exit("check-twin: the actuator force is not the tension written")
+    # qfrc_actuator = J' f, with J the tendons' moment arms (ten_J), summed over muscles.
+    if d.ten_J.size == m.ntendon * m.nv:
+        ten_j = d.ten_J.reshape(m.ntendon, m.nv)
+    else:  # sparse (MuJoCo's default for tendons)
+        ten_j = np.zeros((m.ntendon, m.nv))
+        mujoco.mju_sparse2dense(ten_j, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+    if not np.allclose(d.qfrc_actuator, ten_j.T @ (-tension), rtol=1e-7, atol=1e-9):
+        sys.exit("check-twin: the joint torques are not the tendons' moment arms times the pull")
+    for k in CHECK_MUSCLES:
+        for a, l, v in CHECK_POINTS:
+            length = plant.tendon[k] + l * plant.lopt[k]
+            velocity = v * plant.vmax[k]
+            aa = np.zeros(n)
+            aa[k] = a
+            ll = plant.tendon + plant.lopt
+            ll[k] = length
+            vv = np.zeros(n)
+            vv[k] = velocity
+            f = float(plant.force(aa, ll, vv)[k])
+            print(json.dumps({"muscle": k, "activation": a, "length_m": float(length),
+                              "velocity_m_s": float(velocity), "force_n": f}))
+    print(f"check-twin: {xml} loads, {n} tension actuators on their tendons, MuJoCo {mujoco.__version__}",
+          file=sys.stderr)
 
 
 def peaks_text(peaks):
@@ -364,11 +522,41 @@ def main() -> None:
         "--vmax",
         type=float,
         default=None,
-        help="override every muscle's MuJoCo vmax (the export's fit: 7.67) for a sensitivity run",
+        help="override every muscle's MuJoCo vmax (the export's fit: 7.67) for a sensitivity "
+        "run (with --muscles mujoco)",
     )
+    ap.add_argument(
+        "--muscles",
+        choices=["plant", "mujoco"],
+        default="plant",
+        help="the twin's muscle law: the plant's own, computed here each step (default), or "
+        "MuJoCo's muscle actuators with curves fitted to it",
+    )
+    ap.add_argument("--timeconst", type=float, default=None,
+                    help="contact time constant (solref[0], s; the export: MuJoCo's 0.02)")
+    ap.add_argument("--friction", type=float, default=None,
+                    help="sliding friction of every geom (the export: the body's 0.8)")
+    ap.add_argument("--timestep", type=float, default=None,
+                    help="physics step, s, dividing the 20 ms tick (the export: 0.002)")
+    ap.add_argument("--strength", type=float, default=None,
+                    help="every muscle's Fmax times this (with --muscles plant; the export: 1)")
+    ap.add_argument("--range-slack", type=float, default=None,
+                    help="widen every hinge's range by this at both ends, rad (the export: 0)")
+    ap.add_argument("--check-twin", metavar="MJCF", type=Path, default=None,
+                    help="only check an exported plant-law twin (`rollover body --mjcf MJCF`): "
+                    "it loads, its actuators pull on the tendons with the tension given; print "
+                    "the plant law's tension at three operating points of three muscles "
+                    "(host-sim/tests/mujoco_twin.rs compares them with the plant's)")
     args = ap.parse_args()
+    if args.check_twin:
+        check_twin(args.check_twin)
+        return
     if not (args.seconds > 0):
         ap.error("--seconds must be > 0")
+    for name in ("timeconst", "friction", "timestep", "strength"):
+        v = getattr(args, name)
+        if v is not None and not (v > 0):
+            ap.error(f"--{name} must be > 0")
 
     out = args.out or target_dir() / "mujoco-bench"
     out.mkdir(parents=True, exist_ok=True)
@@ -379,7 +567,10 @@ def main() -> None:
     secs, seed, age = f"{args.seconds:g}", str(args.seed), f"{args.age_months:g}"
 
     xml = out / "infant.xml"
-    run([exe, "body", "--age-months", age, "--mjcf", str(xml)])
+    run([exe, "body", "--age-months", age, "--mjcf", str(xml), "--mjcf-muscles", args.muscles])
+    plant = args.muscles == "plant"
+    if args.strength is not None and not plant:
+        ap.error("--strength scales the plant's law (--muscles plant)")
     run([exe, "commands", "--seconds", secs, "--seed", seed, "--out", str(out / "commands"), "--raw"])
     commands, tick_us, raw_seed = read_commands(out / "commands" / "commands.f32")
     assert raw_seed == args.seed
@@ -395,7 +586,9 @@ def main() -> None:
 
     # MuJoCo.
     print(f"mujoco-bench: MuJoCo, {commands.shape[0]} ticks ...", file=sys.stderr)
-    thetas, wall, info = run_mujoco(xml, commands, tick_s, args.integrator, args.vmax)
+    thetas, wall, info = run_mujoco(xml, commands, tick_s, args.integrator, args.vmax, plant,
+                                    args.timeconst, args.friction, args.timestep,
+                                    args.range_slack, args.strength)
     mj_sim = len(thetas) * tick_s
     mj_speed = mj_sim / wall
     dens = smoothed_density(histogram(thetas))
@@ -443,7 +636,8 @@ def main() -> None:
     print()
     print(f"same body, same {sim_s:g} s of seed-{args.seed} random-walk commands, 2 ms steps, 20 ms tick, one thread:")
     print(f"  rapier : {rapier_speed:7.1f} x real time  ({bench.strip()})")
-    print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, muscle vmax {info['muscle_vmax']:g})")
+    law = "the plant's muscle law" if plant else f"MuJoCo muscles, vmax {info['muscle_vmax']:g}"
+    print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, {law}, contact timeconst {info['contact_timeconst_s']:g} s, friction {info['friction']:g}, step {info['timestep_s']:g} s)")
     print(f"  ratio MuJoCo / rapier: {mj_speed / rapier_speed:.2f}")
     if info["non_finite_at_tick"] is not None:
         print(f"  MuJoCo state became non-finite at tick {info['non_finite_at_tick']}")
@@ -460,4 +654,9 @@ def main() -> None:
 
 if __name__ == "__main__":
     ensure_deps()
+    if sys.argv[1:] == ["--install-only"]:
+        import mujoco
+
+        print(f"mujoco-bench: MuJoCo {mujoco.__version__} and numpy ready ({sys.executable})")
+        sys.exit(0)
     main()

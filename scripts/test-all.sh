@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every test of the workspace, on a fresh machine too: installs what the tests need when it is
 # missing (the thumbv7em-none-eabihf Rust target, qemu-system-arm, chromium, a C compiler; the
-# thumbv6m, thumbv8m.main and riscv32imac targets and qemu-system-riscv32), then
+# thumbv6m, thumbv8m.main and riscv32imac targets and qemu-system-riscv32; MuJoCo and numpy
+# from PyPI in a venv), then
 # runs formatting, lints, the microcontroller builds and the workspace tests (which include the
 # on-target digest checks under QEMU and the C ABI test).
 set -euo pipefail
@@ -30,6 +31,10 @@ command -v qemu-system-riscv32 >/dev/null || apt_install qemu-system-misc
 # whose tool is missing fails rather than skips (docs/DESIGN.md, "Policy for external tools").
 command -v chromium >/dev/null || apt_install chromium
 command -v cc >/dev/null || apt_install gcc libc6-dev
+# The MuJoCo twin's test (host-sim/tests/mujoco_twin.rs) loads the exported model in MuJoCo
+# from PyPI, in the venv scripts/mujoco-bench.py makes and reuses (pinned versions).
+command -v python3 >/dev/null || apt_install python3 python3-venv
+python3 scripts/mujoco-bench.py --install-only
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy
 qemu-system-arm --version | head -n 1

@@ -49,7 +49,11 @@
 //! ## Muscles
 //! Each Hill muscle becomes a two-site `<spatial>` tendon from its origin to its insertion
 //! (the same straight line rapier pulls along, so the moment arms vary with the pose exactly
-//! as in rapier) driven by a MuJoCo muscle actuator (a `<general>` with `dyntype`,
+//! as in rapier). By default ([`MuscleLaw::Plant`]) its actuator is a pull on the tendon whose
+//! tension the driver computes with the plant's own activation dynamics and Hill curves from
+//! the tendon's length and velocity, every step: the twin then differs from the plant only
+//! where the engines must (contacts, joints, integrator). [`MuscleLaw::MuJoCo`]
+//! (`rollover body --mjcf-muscles mujoco`) instead drives it with a MuJoCo muscle actuator (a `<general>` with `dyntype`,
 //! `gaintype` and `biastype` "muscle": the `<muscle>` shortcut is the same actuator but does
 //! not take `actearly`), rather than a `motor` on a joint with a gain of moment arm x force:
 //! only the tendon keeps the line's pose-dependent moment arm, its action on all three DOF of
@@ -97,6 +101,26 @@ use super::muscles::{
 use super::segments::{MassModel, Shape};
 use std::fmt::Write as _;
 
+/// Which muscle law the exported actuators carry.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MuscleLaw {
+    /// The plant's own law, computed by the driver: each actuator is a pull on its tendon,
+    /// `ctrl` the tension in N (`gainprm` -1: MuJoCo's positive tendon force lengthens the
+    /// tendon), `ctrlrange` 0 to 3 `fmax` (the largest tension the plant's law gives is
+    /// 1.8 `fmax` eccentric plus the passive force), its `user` data the muscle's Hill
+    /// constants as the plant holds them ([`PLANT_USER`]: `fmax` N, optimal fibre length m,
+    /// tendon length m, maximum shortening velocity m/s, each the exact f32). The driver (`scripts/mujoco-bench.py`,
+    /// `--muscles plant`) integrates each muscle's activation exactly as
+    /// [`super::muscles::activation_step`] and sets the tension from the tendon's length and
+    /// velocity with [`super::muscles::HillParams::force`]'s curves every step, so the
+    /// muscles are the plant's by construction and only the engines differ. The default.
+    #[default]
+    Plant,
+    /// MuJoCo's own muscle actuators, their piecewise-quadratic curves fitted to the plant's
+    /// (module docs, "Muscles"); `ctrl` the neural command in [0, 1].
+    MuJoCo,
+}
+
 /// What the exported model integrates with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MjcfOptions {
@@ -104,6 +128,8 @@ pub struct MjcfOptions {
     pub timestep_s: f32,
     /// Gravity, m/s^2 (the plant's [`crate::plant::GRAVITY`]).
     pub gravity: f32,
+    /// The actuators' muscle law.
+    pub muscles: MuscleLaw,
 }
 
 impl Default for MjcfOptions {
@@ -111,9 +137,16 @@ impl Default for MjcfOptions {
         Self {
             timestep_s: crate::plant::PlantConfig::default().physics_step_s,
             gravity: crate::plant::GRAVITY,
+            muscles: MuscleLaw::default(),
         }
     }
 }
+
+/// The upper end of a plant-law actuator's `ctrlrange`, in units of its `fmax`.
+pub const PLANT_TENSION_RANGE: f64 = 3.0;
+
+/// The `user` values of a plant-law actuator, in order ([`MuscleLaw::Plant`]).
+pub const PLANT_USER: [&str; 4] = ["fmax_n", "optimal_length_m", "tendon_length_m", "v_max_m_s"];
 
 /// The `range` of every muscle actuator (MuJoCo's default operating range; with the explicit
 /// `lengthrange` it only fixes which tendon lengths the two ends stand for).
@@ -438,6 +471,9 @@ pub fn to_mjcf(body: &Body, opts: &MjcfOptions) -> String {
         writeln!(x, "  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\">");
     let _ = writeln!(x, "    <lengthrange mode=\"none\"/>");
     let _ = writeln!(x, "  </compiler>");
+    if opts.muscles == MuscleLaw::Plant {
+        let _ = writeln!(x, "  <size nuser_actuator=\"{}\"/>", PLANT_USER.len());
+    }
     let _ = writeln!(
         x,
         "  <option timestep=\"{}\" gravity=\"0 0 {}\" integrator=\"Euler\"/>",
@@ -485,6 +521,26 @@ pub fn to_mjcf(body: &Body, opts: &MjcfOptions) -> String {
     }
     let _ = writeln!(x, "  </tendon>");
     let _ = writeln!(x, "  <actuator>");
+    if opts.muscles == MuscleLaw::Plant {
+        for (m, name) in body.muscles.iter().zip(&names) {
+            let h = super::muscles::HillParams::of(m);
+            let _ = writeln!(
+                x,
+                "    <general name=\"{0}\" tendon=\"{0}\" gaintype=\"fixed\" gainprm=\"-1\" \
+                 biastype=\"none\" dyntype=\"none\" ctrllimited=\"true\" ctrlrange=\"0 {1}\" \
+                 user=\"{2} {3} {4} {5}\"/>",
+                escape(name),
+                num(PLANT_TENSION_RANGE * m.fmax as f64),
+                num(h.fmax as f64),
+                num(h.optimal_length as f64),
+                num(h.tendon_length as f64),
+                num(h.v_max as f64),
+            );
+        }
+        let _ = writeln!(x, "  </actuator>");
+        let _ = writeln!(x, "</mujoco>");
+        return x;
+    }
     let w = fl_half_width();
     let (lmin, lmax) = (1.0 - w, 1.0 + w);
     let (vmax, fpmax) = (mujoco_vmax(), passive_fpmax());
@@ -751,10 +807,49 @@ mod tests {
         Body::new(BodyParams::at_age(5.0)).unwrap()
     }
 
+    /// The plant-law actuators: one pull per tendon, in command order, its tension the
+    /// control (gain -1, no bias, no dynamics), up to 3 fmax.
+    #[test]
+    fn plant_law_actuators_are_tension_controls_on_the_same_tendons() {
+        let body = body5();
+        let xml = to_mjcf(&body, &MjcfOptions::default());
+        let doc = parse(&xml);
+        let acts: Vec<&Element> = doc
+            .iter()
+            .filter(|e| e.name == "general" && e.path.last().is_some_and(|p| p == "actuator"))
+            .collect();
+        assert_eq!(acts.len(), MUSCLE_COUNT);
+        for ((a, m), name) in acts.iter().zip(&body.muscles).zip(muscle_names(&body)) {
+            assert_eq!((a.attrs["name"].as_str(), a.attrs["tendon"].as_str()), (&*name, &*name));
+            assert_eq!(a.attrs["gaintype"], "fixed");
+            assert_eq!(nums(&a.attrs["gainprm"]), [-1.0]);
+            assert_eq!(
+                (a.attrs["biastype"].as_str(), a.attrs["dyntype"].as_str()),
+                ("none", "none")
+            );
+            let r = nums(&a.attrs["ctrlrange"]);
+            assert_eq!(r[0], 0.0);
+            assert!((r[1] - PLANT_TENSION_RANGE * m.fmax as f64).abs() < 1e-6 * r[1], "{}", m.name);
+            // The Hill constants, bit for bit as f32.
+            let h = crate::body::muscles::HillParams::of(m);
+            let user: Vec<f32> = nums(&a.attrs["user"]).iter().map(|&v| v as f32).collect();
+            assert_eq!(user, [h.fmax, h.optimal_length, h.tendon_length, h.v_max], "{}", m.name);
+        }
+        // Everything before the actuators but the user data's size is the MuJoCo-law model's.
+        let head = |x: &str| {
+            let h = &x[..x.find("<actuator>").unwrap()];
+            h.lines().filter(|l| !l.contains("<size nuser_actuator")).collect::<String>()
+        };
+        let mujoco =
+            to_mjcf(&body, &MjcfOptions { muscles: MuscleLaw::MuJoCo, ..MjcfOptions::default() });
+        assert_eq!(head(&xml), head(&mujoco));
+    }
+
     #[test]
     fn mjcf_has_the_bodies_joints_muscles_and_mass_of_the_rapier_body() {
         let body = body5();
-        let xml = to_mjcf(&body, &MjcfOptions::default());
+        let xml =
+            to_mjcf(&body, &MjcfOptions { muscles: MuscleLaw::MuJoCo, ..MjcfOptions::default() });
         let doc = parse(&xml);
         assert_eq!(doc[0].name, "mujoco");
         let all = |n: &'static str| doc.iter().filter(move |e| e.name == n);

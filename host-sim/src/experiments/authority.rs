@@ -631,7 +631,7 @@ mod tests {
         let memory = run_memory::load(&dir, MemorySource::BatchStates).unwrap();
         for t in &a.transitions {
             let n = t.held_out_ticks.len() as u32;
-            assert!(n >= 1 && n <= 2, "{}", t.transition);
+            assert!((1..=2).contains(&n), "{}", t.transition);
             assert!(t.control_reached <= n);
             for s in &t.stored {
                 assert_eq!(s.starts, n, "{}", t.transition);

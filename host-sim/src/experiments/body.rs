@@ -32,6 +32,20 @@ pub struct Args {
     /// Also (or only) write the body as a MuJoCo MJCF model to this file.
     #[arg(long)]
     pub mjcf: Option<PathBuf>,
+    /// The MJCF actuators' muscle law: `plant` (a tension the driver computes with the
+    /// plant's own law, scripts/mujoco-bench.py) or `mujoco` (MuJoCo's muscle actuators with
+    /// curves fitted to the plant's).
+    #[arg(long, value_enum, default_value_t = MjcfMuscles::Plant)]
+    pub mjcf_muscles: MjcfMuscles,
+}
+
+/// `--mjcf-muscles`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MjcfMuscles {
+    /// The plant's law, computed by the driver.
+    Plant,
+    /// MuJoCo's muscle actuators, fitted curves.
+    Mujoco,
 }
 
 /// Reference peak torques for a joint family, N m at 5 months, with their source. Maximal
@@ -123,7 +137,7 @@ pub fn joints_csv(body: &Body) -> String {
 }
 
 /// Writes the MJCF model of `body` to `path` (its directory created if missing).
-fn write_mjcf(body: &Body, path: &Path) -> Result<()> {
+fn write_mjcf(body: &Body, path: &Path, muscles: mjcf::MuscleLaw) -> Result<()> {
     if path.is_dir() {
         bail!("--mjcf {} is a directory, give a file name", path.display());
     }
@@ -131,7 +145,7 @@ fn write_mjcf(body: &Body, path: &Path) -> Result<()> {
         std::fs::create_dir_all(parent)
             .with_context(|| format!("cannot create directory {}", parent.display()))?;
     }
-    let xml = mjcf::to_mjcf(body, &mjcf::MjcfOptions::default());
+    let xml = mjcf::to_mjcf(body, &mjcf::MjcfOptions { muscles, ..mjcf::MjcfOptions::default() });
     output::write_atomic(path, xml.as_bytes())?;
     println!(
         "{} months: MuJoCo model with {} bodies, {} hinge joints + free root, {} muscle actuators, {:.3} kg; wrote {}",
@@ -149,7 +163,11 @@ fn write_mjcf(body: &Body, path: &Path) -> Result<()> {
 pub fn run(args: &Args) -> Result<()> {
     let body = Body::new(BodyParams::at_age(args.age_months)).map_err(|e| anyhow!("{e}"))?;
     if let Some(path) = &args.mjcf {
-        write_mjcf(&body, path)?;
+        let law = match args.mjcf_muscles {
+            MjcfMuscles::Plant => mjcf::MuscleLaw::Plant,
+            MjcfMuscles::Mujoco => mjcf::MuscleLaw::MuJoCo,
+        };
+        write_mjcf(&body, path, law)?;
     }
     let Some(out) = &args.out else { return Ok(()) };
     let dir = output::prepare_dir(out)?;
