@@ -349,7 +349,8 @@ class PlantMuscles:
 
 def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None, vmax=None,
                plant: bool = False, timeconst=None, friction=None,
-               timestep=None, range_slack=None, strength=None):
+               timestep=None, range_slack=None, strength=None, stiffness_scale=None,
+               damping_scale=None):
     """Drives the model with `commands` held over each tick. With `plant` the actuators are
     the plant-law twin's tension controls (`rollover body --mjcf-muscles plant`): each step
     the plant's activation and Hill force are computed from the tendons' length and
@@ -378,6 +379,10 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         m.geom_friction[:, 0] = friction
     if timestep is not None:
         m.opt.timestep = timestep
+    if stiffness_scale is not None:
+        m.jnt_stiffness[:] *= stiffness_scale
+    if damping_scale is not None:
+        m.dof_damping[:] *= damping_scale
     if range_slack is not None:
         # Every hinge's range widened by this much at both ends (rad).
         hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
@@ -542,6 +547,10 @@ def main() -> None:
                     help="every muscle's Fmax times this (with --muscles plant; the export: 1)")
     ap.add_argument("--range-slack", type=float, default=None,
                     help="widen every hinge's range by this at both ends, rad (the export: 0)")
+    ap.add_argument("--stiffness-scale", type=float, default=None,
+                    help="every joint's stiffness times this (the export: rapier's)")
+    ap.add_argument("--damping-scale", type=float, default=None,
+                    help="every joint's damping times this (the export: rapier's)")
     ap.add_argument("--check-twin", metavar="MJCF", type=Path, default=None,
                     help="only check an exported plant-law twin (`rollover body --mjcf MJCF`): "
                     "it loads, its actuators pull on the tendons with the tension given; print "
@@ -553,10 +562,11 @@ def main() -> None:
         return
     if not (args.seconds > 0):
         ap.error("--seconds must be > 0")
-    for name in ("timeconst", "friction", "timestep", "strength"):
+    for name in ("timeconst", "friction", "timestep", "strength", "stiffness_scale",
+                 "damping_scale"):
         v = getattr(args, name)
         if v is not None and not (v > 0):
-            ap.error(f"--{name} must be > 0")
+            ap.error(f"--{name.replace('_', '-')} must be > 0")
 
     out = args.out or target_dir() / "mujoco-bench"
     out.mkdir(parents=True, exist_ok=True)
@@ -588,7 +598,8 @@ def main() -> None:
     print(f"mujoco-bench: MuJoCo, {commands.shape[0]} ticks ...", file=sys.stderr)
     thetas, wall, info = run_mujoco(xml, commands, tick_s, args.integrator, args.vmax, plant,
                                     args.timeconst, args.friction, args.timestep,
-                                    args.range_slack, args.strength)
+                                    args.range_slack, args.strength, args.stiffness_scale,
+                                    args.damping_scale)
     mj_sim = len(thetas) * tick_s
     mj_speed = mj_sim / wall
     dens = smoothed_density(histogram(thetas))
