@@ -455,6 +455,47 @@ CHECK_POINTS = [(0.2, 1.0, 0.0), (0.7, 0.85, -0.2), (1.0, 1.15, 0.3)]
 CHECK_MUSCLES = [0, 50, 100]
 
 
+def check_damping(xml: Path, probe: str) -> None:
+    """Probes every hinge of an exported twin alone, as host-sim/tests/joint_damping.rs
+    probes the plant's joints: the hinge's stiffness and damping (read from the model),
+    at the model's timestep and integrator, without gravity, between the world and a probe
+    link (`probe` = mass kg, isotropic inertia kg m^2, distance of its centre from the
+    joint m, initial spin rad/s, steps), spun from the neutral pose. Prints one JSON object
+    per hinge with the angular velocity after every step; the test compares it with the
+    damped oscillator's."""
+    import mujoco
+
+    try:
+        mass, inertia, r, omega0, steps = (float(x) for x in probe.split(","))
+    except ValueError:
+        sys.exit(f"mujoco-bench: --probe wants mass,inertia,distance,spin,steps, got {probe!r}")
+    if not (mass > 0 and inertia > 0 and r >= 0 and steps >= 1 and steps == int(steps)):
+        sys.exit(f"mujoco-bench: --probe {probe!r}: mass and inertia > 0, distance >= 0, "
+                 "steps a whole number >= 1")
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    integrator = mujoco.mjtIntegrator(m.opt.integrator).name.removeprefix("mjINT_").lower()
+    for j in range(m.njnt):
+        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+            continue
+        k, d = float(m.jnt_stiffness[j]), float(m.dof_damping[m.jnt_dofadr[j]])
+        one = mujoco.MjModel.from_xml_string(
+            f'<mujoco><option timestep="{m.opt.timestep!r}" gravity="0 0 0"/><worldbody><body>'
+            f'<joint type="hinge" axis="0 0 1" stiffness="{k!r}" damping="{d!r}"/>'
+            f'<inertial pos="{r!r} 0 0" mass="{mass!r}" '
+            f'diaginertia="{inertia!r} {inertia!r} {inertia!r}"/>'
+            "</body></worldbody></mujoco>")
+        one.opt.integrator = m.opt.integrator
+        data = mujoco.MjData(one)
+        data.qvel[0] = omega0
+        omega = []
+        for _ in range(int(steps)):
+            mujoco.mj_step(one, data)
+            omega.append(float(data.qvel[0]))
+        print(json.dumps({"joint": mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j),
+                          "stiffness": k, "damping": d, "timestep_s": float(m.opt.timestep),
+                          "integrator": integrator, "omega": omega}))
+
+
 def check_twin(xml: Path) -> None:
     """The plant-law twin loads; every actuator is a -1 gain on its own tendon; a tension
     written to ctrl becomes that pull on the tendon (actuator_force = -tension, and the
@@ -556,7 +597,19 @@ def main() -> None:
                     "it loads, its actuators pull on the tendons with the tension given; print "
                     "the plant law's tension at three operating points of three muscles "
                     "(host-sim/tests/mujoco_twin.rs compares them with the plant's)")
+    ap.add_argument("--check-damping", metavar="MJCF", type=Path, default=None,
+                    help="only probe every hinge of an exported twin alone (needs --probe): "
+                    "print its spin after every step (host-sim/tests/joint_damping.rs "
+                    "compares it with the damped oscillator's, as for the plant's joints)")
+    ap.add_argument("--probe", default=None, metavar="M,I,R,W,N",
+                    help="the probe link of --check-damping: mass kg, inertia kg m^2, "
+                    "distance from the joint m, initial spin rad/s, steps")
     args = ap.parse_args()
+    if args.check_damping:
+        if args.probe is None:
+            ap.error("--check-damping needs --probe M,I,R,W,N")
+        check_damping(args.check_damping, args.probe)
+        return
     if args.check_twin:
         check_twin(args.check_twin)
         return

@@ -31,8 +31,8 @@ command -v qemu-system-riscv32 >/dev/null || apt_install qemu-system-misc
 # whose tool is missing fails rather than skips (docs/DESIGN.md, "Policy for external tools").
 command -v chromium >/dev/null || apt_install chromium
 command -v cc >/dev/null || apt_install gcc libc6-dev
-# The MuJoCo twin's test (host-sim/tests/mujoco_twin.rs) loads the exported model in MuJoCo
-# from PyPI, in the venv scripts/mujoco-bench.py makes and reuses (pinned versions).
+# The MuJoCo twin's tests (host-sim/tests/mujoco_twin.rs, joint_damping.rs) load the exported
+# model in MuJoCo from PyPI, in the venv scripts/mujoco-bench.py makes and reuses (pinned).
 command -v python3 >/dev/null || apt_install python3 python3-venv
 python3 scripts/mujoco-bench.py --install-only
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt

@@ -94,6 +94,71 @@ impl Default for PlantConfig {
     }
 }
 
+impl PlantConfig {
+    /// An empty rapier world with the plant's gravity (-y, [`GRAVITY`]) and solver settings:
+    /// the one place they are set, so that a probe of the joints (`tests/joint_damping.rs`)
+    /// steps exactly as the plant does.
+    pub fn physics_world(&self) -> PhysicsWorld {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, -GRAVITY, 0.0);
+        world.integration_parameters.dt = self.physics_step_s;
+        world.integration_parameters.num_solver_iterations = self.solver_iterations;
+        // Joint limits are solver constraints whose position correction rapier caps at
+        // 3 m/s (rad/s for angles) by default; a light limb driven by infant-range torques
+        // swings faster than that, and hips then passed their limits by up to a radian.
+        // MAX_CORRECTIVE_VELOCITY lets the limits catch up within a step or two.
+        world.integration_parameters.normalized_max_corrective_velocity = MAX_CORRECTIVE_VELOCITY;
+        // No continuous collision detection: rapier's CCD only acts on a body moving more than
+        // half its thinnest collider (the hand: 1.7 cm) in one step, against fixed colliders;
+        // the fastest link (3.4 m/s in 3000 s runs) covers 7 mm per 2 ms step, and the floor is
+        // a half-space that cannot be tunnelled through. The CCD pass then only costs its
+        // per-step checks (1.6 % of the step); without it the runs are bit-identical.
+        world.integration_parameters.max_ccd_substeps = 0;
+        world.integration_parameters.num_internal_stabilization_iterations =
+            self.stabilization_iterations;
+        world
+    }
+}
+
+/// The rapier joint of one body joint: its limits, and its passive spring-damper as a
+/// force-based motor towards the neutral pose on every axis (`stiffness` N m/rad, `damping`
+/// N m s/rad), anchored at `anchor1` and `anchor2` in the parent's and the child's frames (m);
+/// the two links do not collide.
+pub fn rapier_joint(
+    kind: &JointKind,
+    anchor1: Vector,
+    anchor2: Vector,
+    stiffness: f32,
+    damping: f32,
+) -> GenericJoint {
+    let (k, d) = (stiffness, damping);
+    match *kind {
+        JointKind::Ball { limits } => {
+            let mut b = SphericalJointBuilder::new()
+                .local_anchor1(anchor1)
+                .local_anchor2(anchor2)
+                .contacts_enabled(false);
+            for (i, ax) in
+                [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ].into_iter().enumerate()
+            {
+                b = b
+                    .limits(ax, limits[i])
+                    .motor_model(ax, MotorModel::ForceBased)
+                    .motor_position(ax, 0.0, k, d);
+            }
+            b.into()
+        }
+        JointKind::Hinge { axis, limits } => RevoluteJointBuilder::new(axis)
+            .local_anchor1(anchor1)
+            .local_anchor2(anchor2)
+            .limits(limits)
+            .contacts_enabled(false)
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(0.0, k, d)
+            .into(),
+    }
+}
+
 /// What went wrong in the plant.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PlantError {
@@ -259,23 +324,7 @@ impl InfantPlant {
         if config.solver_iterations == 0 {
             return Err(PlantError::Config("solver iterations must be >= 1".into()));
         }
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, -GRAVITY, 0.0);
-        world.integration_parameters.dt = config.physics_step_s;
-        world.integration_parameters.num_solver_iterations = config.solver_iterations;
-        // Joint limits are solver constraints whose position correction rapier caps at
-        // 3 m/s (rad/s for angles) by default; a light limb driven by infant-range torques
-        // swings faster than that, and hips then passed their limits by up to a radian.
-        // MAX_CORRECTIVE_VELOCITY lets the limits catch up within a step or two.
-        world.integration_parameters.normalized_max_corrective_velocity = MAX_CORRECTIVE_VELOCITY;
-        // No continuous collision detection: rapier's CCD only acts on a body moving more than
-        // half its thinnest collider (the hand: 1.7 cm) in one step, against fixed colliders;
-        // the fastest link (3.4 m/s in 3000 s runs) covers 7 mm per 2 ms step, and the floor is
-        // a half-space that cannot be tunnelled through. The CCD pass then only costs its
-        // per-step checks (1.6 % of the step); without it the runs are bit-identical.
-        world.integration_parameters.max_ccd_substeps = 0;
-        world.integration_parameters.num_internal_stabilization_iterations =
-            config.stabilization_iterations;
+        let mut world = config.physics_world();
 
         // Collision groups. By default group 2 is the floor and group 1 the body: body parts
         // collide with the floor and with each other, and the pairs joined by a joint are
@@ -384,32 +433,7 @@ impl InfantPlant {
             };
             let a1 = j.anchor - body.links[j.parent].origin;
             let a2 = j.anchor - body.links[j.child].origin;
-            let (k, d) = (j.stiffness, j.damping);
-            let data: GenericJoint = match j.kind {
-                JointKind::Ball { limits } => {
-                    let mut b = SphericalJointBuilder::new()
-                        .local_anchor1(a1)
-                        .local_anchor2(a2)
-                        .contacts_enabled(false);
-                    for (i, ax) in
-                        [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ].into_iter().enumerate()
-                    {
-                        b = b
-                            .limits(ax, limits[i])
-                            .motor_model(ax, MotorModel::ForceBased)
-                            .motor_position(ax, 0.0, k, d);
-                    }
-                    b.into()
-                }
-                JointKind::Hinge { axis, limits } => RevoluteJointBuilder::new(axis)
-                    .local_anchor1(a1)
-                    .local_anchor2(a2)
-                    .limits(limits)
-                    .contacts_enabled(false)
-                    .motor_model(MotorModel::ForceBased)
-                    .motor_position(0.0, k, d)
-                    .into(),
-            };
+            let data = rapier_joint(&j.kind, a1, a2, j.stiffness, j.damping);
             world.impulse_joints.insert(hp, hc, data, true);
             joints.push(JointRt {
                 name: j.name.clone(),
