@@ -350,7 +350,7 @@ class PlantMuscles:
 def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None, vmax=None,
                plant: bool = False, timeconst=None, friction=None,
                timestep=None, range_slack=None, strength=None, stiffness_scale=None,
-               damping_scale=None):
+               damping_scale=None, solimp=None, dampratio=None):
     """Drives the model with `commands` held over each tick. With `plant` the actuators are
     the plant-law twin's tension controls (`rollover body --mjcf-muscles plant`): each step
     the plant's activation and Hill force are computed from the tendons' length and
@@ -375,6 +375,10 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         m.actuator_biasprm[:, 6] = vmax
     if timeconst is not None:
         m.geom_solref[:, 0] = timeconst
+    if dampratio is not None:
+        m.geom_solref[:, 1] = dampratio
+    if solimp is not None:
+        m.geom_solimp[:, 0:3] = solimp
     if friction is not None:
         m.geom_friction[:, 0] = friction
     if timestep is not None:
@@ -440,6 +444,8 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         "muscles": "plant" if plant else "mujoco",
         "muscle_vmax": None if plant else float(m.actuator_gainprm[0, 6]),
         "contact_timeconst_s": float(m.geom_solref[0, 0]),
+        "contact_dampratio": float(m.geom_solref[0, 1]),
+        "contact_solimp": [float(x) for x in m.geom_solimp[0, 0:3]],
         "friction": float(m.geom_friction[0, 0]),
         "steps_per_tick": steps,
         "max_contacts": int(max_ncon),
@@ -597,6 +603,11 @@ def main() -> None:
                     "it loads, its actuators pull on the tendons with the tension given; print "
                     "the plant law's tension at three operating points of three muscles "
                     "(host-sim/tests/mujoco_twin.rs compares them with the plant's)")
+    ap.add_argument("--dampratio", type=float, default=None,
+                    help="every geom's contact damping ratio, solref[1] (the export: 1)")
+    ap.add_argument("--solimp", default=None, metavar="D0,DWIDTH,WIDTH",
+                    help="every geom's contact impedance solimp[0:3] (the export: MuJoCo's "
+                    "0.9,0.95,0.001); nearer 1 is harder")
     ap.add_argument("--check-damping", metavar="MJCF", type=Path, default=None,
                     help="only probe every hinge of an exported twin alone (needs --probe): "
                     "print its spin after every step (host-sim/tests/joint_damping.rs "
@@ -615,8 +626,16 @@ def main() -> None:
         return
     if not (args.seconds > 0):
         ap.error("--seconds must be > 0")
+    solimp = None
+    if args.solimp is not None:
+        try:
+            solimp = [float(x) for x in args.solimp.split(",")]
+        except ValueError:
+            ap.error(f"--solimp wants three numbers D0,DWIDTH,WIDTH, got {args.solimp!r}")
+        if len(solimp) != 3 or not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0):
+            ap.error(f"--solimp {args.solimp!r}: D0 and DWIDTH in (0, 1), WIDTH > 0")
     for name in ("timeconst", "friction", "timestep", "strength", "stiffness_scale",
-                 "damping_scale"):
+                 "damping_scale", "dampratio"):
         v = getattr(args, name)
         if v is not None and not (v > 0):
             ap.error(f"--{name.replace('_', '-')} must be > 0")
@@ -652,7 +671,7 @@ def main() -> None:
     thetas, wall, info = run_mujoco(xml, commands, tick_s, args.integrator, args.vmax, plant,
                                     args.timeconst, args.friction, args.timestep,
                                     args.range_slack, args.strength, args.stiffness_scale,
-                                    args.damping_scale)
+                                    args.damping_scale, solimp, args.dampratio)
     mj_sim = len(thetas) * tick_s
     mj_speed = mj_sim / wall
     dens = smoothed_density(histogram(thetas))
@@ -701,7 +720,7 @@ def main() -> None:
     print(f"same body, same {sim_s:g} s of seed-{args.seed} random-walk commands, 2 ms steps, 20 ms tick, one thread:")
     print(f"  rapier : {rapier_speed:7.1f} x real time  ({bench.strip()})")
     law = "the plant's muscle law" if plant else f"MuJoCo muscles, vmax {info['muscle_vmax']:g}"
-    print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, {law}, contact timeconst {info['contact_timeconst_s']:g} s, friction {info['friction']:g}, step {info['timestep_s']:g} s)")
+    print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, {law}, contact timeconst {info['contact_timeconst_s']:g} s, dampratio {info['contact_dampratio']:g}, solimp {','.join(f'{x:g}' for x in info['contact_solimp'])}, friction {info['friction']:g}, step {info['timestep_s']:g} s)")
     print(f"  ratio MuJoCo / rapier: {mj_speed / rapier_speed:.2f}")
     if info["non_finite_at_tick"] is not None:
         print(f"  MuJoCo state became non-finite at tick {info['non_finite_at_tick']}")
