@@ -354,9 +354,11 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
     """Drives the model with `commands` held over each tick. With `plant` the actuators are
     the plant-law twin's tension controls (`rollover body --mjcf-muscles plant`): each step
     the plant's activation and Hill force are computed from the tendons' length and
-    velocity and written to `ctrl` (`strength` scales every fmax). `timeconst` (contact solref time constant, s),
-    `friction` (every geom's sliding friction) and `timestep` (s, must divide the tick)
-    override the export's for a sensitivity run."""
+    velocity and written to `ctrl` (`strength` scales every fmax). `timeconst` and
+    `dampratio` (contact solref), `solimp` (contact impedance, three numbers), `friction`
+    (every geom's sliding friction), `timestep` (s, must divide the tick), `range_slack`
+    (rad) and the joint springs' `stiffness_scale` and `damping_scale` override the
+    export's for a sensitivity run, one at a time."""
     import mujoco
     import numpy as np
 
@@ -461,7 +463,21 @@ CHECK_POINTS = [(0.2, 1.0, 0.0), (0.7, 0.85, -0.2), (1.0, 1.15, 0.3)]
 CHECK_MUSCLES = [0, 50, 100]
 
 
-def check_damping(xml: Path, probe: str) -> None:
+def parse_probe(probe: str):
+    """`--probe M,I,R,W,N` as (mass kg, inertia kg m^2, distance m, spin rad/s, steps), or
+    a one-line reason it is not."""
+    try:
+        mass, inertia, r, omega0, steps = (float(x) for x in probe.split(","))
+    except ValueError:
+        return None, f"--probe wants mass,inertia,distance,spin,steps, got {probe!r}"
+    if not (mass > 0 and inertia > 0 and r >= 0 and math.isfinite(mass + inertia + r + omega0)
+            and steps >= 1 and steps == int(steps)):
+        return None, (f"--probe {probe!r}: mass and inertia > 0, distance >= 0, a finite "
+                      "spin, steps a whole number >= 1")
+    return (mass, inertia, r, omega0, int(steps)), None
+
+
+def check_damping(xml: Path, probe) -> None:
     """Probes every hinge of an exported twin alone, as host-sim/tests/joint_damping.rs
     probes the plant's joints: the hinge's stiffness and damping (read from the model),
     at the model's timestep and integrator, without gravity, between the world and a probe
@@ -471,13 +487,7 @@ def check_damping(xml: Path, probe: str) -> None:
     damped oscillator's."""
     import mujoco
 
-    try:
-        mass, inertia, r, omega0, steps = (float(x) for x in probe.split(","))
-    except ValueError:
-        sys.exit(f"mujoco-bench: --probe wants mass,inertia,distance,spin,steps, got {probe!r}")
-    if not (mass > 0 and inertia > 0 and r >= 0 and steps >= 1 and steps == int(steps)):
-        sys.exit(f"mujoco-bench: --probe {probe!r}: mass and inertia > 0, distance >= 0, "
-                 "steps a whole number >= 1")
+    mass, inertia, r, omega0, steps = probe
     m = mujoco.MjModel.from_xml_path(str(xml))
     integrator = mujoco.mjtIntegrator(m.opt.integrator).name.removeprefix("mjINT_").lower()
     for j in range(m.njnt):
@@ -494,7 +504,7 @@ def check_damping(xml: Path, probe: str) -> None:
         data = mujoco.MjData(one)
         data.qvel[0] = omega0
         omega = []
-        for _ in range(int(steps)):
+        for _ in range(steps):
             mujoco.mj_step(one, data)
             omega.append(float(data.qvel[0]))
         print(json.dumps({"joint": mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j),
@@ -619,7 +629,10 @@ def main() -> None:
     if args.check_damping:
         if args.probe is None:
             ap.error("--check-damping needs --probe M,I,R,W,N")
-        check_damping(args.check_damping, args.probe)
+        probe, why = parse_probe(args.probe)
+        if why:
+            ap.error(why)
+        check_damping(args.check_damping, probe)
         return
     if args.check_twin:
         check_twin(args.check_twin)
