@@ -350,15 +350,16 @@ class PlantMuscles:
 def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None, vmax=None,
                plant: bool = False, timeconst=None, friction=None,
                timestep=None, range_slack=None, strength=None, stiffness_scale=None,
-               damping_scale=None, solimp=None, dampratio=None):
+               damping_scale=None, solimp=None, dampratio=None, cone=None, impratio=None):
     """Drives the model with `commands` held over each tick. With `plant` the actuators are
     the plant-law twin's tension controls (`rollover body --mjcf-muscles plant`): each step
     the plant's activation and Hill force are computed from the tendons' length and
     velocity and written to `ctrl` (`strength` scales every fmax). `timeconst` and
     `dampratio` (contact solref), `solimp` (contact impedance, three numbers), `friction`
     (every geom's sliding friction), `timestep` (s, must divide the tick), `range_slack`
-    (rad) and the joint springs' `stiffness_scale` and `damping_scale` override the
-    export's for a sensitivity run, one at a time."""
+    (rad), the joint springs' `stiffness_scale` and `damping_scale`, the friction `cone`
+    ("pyramidal" or "elliptic") and `impratio` override the export's for a sensitivity run,
+    one at a time."""
     import mujoco
     import numpy as np
 
@@ -379,6 +380,10 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         m.geom_solref[:, 0] = timeconst
     if dampratio is not None:
         m.geom_solref[:, 1] = dampratio
+    if cone is not None:
+        m.opt.cone = getattr(mujoco.mjtCone, "mjCONE_" + cone.upper())
+    if impratio is not None:
+        m.opt.impratio = impratio
     if solimp is not None:
         m.geom_solimp[:, 0:3] = solimp
     if friction is not None:
@@ -449,6 +454,8 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         "contact_dampratio": float(m.geom_solref[0, 1]),
         "contact_solimp": [float(x) for x in m.geom_solimp[0, 0:3]],
         "friction": float(m.geom_friction[0, 0]),
+        "cone": mujoco.mjtCone(m.opt.cone).name,
+        "impratio": float(m.opt.impratio),
         "steps_per_tick": steps,
         "max_contacts": int(max_ncon),
         "warnings": warnings,
@@ -475,6 +482,29 @@ def parse_probe(probe: str):
         return None, (f"--probe {probe!r}: mass and inertia > 0, distance >= 0, a finite "
                       "spin, steps a whole number >= 1")
     return (mass, inertia, r, omega0, int(steps)), None
+
+
+HINGE_TRIPLE = re.compile(
+    r'( *)<joint name="(\w+)_x" type="hinge" pos="([^"]*)" axis="1 0 0" limited="true" '
+    r'range="([^"]*)" stiffness="([^"]*)" damping="([^"]*)"/>\n'
+    r' *<joint name="\2_y" type="hinge" pos="\3" axis="0 1 0" limited="true" '
+    r'range="([^"]*)" stiffness="\5" damping="\6"/>\n'
+    r' *<joint name="\2_z" type="hinge" pos="\3" axis="0 0 1" limited="true" '
+    r'range="([^"]*)" stiffness="\5" damping="\6"/>\n')
+
+
+def ball_joints(xml_text: str, cone: str) -> tuple[str, int]:
+    """The export's three hinges per ball joint (x, y, z at one anchor) as one MuJoCo `ball`
+    joint with the same stiffness and damping, as rapier has one spherical joint: its limit
+    is MuJoCo's cone on the whole rotation angle, the largest (`cone` "max") or the smallest
+    ("min") of the three hinges' limits. Returns the model and the joints replaced."""
+    def one(mt):
+        ind, name, pos, rx, k, d, ry, rz = mt.groups()
+        ends = [abs(float(v)) for r in (rx, ry, rz) for v in r.split()]
+        limit = max(ends) if cone == "max" else min(ends)
+        return (f'{ind}<joint name="{name}" type="ball" pos="{pos}" limited="true" '
+                f'range="0 {limit!r}" stiffness="{k}" damping="{d}"/>\n')
+    return HINGE_TRIPLE.subn(one, xml_text)
 
 
 def check_damping(xml: Path, probe) -> None:
@@ -618,6 +648,14 @@ def main() -> None:
     ap.add_argument("--solimp", default=None, metavar="D0,DWIDTH,WIDTH",
                     help="every geom's contact impedance solimp[0:3] (the export: MuJoCo's "
                     "0.9,0.95,0.001); nearer 1 is harder")
+    ap.add_argument("--cone", choices=["pyramidal", "elliptic"], default=None,
+                    help="MuJoCo's friction cone (the export: pyramidal; rapier's is a circle)")
+    ap.add_argument("--impratio", type=float, default=None,
+                    help="MuJoCo's ratio of frictional to normal constraint impedance (the "
+                    "export: 1; larger means less creep below the friction limit)")
+    ap.add_argument("--ball-joints", choices=["max", "min"], default=None,
+                    help="each ball joint as one MuJoCo ball (as rapier's spherical joint) "
+                    "instead of three hinges, its cone the largest or the smallest hinge limit")
     ap.add_argument("--check-damping", metavar="MJCF", type=Path, default=None,
                     help="only probe every hinge of an exported twin alone (needs --probe): "
                     "print its spin after every step (host-sim/tests/joint_damping.rs "
@@ -648,7 +686,7 @@ def main() -> None:
         if len(solimp) != 3 or not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0):
             ap.error(f"--solimp {args.solimp!r}: D0 and DWIDTH in (0, 1), WIDTH > 0")
     for name in ("timeconst", "friction", "timestep", "strength", "stiffness_scale",
-                 "damping_scale", "dampratio"):
+                 "damping_scale", "dampratio", "impratio"):
         v = getattr(args, name)
         if v is not None and not (v > 0):
             ap.error(f"--{name.replace('_', '-')} must be > 0")
@@ -663,6 +701,13 @@ def main() -> None:
 
     xml = out / "infant.xml"
     run([exe, "body", "--age-months", age, "--mjcf", str(xml), "--mjcf-muscles", args.muscles])
+    if args.ball_joints:
+        text, n = ball_joints(xml.read_text(), args.ball_joints)
+        if n == 0:
+            sys.exit("mujoco-bench: --ball-joints found no hinge triple in the export")
+        xml.write_text(text)
+        print(f"mujoco-bench: {n} hinge triples as ball joints ({args.ball_joints} cone)",
+              file=sys.stderr)
     plant = args.muscles == "plant"
     if args.strength is not None and not plant:
         ap.error("--strength scales the plant's law (--muscles plant)")
@@ -684,7 +729,8 @@ def main() -> None:
     thetas, wall, info = run_mujoco(xml, commands, tick_s, args.integrator, args.vmax, plant,
                                     args.timeconst, args.friction, args.timestep,
                                     args.range_slack, args.strength, args.stiffness_scale,
-                                    args.damping_scale, solimp, args.dampratio)
+                                    args.damping_scale, solimp, args.dampratio, args.cone,
+                                    args.impratio)
     mj_sim = len(thetas) * tick_s
     mj_speed = mj_sim / wall
     dens = smoothed_density(histogram(thetas))
@@ -733,7 +779,7 @@ def main() -> None:
     print(f"same body, same {sim_s:g} s of seed-{args.seed} random-walk commands, 2 ms steps, 20 ms tick, one thread:")
     print(f"  rapier : {rapier_speed:7.1f} x real time  ({bench.strip()})")
     law = "the plant's muscle law" if plant else f"MuJoCo muscles, vmax {info['muscle_vmax']:g}"
-    print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, {law}, contact timeconst {info['contact_timeconst_s']:g} s, dampratio {info['contact_dampratio']:g}, solimp {','.join(f'{x:g}' for x in info['contact_solimp'])}, friction {info['friction']:g}, step {info['timestep_s']:g} s)")
+    print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, {law}, contact timeconst {info['contact_timeconst_s']:g} s, dampratio {info['contact_dampratio']:g}, solimp {','.join(f'{x:g}' for x in info['contact_solimp'])}, friction {info['friction']:g} ({info['cone']}, impratio {info['impratio']:g}), step {info['timestep_s']:g} s)")
     print(f"  ratio MuJoCo / rapier: {mj_speed / rapier_speed:.2f}")
     if info["non_finite_at_tick"] is not None:
         print(f"  MuJoCo state became non-finite at tick {info['non_finite_at_tick']}")

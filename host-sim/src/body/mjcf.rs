@@ -44,7 +44,11 @@
 //! for every pair of links not joined by a joint, as in rapier; geoms of one body never
 //! collide (as colliders of one rapier body). Contacts are MuJoCo's soft constraints with
 //! the default `solref` (0.02 s, damping ratio 1) and `solimp`: rapier's contacts are
-//! stiffer, which is one of the known differences between the two runs.
+//! stiffer, which is one of the known differences between the two runs. Friction stays
+//! MuJoCo's default too (a pyramidal cone, `impratio` 1), although rapier's is a hard
+//! circular cone: harder MuJoCo friction (`scripts/mujoco-bench.py --cone elliptic
+//! --impratio 10`) was no nearer rapier's rolls over 3 seeds (it goes prone, which rapier
+//! never does; BENCHMARKS.md, "Issue 25").
 //!
 //! ## Muscles
 //! Each Hill muscle becomes a two-site `<spatial>` tendon from its origin to its insertion
