@@ -1172,22 +1172,28 @@ mod tests {
         assert!(out.is_empty());
     }
 
-    #[test]
-    fn after_the_window_the_policy_decides() {
-        let t = random_trial::<16>(5, Outcome::Success);
-        let mut w = [0.0f32; 16];
-        w[1] = 1.0;
-        w[9] = 3.0;
-        let p = Primitive::build(
-            &t,
-            &w,
+    /// A 16-muscle primitive over the whole trial, every weighted muscle kept (C = 1), the
+    /// others at 0.25.
+    fn whole_trial_primitive(t: &Trial<16>, w: &[f32; 16]) -> Primitive<16> {
+        Primitive::build(
+            t,
+            w,
             1.0,
             WeightConvention::Magnitude,
             DriftParams::PAPER,
             0.25,
             TRIAL_LEN as u16,
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    #[test]
+    fn after_the_window_the_policy_decides() {
+        let t = random_trial::<16>(5, Outcome::Success);
+        let mut w = [0.0f32; 16];
+        w[1] = 1.0;
+        w[9] = 3.0;
+        let p = whole_trial_primitive(&t, &w);
         // The window's last column, and the two columns the random walk would give next.
         let mut g = RandomWalkDrift::<16>::new(DriftParams::PAPER, 0).unwrap();
         g.restore(&p.snapshot);
@@ -1239,16 +1245,7 @@ mod tests {
         let mut w = [0.0f32; 16];
         w[2] = 1.0;
         w[5] = -2.0;
-        let p = Primitive::build(
-            &t,
-            &w,
-            1.0,
-            WeightConvention::Magnitude,
-            DriftParams::PAPER,
-            0.25,
-            TRIAL_LEN as u16,
-        )
-        .unwrap();
+        let p = whole_trial_primitive(&t, &w);
         assert_eq!(p.kept(), 2);
         let mut replay = t.replay(DriftParams::PAPER).unwrap();
         let mut pl = p.player().unwrap();

@@ -15,11 +15,10 @@
 
 use rapier3d::prelude::*;
 use rollover_host_sim::body::joints::JointKind;
-use rollover_host_sim::body::mjcf::{MjcfOptions, to_mjcf};
 use rollover_host_sim::body::{Body, BodyParams};
 use rollover_host_sim::plant::{PlantConfig, rapier_joint};
-use std::path::Path;
-use std::process::Command;
+
+mod common;
 
 /// The probe link: mass (kg), isotropic inertia about its centre (kg m^2), and the distance
 /// of its centre from the joint, perpendicular to the spin axis (m). About the joint its
@@ -135,25 +134,9 @@ fn every_rapier_joint_has_the_documented_stiffness_and_damping() {
 
 #[test]
 fn every_hinge_of_the_mujoco_twin_has_the_same_stiffness_and_damping() {
-    let body = Body::new(BodyParams::at_age(5.0)).unwrap();
-    let dir = std::env::temp_dir().join(format!("rollover-damping-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let xml = dir.join("infant.xml");
-    std::fs::write(&xml, to_mjcf(&body, &MjcfOptions::default())).unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/mujoco-bench.py");
-    let out = Command::new("python3")
-        .arg(&script)
-        .arg("--check-damping")
-        .arg(&xml)
-        .arg("--probe")
-        .arg(format!("{PROBE_M},{PROBE_I},{PROBE_R},{OMEGA0},{STEPS}"))
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("python3 is needed for the MuJoCo twin ({e}); scripts/test-all.sh installs it")
-        });
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "mujoco-bench.py --check-damping failed:\n{stdout}\n{stderr}");
+    let probe = format!("{PROBE_M},{PROBE_I},{PROBE_R},{OMEGA0},{STEPS}");
+    let (body, stdout, stderr) =
+        common::check_exported_twin("--check-damping", &["--probe".into(), probe]);
     let (mut probed, mut worst) = (0, (0.0, String::new()));
     for line in stdout.lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
@@ -191,5 +174,4 @@ fn every_hinge_of_the_mujoco_twin_has_the_same_stiffness_and_damping() {
         worst.0, worst.1
     );
     assert_eq!(probed, 22, "22 hinges (3 per ball joint) at 5 months:\n{stdout}\n{stderr}");
-    let _ = std::fs::remove_dir_all(&dir);
 }

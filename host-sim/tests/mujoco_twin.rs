@@ -10,34 +10,11 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use rollover_host_sim::body::mjcf::{MjcfOptions, to_mjcf};
-use rollover_host_sim::body::{Body, BodyParams};
-use std::path::Path;
-use std::process::Command;
+mod common;
 
 #[test]
 fn the_mujoco_twin_loads_and_its_muscles_give_the_plants_force() {
-    let body = Body::new(BodyParams::at_age(5.0)).unwrap();
-    let dir = std::env::temp_dir().join(format!("rollover-twin-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let xml = dir.join("infant.xml");
-    std::fs::write(&xml, to_mjcf(&body, &MjcfOptions::default())).unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/mujoco-bench.py");
-    let out = Command::new("python3")
-        .arg(&script)
-        .arg("--check-twin")
-        .arg(&xml)
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("python3 is needed for the MuJoCo twin ({e}); scripts/test-all.sh installs it")
-        });
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success(),
-        "mujoco-bench.py --check-twin failed (MuJoCo from PyPI: python3 scripts/mujoco-bench.py \
-         --install-only):\n{stdout}\n{stderr}"
-    );
+    let (body, stdout, stderr) = common::check_exported_twin("--check-twin", &[]);
     let mut points = 0;
     for line in stdout.lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
@@ -59,5 +36,4 @@ fn the_mujoco_twin_loads_and_its_muscles_give_the_plants_force() {
         points += 1;
     }
     assert_eq!(points, 9, "three operating points of three muscles:\n{stdout}\n{stderr}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
