@@ -43,6 +43,18 @@ tendon, and prints the plant law's tension at three operating points of three mu
 (host-sim/tests/mujoco_twin.rs compares them with the plant's); `--install-only` only
 prepares MuJoCo (what `scripts/test-all.sh` runs before the tests).
 
+Deliberate rolls (`--deliberate RUN [--count 10]`): `rollover successes RUN` writes `--count`
+of the run's recorded successes, each with the rapier plant state it started from (link
+poses, velocities, muscle activations) and the commands the run sent, and the run's own body
+as the twin; each success is then played in the twin from that state (`set_plant_state`:
+the root from the pelvis, every hinge from its link's rotation relative to its parent, qvel
+the least-squares fit of every link's velocity through the body Jacobians, the plant's
+activations) with the same commands, and the table says whether each engine arrives in the
+target state (the executor's dwell), the median gap between the two thetas, and how closely
+the twin's start matches rapier's. OUT/deliberate.json and OUT/deliberate.svg (theta against
+time, both engines). `--deliberate OUT/successes.json` plays the same successes again, for
+one change of the twin at a time.
+
 mujoco and numpy come from PyPI: when this interpreter lacks them the script makes a venv
 (ROLLOVER_MUJOCO_VENV, default ~/.cache/rollover/mujoco-venv), installs the pinned versions
 below with pip and re-runs itself there.
@@ -59,6 +71,7 @@ import struct
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -347,100 +360,148 @@ class PlantMuscles:
         return np.maximum(self.fmax * (a * fl * fv + fp), 0.0)
 
 
-def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None, vmax=None,
-               plant: bool = False, timeconst=None, friction=None,
-               timestep=None, range_slack=None, strength=None, stiffness_scale=None,
-               damping_scale=None, solimp=None, dampratio=None, cone=None, impratio=None):
-    """Drives the model with `commands` held over each tick. With `plant` the actuators are
-    the plant-law twin's tension controls (`rollover body --mjcf-muscles plant`): each step
-    the plant's activation and Hill force are computed from the tendons' length and
-    velocity and written to `ctrl` (`strength` scales every fmax). `timeconst` and
-    `dampratio` (contact solref), `solimp` (contact impedance, three numbers), `friction`
-    (every geom's sliding friction), `timestep` (s, must divide the tick), `range_slack`
-    (rad), the joint springs' `stiffness_scale` and `damping_scale`, the friction `cone`
-    ("pyramidal" or "elliptic") and `impratio` override the export's for a sensitivity run,
-    one at a time."""
+@dataclass
+class Overrides:
+    """Changes to the exported twin for a sensitivity run, one at a time (None: the
+    export's). `integrator` (MuJoCo's name, lower case), `vmax` (MuJoCo muscles' maximum
+    velocity, optimal lengths/s), `timeconst` and `dampratio` (contact solref), `solimp`
+    (contact impedance, three numbers), `friction` (every geom's sliding friction),
+    `timestep` (s, must divide the tick), `range_slack` (rad, both ends of every hinge),
+    `strength` (every fmax of the plant's law times this), the joint springs'
+    `stiffness_scale` and `damping_scale`, the friction `cone` ("pyramidal" or "elliptic")
+    and `impratio`."""
+
+    integrator: str | None = None
+    vmax: float | None = None
+    timeconst: float | None = None
+    dampratio: float | None = None
+    solimp: list | None = None
+    friction: float | None = None
+    timestep: float | None = None
+    range_slack: float | None = None
+    strength: float | None = None
+    stiffness_scale: float | None = None
+    damping_scale: float | None = None
+    cone: str | None = None
+    impratio: float | None = None
+
+
+def load_twin(xml: Path, plant: bool, ov: Overrides):
+    """The model with the overrides applied, and with `plant` the plant's muscles for its
+    tension controls (`rollover body --mjcf-muscles plant`)."""
     import mujoco
-    import numpy as np
 
     m = mujoco.MjModel.from_xml_path(str(xml))
-    if plant is True:
-        plant = PlantMuscles(m)
-        if strength is not None:
-            plant.fmax = plant.fmax * strength
-    if integrator:
-        m.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + integrator.upper())
-    if vmax is not None:
+    muscles = None
+    if plant:
+        muscles = PlantMuscles(m)
+        if ov.strength is not None:
+            muscles.fmax = muscles.fmax * ov.strength
+    if ov.integrator:
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + ov.integrator.upper())
+    if ov.vmax is not None:
         if plant:
             raise ValueError("--vmax is a parameter of MuJoCo's muscles, not of the plant's law")
         # Muscle parameter 6 (vmax, optimal lengths per second) of gain and bias.
-        m.actuator_gainprm[:, 6] = vmax
-        m.actuator_biasprm[:, 6] = vmax
-    if timeconst is not None:
-        m.geom_solref[:, 0] = timeconst
-    if dampratio is not None:
-        m.geom_solref[:, 1] = dampratio
-    if cone is not None:
-        m.opt.cone = getattr(mujoco.mjtCone, "mjCONE_" + cone.upper())
-    if impratio is not None:
-        m.opt.impratio = impratio
-    if solimp is not None:
-        m.geom_solimp[:, 0:3] = solimp
-    if friction is not None:
-        m.geom_friction[:, 0] = friction
-    if timestep is not None:
-        m.opt.timestep = timestep
-    if stiffness_scale is not None:
-        m.jnt_stiffness[:] *= stiffness_scale
-    if damping_scale is not None:
-        m.dof_damping[:] *= damping_scale
-    if range_slack is not None:
-        # Every hinge's range widened by this much at both ends (rad).
+        m.actuator_gainprm[:, 6] = ov.vmax
+        m.actuator_biasprm[:, 6] = ov.vmax
+    if ov.timeconst is not None:
+        m.geom_solref[:, 0] = ov.timeconst
+    if ov.dampratio is not None:
+        m.geom_solref[:, 1] = ov.dampratio
+    if ov.cone is not None:
+        m.opt.cone = getattr(mujoco.mjtCone, "mjCONE_" + ov.cone.upper())
+    if ov.impratio is not None:
+        m.opt.impratio = ov.impratio
+    if ov.solimp is not None:
+        m.geom_solimp[:, 0:3] = ov.solimp
+    if ov.friction is not None:
+        m.geom_friction[:, 0] = ov.friction
+    if ov.timestep is not None:
+        m.opt.timestep = ov.timestep
+    if ov.stiffness_scale is not None:
+        m.jnt_stiffness[:] *= ov.stiffness_scale
+    if ov.damping_scale is not None:
+        m.dof_damping[:] *= ov.damping_scale
+    if ov.range_slack is not None:
         hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
-        m.jnt_range[hinge, 0] -= range_slack
-        m.jnt_range[hinge, 1] += range_slack
-    d = mujoco.MjData(m)
-    if m.nu != commands.shape[1]:
-        raise ValueError(f"model has {m.nu} actuators, commands have {commands.shape[1]}")
+        m.jnt_range[hinge, 0] -= ov.range_slack
+        m.jnt_range[hinge, 1] += ov.range_slack
+    return m, muscles
+
+
+def steps_per_tick(m, tick_s: float) -> int:
     steps = round(tick_s / m.opt.timestep)
     if abs(steps * m.opt.timestep - tick_s) > 1e-9:
         raise ValueError(f"timestep {m.opt.timestep} does not divide the {tick_s} s tick")
+    return steps
+
+
+def twin_tick(m, d, muscles, u, steps: int) -> None:
+    """One 20 ms tick of commands `u` (146 activations) held over `steps` physics steps."""
+    import mujoco
+    import numpy as np
+
+    if muscles is None:
+        d.ctrl[:] = u
+        mujoco.mj_step(m, d, nstep=steps)
+        return
+    u = np.asarray(u, dtype=np.float64)
+    dt = m.opt.timestep
+    for _ in range(steps):
+        # As the plant: the activation first, then the force from it and the path.
+        muscles.step_activation(u, dt)
+        d.ctrl[:] = muscles.force(muscles.a, d.ten_length, d.ten_velocity)
+        mujoco.mj_step(m, d)
+
+
+def chest_theta(d, chest: int) -> float:
+    """theta from the chest's orientation (the head rides on it): gravity in the chest frame
+    (x cranial, y anterior, z left), atan2(g_z, g_y) in [0, 2 pi)."""
+    r = d.xmat[chest].reshape(3, 3)
+    g = -r[2, :]  # R^T (0, 0, -1)
+    return math.atan2(g[2], g[1]) % (2 * math.pi)
+
+
+def run_mujoco(xml: Path, commands, tick_s: float, plant: bool, ov: Overrides):
+    """Drives the model with `commands` held over each tick; returns theta per tick, the
+    wall time of the loop and what the model ran with."""
+    import mujoco
+    import numpy as np
+
+    m, muscles = load_twin(xml, plant, ov)
+    d = mujoco.MjData(m)
+    if m.nu != commands.shape[1]:
+        raise ValueError(f"model has {m.nu} actuators, commands have {commands.shape[1]}")
+    steps = steps_per_tick(m, tick_s)
     chest = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chest")
     ticks = commands.shape[0]
     thetas = np.empty(ticks, dtype=np.float32)
-    g_world = np.array([0.0, 0.0, -1.0])
-    ctrl = d.ctrl
-    xmat = d.xmat
     max_ncon = 0
     bad_tick = None
-    dt = m.opt.timestep
     start = time.perf_counter()
     for t in range(ticks):
-        if not plant:
-            ctrl[:] = commands[t]
-            mujoco.mj_step(m, d, nstep=steps)
-        else:
-            u = commands[t].astype(np.float64)
-            for _ in range(steps):
-                # As the plant: the activation first, then the force from it and the path.
-                plant.step_activation(u, dt)
-                ctrl[:] = plant.force(plant.a, d.ten_length, d.ten_velocity)
-                mujoco.mj_step(m, d)
-        r = xmat[chest].reshape(3, 3)
-        g = r.T @ g_world  # chest local: x cranial, y anterior, z left
-        thetas[t] = math.atan2(g[2], g[1]) % (2 * math.pi)
+        twin_tick(m, d, muscles, commands[t], steps)
+        thetas[t] = chest_theta(d, chest)
         if d.ncon > max_ncon:
             max_ncon = d.ncon
         if bad_tick is None and not np.isfinite(d.qpos).all():
             bad_tick = t
             break
     wall = time.perf_counter() - start
+    return thetas[: (bad_tick if bad_tick is not None else ticks)], wall, dict(
+        model_info(m, d, plant, steps), max_contacts=int(max_ncon), non_finite_at_tick=bad_tick)
+
+
+def model_info(m, d, plant: bool, steps: int) -> dict:
+    import mujoco
+
     warnings = {
         mujoco.mjtWarning(i).name: int(d.warning[i].number)
         for i in range(len(d.warning))
         if d.warning[i].number
     }
-    info = {
+    return {
         "mujoco_version": mujoco.__version__,
         "bodies": int(m.nbody - 1),
         "joints": int(m.njnt),
@@ -457,11 +518,236 @@ def run_mujoco(xml: Path, commands, tick_s: float, integrator: str | None = None
         "cone": mujoco.mjtCone(m.opt.cone).name,
         "impratio": float(m.opt.impratio),
         "steps_per_tick": steps,
-        "max_contacts": int(max_ncon),
         "warnings": warnings,
-        "non_finite_at_tick": bad_tick,
     }
-    return thetas[: (bad_tick if bad_tick is not None else ticks)], wall, info
+
+
+def overrides(args, solimp) -> Overrides:
+    return Overrides(integrator=args.integrator, vmax=args.vmax, timeconst=args.timeconst,
+                     dampratio=args.dampratio, solimp=solimp, friction=args.friction,
+                     timestep=args.timestep, range_slack=args.range_slack,
+                     strength=args.strength, stiffness_scale=args.stiffness_scale,
+                     damping_scale=args.damping_scale, cone=args.cone, impratio=args.impratio)
+
+
+# --- deliberate rolls: a rapier plant state in the twin ------------------------------------
+
+# The rapier world (y up) in MuJoCo's (z up): +90 degrees about x, as the export turns its
+# root body (host-sim/src/body/mjcf.rs, "Frames and bodies"). Quaternions here are
+# MuJoCo's (w, x, y, z).
+ROOT_TURN = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
+
+
+def qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def qconj(q):
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+def qmat(q):
+    w, x, y, z = q
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+
+
+def to_world(v):
+    """A rapier-world vector in MuJoCo's world: (x, y, z) -> (x, -z, y)."""
+    return [v[0], -v[2], v[1]]
+
+
+def set_plant_state(m, d, start, links):
+    """Puts the twin in the rapier plant's state `start` (`rollover successes`): the root's
+    free joint from the pelvis pose; each hinge from its link's rotation relative to its
+    parent (one hinge: the angle about its axis, `2 atan2(q_v . n, q_w)` as rapier measures
+    it; three hinges about x, y, z: the intrinsic x-y-z Euler angles, which is how MuJoCo
+    composes them, so the link's orientation is rapier's exactly); qvel the least-squares fit
+    of every link's centre-of-mass velocity and angular velocity through the body Jacobians.
+    Returns the largest link position error (m), orientation error (rad), velocity residual
+    (m/s and rad/s) and the hinges that start outside their range."""
+    import mujoco
+    import numpy as np
+
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in links]
+    if min(ids) < 0:
+        raise ValueError(f"the twin lacks a link of the run's body: {links}")
+    link_of = {b: i for i, b in enumerate(ids)}
+    quat = [qmul(ROOT_TURN, (p[6], p[3], p[4], p[5])) for p in start["poses"]]
+    pos = [to_world(p[:3]) for p in start["poses"]]
+    d.qpos[:] = m.qpos0
+    outside = []
+    for b in ids:
+        for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+            if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                a = m.jnt_qposadr[j]
+                d.qpos[a:a + 3] = pos[link_of[b]]
+                d.qpos[a + 3:a + 7] = quat[link_of[b]]
+        n = m.body_jntnum[b]
+        parent = m.body_parentid[b]
+        if n == 0 or m.jnt_type[m.body_jntadr[b]] == mujoco.mjtJoint.mjJNT_FREE:
+            continue
+        rel = qmul(qconj(quat[link_of[parent]]), quat[link_of[b]])
+        if rel[0] < 0:
+            rel = tuple(-x for x in rel)
+        j0 = m.body_jntadr[b]
+        axes = [tuple(m.jnt_axis[j]) for j in range(j0, j0 + n)]
+        if n == 1:
+            ax = axes[0]
+            angles = [2 * math.atan2(rel[1] * ax[0] + rel[2] * ax[1] + rel[3] * ax[2], rel[0])]
+        elif n == 3 and axes == [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]:
+            r = qmat(rel)  # = Rx(a) Ry(b) Rz(c)
+            angles = [math.atan2(-r[1][2], r[2][2]), math.asin(max(-1.0, min(1.0, r[0][2]))),
+                      math.atan2(-r[0][1], r[0][0])]
+        else:
+            raise ValueError(f"body {links[link_of[b]]}: joints {axes} are not one hinge or an "
+                             "x-y-z hinge triple")
+        for k, (j, q) in enumerate(zip(range(j0, j0 + n), angles)):
+            d.qpos[m.jnt_qposadr[j]] = q
+            lo, hi = m.jnt_range[j]
+            if m.jnt_limited[j] and not lo <= q <= hi:
+                outside.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j))
+    mujoco.mj_kinematics(m, d)
+    pos_err = max(float(np.linalg.norm(d.xpos[b] - pos[link_of[b]])) for b in ids)
+    rot_err = 0.0
+    for b in ids:
+        dq = qmul(qconj(tuple(d.xquat[b])), quat[link_of[b]])
+        rot_err = max(rot_err, 2 * math.acos(min(1.0, abs(dq[0]))))
+    # Velocities: J qvel = (v_com, w) of every link, in the least-squares sense.
+    mujoco.mj_comPos(m, d)
+    rows, target = [], []
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for b in ids:
+        mujoco.mj_jacBodyCom(m, d, jacp, jacr, b)
+        rows += [jacp.copy(), jacr.copy()]
+        target += [to_world(start["linvel"][link_of[b]]), to_world(start["angvel"][link_of[b]])]
+    jac, target = np.vstack(rows), np.concatenate(target)
+    d.qvel[:] = np.linalg.lstsq(jac, target, rcond=None)[0]
+    resid = (jac @ d.qvel - target).reshape(-1, 2, 3)
+    d.act[:] = 0
+    mujoco.mj_forward(m, d)
+    return {
+        "position_error_m": pos_err,
+        "orientation_error_rad": rot_err,
+        "velocity_residual_m_s": float(np.abs(resid[:, 0]).max()),
+        "velocity_residual_rad_s": float(np.abs(resid[:, 1]).max()),
+        "hinges_outside_range": outside,
+    }
+
+
+def in_state(state, theta: float) -> bool:
+    """StableState::contains: the counter-clockwise arc from lower to upper (core/src/states.rs)."""
+    arc = lambda a, b: (b - a) + (2 * math.pi if b - a < 0 else 0.0)
+    return arc(state["lower_rad"], theta) <= arc(state["lower_rad"], state["upper_rad"])
+
+
+def label_of(states, theta: float):
+    return next((s["label"] for s in states if in_state(s, theta)), None)
+
+
+def deliberate(file: Path, xml: Path, ov: Overrides, out: Path) -> dict:
+    """Plays every success of `file` (`rollover successes`) in the twin from its rapier start
+    state; returns the per-success table."""
+    import mujoco
+    import numpy as np
+
+    rec = json.loads(file.read_text())
+    m, muscles = load_twin(xml, True, ov)
+    d = mujoco.MjData(m)
+    steps = steps_per_tick(m, rec["tick_s"])
+    chest = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chest")
+    states, dwell = rec["states"], rec["target_dwell_ticks"]
+    rows = []
+    for s in rec["successes"]:
+        mujoco.mj_resetData(m, d)
+        fit = set_plant_state(m, d, s["start"], rec["links"])
+        muscles.a = np.array(s["start"]["activations"], dtype=np.float64)
+        thetas, arrived, run_in, unstable = [], None, 0, None
+        for k, u in enumerate(s["commands"]):
+            twin_tick(m, d, muscles, u, steps)
+            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                # MuJoCo has reset the state to the model's pose: the rest is not a play.
+                unstable = k + 1
+                break
+            th = chest_theta(d, chest)
+            thetas.append(th)
+            run_in = run_in + 1 if label_of(states, th) == s["to"] else 0
+            if run_in >= dwell and arrived is None:
+                arrived = k + 1
+        rapier = [math.nan if x is None else x for x in s["rapier_theta_rad"]]
+        # How closely the twin follows: the median angular distance to rapier's theta.
+        gap = [abs((a - b + math.pi) % (2 * math.pi) - math.pi)
+               for a, b in zip(rapier, thetas) if math.isfinite(a)]
+        rows.append({
+            "transition": s["transition"],
+            "start_tick": s["start_tick"],
+            "ticks": len(s["commands"]),
+            "rapier_equal_ticks": s["rapier_equal_ticks"],
+            "rapier_arrived_after": s["rapier_arrived_after"],
+            "mujoco_arrived_after": arrived,
+            "mujoco_unstable_at_tick": unstable,
+            "median_gap_deg": math.degrees(float(np.median(gap))) if gap else math.nan,
+            "start_fit": fit,
+            "rapier_theta_deg": [math.degrees(x) for x in rapier],
+            "mujoco_theta_deg": [math.degrees(x) for x in thetas],
+        })
+    return {"successes_file": str(file), "states": states, "rows": rows,
+            "model": model_info(m, d, True, steps)}
+
+
+def deliberate_svg(result: dict, path: Path) -> None:
+    """theta against time for both engines, one panel per success (a plain SVG, so that the
+    venv needs no plotting package)."""
+    rows = result["rows"]
+    cols, pw, ph = 2, 420, 170
+    w, h = cols * pw, ((len(rows) + cols - 1) // cols) * ph + 30
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" '
+           f'font-family="sans-serif" font-size="11">',
+           f'<rect width="{w}" height="{h}" fill="white"/>',
+           '<text x="10" y="18" font-size="13">theta (deg, 0-360) against time: '
+           '<tspan fill="#1f77b4">rapier</tspan>, <tspan fill="#d62728">MuJoCo twin</tspan>; '
+           'grey bands: the target state</text>']
+    for i, r in enumerate(rows):
+        x0, y0 = (i % cols) * pw + 40, (i // cols) * ph + 40
+        iw, ih = pw - 60, ph - 40
+        n = max(r["ticks"], 2)
+        X = lambda k: x0 + iw * k / (n - 1)
+        Y = lambda deg: y0 + ih * (1 - deg / 360.0)
+        st = next(s for s in result["states"] if s["label"] == ord(r["transition"][-1]) - 65)
+        lo, hi = math.degrees(st["lower_rad"]), math.degrees(st["upper_rad"])
+        bands = [(lo, hi)] if lo <= hi else [(lo, 360.0), (0.0, hi)]
+        for a, b in bands:
+            out.append(f'<rect x="{x0}" y="{Y(b):.1f}" width="{iw}" height="{Y(a) - Y(b):.1f}" '
+                       'fill="#e6e6e6"/>')
+        out.append(f'<rect x="{x0}" y="{y0}" width="{iw}" height="{ih}" fill="none" stroke="#888"/>')
+        for deg in (0, 90, 180, 270, 360):
+            out.append(f'<text x="{x0 - 4}" y="{Y(deg) + 4:.1f}" text-anchor="end">{deg}</text>')
+        for key, colour in (("rapier_theta_deg", "#1f77b4"), ("mujoco_theta_deg", "#d62728")):
+            pts, seg = [], []
+            prev = None
+            for k, deg in enumerate(r[key]):
+                if not math.isfinite(deg) or (prev is not None and abs(deg - prev) > 180):
+                    if len(seg) > 1:
+                        pts.append(seg)
+                    seg = []
+                if math.isfinite(deg):
+                    seg.append(f"{X(k):.1f},{Y(deg):.1f}")
+                prev = deg if math.isfinite(deg) else None
+            if len(seg) > 1:
+                pts.append(seg)
+            for seg in pts:
+                out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.2" '
+                           f'points="{" ".join(seg)}"/>')
+        mj = r["mujoco_arrived_after"]
+        out.append(f'<text x="{x0 + 4}" y="{y0 - 4}">{r["transition"]} from tick {r["start_tick"]}'
+                   f' ({r["ticks"] * 0.02:.1f} s): rapier arrives at {r["rapier_arrived_after"]},'
+                   f' MuJoCo {"at " + str(mj) if mj else "never"}</text>')
+    out.append("</svg>")
+    path.write_text("\n".join(out) + "\n")
 
 
 # Operating points of the twin check: (activation, normalised fibre length, lengthening
@@ -663,6 +949,17 @@ def main() -> None:
     ap.add_argument("--probe", default=None, metavar="M,I,R,W,N",
                     help="the probe link of --check-damping: mass kg, inertia kg m^2, "
                     "distance from the joint m, initial spin rad/s, steps")
+    ap.add_argument("--deliberate", metavar="RUN", type=Path, default=None,
+                    help="deliberate rolls: play --count recorded successes of the explore run "
+                    "RUN (`rollover successes`) in the twin from their rapier start states, "
+                    "with the run's own commands; print whether each arrives in its target in "
+                    "both engines, write OUT/deliberate.json and OUT/deliberate.svg")
+    ap.add_argument("--shuffled", action="store_true",
+                    help="the shuffled control in both engines: the seed's random-walk series "
+                    "shuffled in time (`rollover commands --raw --shuffled`, `rollover explore "
+                    "--commands shuffled`)")
+    ap.add_argument("--count", type=int, default=10,
+                    help="successes played with --deliberate (10)")
     args = ap.parse_args()
     if args.check_damping:
         if args.probe is None:
@@ -694,9 +991,23 @@ def main() -> None:
     out = args.out or target_dir() / "mujoco-bench"
     out.mkdir(parents=True, exist_ok=True)
     exe = args.rollover or target_dir() / "release" / "rollover"
+    if args.deliberate is not None:
+        if args.muscles != "plant" or args.ball_joints:
+            ap.error("--deliberate plays the plant-law twin with its hinges (no --muscles "
+                     "mujoco, no --ball-joints)")
+        if not 1 <= args.count <= 1000:
+            ap.error("--count must be in 1-1000")
+        d = args.deliberate
+        if not ((d / "run.trace").is_file()
+                or (d.is_file() and (d.parent / "twin.xml").is_file())):
+            ap.error(f"--deliberate {d}: neither an explore run (no run.trace) nor a "
+                     "successes.json with its twin.xml beside it")
     if args.rollover is None and not args.no_build:
         run(["cargo", "build", "--release", "-p", "rollover-host-sim"], cwd=REPO)
     exe = str(exe)
+    if args.deliberate is not None:
+        main_deliberate(args, exe, out, overrides(args, solimp))
+        return
     secs, seed, age = f"{args.seconds:g}", str(args.seed), f"{args.age_months:g}"
 
     xml = out / "infant.xml"
@@ -711,7 +1022,9 @@ def main() -> None:
     plant = args.muscles == "plant"
     if args.strength is not None and not plant:
         ap.error("--strength scales the plant's law (--muscles plant)")
-    run([exe, "commands", "--seconds", secs, "--seed", seed, "--out", str(out / "commands"), "--raw"])
+    shuffled = ["--shuffled"] if args.shuffled else []
+    run([exe, "commands", "--seconds", secs, "--seed", seed, "--out", str(out / "commands"), "--raw",
+         *shuffled])
     commands, tick_us, raw_seed = read_commands(out / "commands" / "commands.f32")
     assert raw_seed == args.seed
     tick_s = tick_us * 1e-6
@@ -726,11 +1039,7 @@ def main() -> None:
 
     # MuJoCo.
     print(f"mujoco-bench: MuJoCo, {commands.shape[0]} ticks ...", file=sys.stderr)
-    thetas, wall, info = run_mujoco(xml, commands, tick_s, args.integrator, args.vmax, plant,
-                                    args.timeconst, args.friction, args.timestep,
-                                    args.range_slack, args.strength, args.stiffness_scale,
-                                    args.damping_scale, solimp, args.dampratio, args.cone,
-                                    args.impratio)
+    thetas, wall, info = run_mujoco(xml, commands, tick_s, plant, overrides(args, solimp))
     mj_sim = len(thetas) * tick_s
     mj_speed = mj_sim / wall
     dens = smoothed_density(histogram(thetas))
@@ -742,6 +1051,7 @@ def main() -> None:
         "seconds": sim_s,
         "seed": args.seed,
         "age_months": args.age_months,
+        "commands": "shuffled" if args.shuffled else "random-walk",
         "rapier": {"speed_x_real_time": rapier_speed, "bench_output": bench.strip()},
         "mujoco": dict(
             info,
@@ -758,7 +1068,8 @@ def main() -> None:
     if not args.no_rapier_peaks:
         rdir = out / "rapier-explore"
         run([exe, "explore", "--age-months", age, "--seconds", secs, "--seed", seed,
-             "--out", str(rdir), "--quiet"])
+             "--out", str(rdir), "--quiet",
+             *(["--commands", "shuffled"] if args.shuffled else [])])
         rs = json.loads((rdir / "summary.json").read_text())
         rthetas = read_theta_trace(rdir / "theta_trace.bin")
         # The peak code here is a port of explore.rs: check it on rapier's own trace.
@@ -776,7 +1087,8 @@ def main() -> None:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
     print()
-    print(f"same body, same {sim_s:g} s of seed-{args.seed} random-walk commands, 2 ms steps, 20 ms tick, one thread:")
+    kind = "shuffled random-walk" if args.shuffled else "random-walk"
+    print(f"same body, same {sim_s:g} s of seed-{args.seed} {kind} commands, 2 ms steps, 20 ms tick, one thread:")
     print(f"  rapier : {rapier_speed:7.1f} x real time  ({bench.strip()})")
     law = "the plant's muscle law" if plant else f"MuJoCo muscles, vmax {info['muscle_vmax']:g}"
     print(f"  MuJoCo : {mj_speed:7.1f} x real time  ({mj_sim:g} s in {wall:.1f} s wall, MuJoCo {info['mujoco_version']}, {info['integrator']}, {law}, contact timeconst {info['contact_timeconst_s']:g} s, dampratio {info['contact_dampratio']:g}, solimp {','.join(f'{x:g}' for x in info['contact_solimp'])}, friction {info['friction']:g} ({info['cone']}, impratio {info['impratio']:g}), step {info['timestep_s']:g} s)")
@@ -792,6 +1104,44 @@ def main() -> None:
         print(f"  rapier theta peaks [{peaks_text(r['peaks'])}] deg, {r['region_transitions']} moves between peak regions; time {occ_text(r['occupancy'])}")
         print(f"  (peak code check on rapier's trace: {'matches explore.rs' if r['peak_port_matches_rust'] else 'DIFFERS from explore.rs'})")
     print(f"wrote {out / 'summary.json'}")
+
+
+def main_deliberate(args, exe: str, out: Path, ov: Overrides) -> None:
+    if args.deliberate.is_file():
+        # Played before: the same successes and twin, other overrides.
+        file, xml = args.deliberate, args.deliberate.parent / "twin.xml"
+    else:
+        file, xml = out / "successes.json", out / "twin.xml"
+        run([exe, "successes", str(args.deliberate), "--count", str(args.count), "--out",
+             str(file), "--mjcf", str(xml)])
+    result = deliberate(file, xml, ov, out)
+    (out / "deliberate.json").write_text(json.dumps(result, indent=1) + "\n")
+    deliberate_svg(result, out / "deliberate.svg")
+    rows = result["rows"]
+    print()
+    print(f"recorded successes of {args.deliberate}, each from its own rapier start state, "
+          "the run's commands in both engines:")
+    print(f"  {'transition':10} {'start tick':>10} {'ticks':>5} {'rapier':>7} {'MuJoCo':>7} "
+          f"{'gap deg':>7} {'pose err':>9} {'rot err':>8} {'v resid':>8}  hinges outside range")
+    for r in rows:
+        f = r["start_fit"]
+        arr = lambda a: "-" if a is None else str(a)
+        print(f"  {r['transition']:10} {r['start_tick']:>10} {r['ticks']:>5} "
+              f"{arr(r['rapier_arrived_after']):>7} {arr(r['mujoco_arrived_after']):>7} "
+              f"{r['median_gap_deg']:>7.1f} "
+              f"{1000 * f['position_error_m']:>7.2f}mm {f['orientation_error_rad']:>8.4f} "
+              f"{f['velocity_residual_rad_s']:>8.4f}  {len(f['hinges_outside_range'])}")
+    rapier = sum(r["rapier_arrived_after"] is not None for r in rows)
+    both = sum(r["rapier_arrived_after"] is not None and r["mujoco_arrived_after"] is not None
+               for r in rows)
+    gaps = sorted(r["median_gap_deg"] for r in rows)
+    print(f"  rapier arrives in {rapier} of {len(rows)}; of those, MuJoCo in {both}; median "
+          f"gap to rapier's theta {gaps[len(gaps) // 2]:.1f} deg (the median success's)")
+    bad = [r["start_tick"] for r in rows if r["mujoco_unstable_at_tick"] is not None]
+    if bad:
+        print(f"  MuJoCo became unstable (bad acceleration, state reset) in the plays from "
+              f"ticks {bad}: those count as not arrived")
+    print(f"wrote {out / 'deliberate.json'} and {out / 'deliberate.svg'}")
 
 
 if __name__ == "__main__":

@@ -35,6 +35,8 @@ enum Command {
     /// What open-loop commands can do in the body: stored successes and a searched sequence
     /// from other starts, per transition.
     Authority(experiments::authority::Args),
+    /// Recorded successes with their start states and commands, for another engine.
+    Successes(experiments::successes::Args),
     /// The whole scenario on the paper's defaults, one report (DIR/report.html).
     Demo(experiments::demo::Args),
     /// Regenerate DIR/report.html (and DIR/rollover.html) of a demo directory.
@@ -59,6 +61,7 @@ fn main() -> ExitCode {
         Command::Primitives(args) => experiments::primitives::run(&args),
         Command::Realize(args) => experiments::realize::run(&args),
         Command::Authority(args) => experiments::authority::run(&args),
+        Command::Successes(args) => experiments::successes::run(&args),
         Command::Demo(args) => experiments::demo::run(&args),
         Command::Report(args) => experiments::report::run(&args),
         Command::Sweep(args) => experiments::sweep::run(&args),

@@ -687,6 +687,18 @@ impl InfantPlant {
             .collect()
     }
 
+    /// Velocity of every link, in [`link`] order, world frame: the linear velocity of its
+    /// centre of mass (m/s) and its angular velocity (rad/s), as rapier integrates them.
+    pub fn link_velocities(&self) -> Vec<([f32; 3], [f32; 3])> {
+        self.links
+            .iter()
+            .map(|&h| {
+                let (v, w) = (self.world.bodies[h].linvel(), self.world.bodies[h].angvel());
+                ([v.x, v.y, v.z], [w.x, w.y, w.z])
+            })
+            .collect()
+    }
+
     /// Joint angles relative to the neutral pose, rad, measured as rapier's limits measure
     /// them: for each DOF axis `n`, `2 atan2(q_v . n, q_w)` of the child's rotation relative to
     /// the parent (`q`, taken with `q_w >= 0`). One entry per DOF, in joint-table order.

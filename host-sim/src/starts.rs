@@ -15,6 +15,7 @@ use crate::progress::{self, Count};
 use crate::run_memory::RunMemory;
 use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
+use rollover_core::command::RandomWalkDrift;
 use rollover_core::config::TICKS_PER_SECOND;
 use rollover_core::executor::state_label;
 use rollover_core::memory::Trial;
@@ -133,6 +134,29 @@ pub fn tick_of_step(thetas: &[f32], step: u64) -> Option<usize> {
         }
     }
     None
+}
+
+/// A stored trial's recorded commands from its window's first column, `len` columns (the
+/// generator runs on past the window exactly as it did in the run, which explored
+/// throughout).
+pub fn recorded_columns(
+    t: &Trial<MUSCLES>,
+    run: &RunMemory,
+    len: u32,
+) -> Result<Vec<[f32; MUSCLES]>> {
+    let mut g = RandomWalkDrift::<MUSCLES>::new(run.header.config.drift, 0)
+        .map_err(|e| anyhow!("generator: {e}"))?;
+    g.restore(&t.snapshot);
+    for _ in 0..t.replay_offset {
+        g.step();
+    }
+    let mut column = [0.0f32; MUSCLES];
+    Ok((0..len)
+        .map(|_| {
+            g.step_into(&mut column);
+            column
+        })
+        .collect())
 }
 
 #[cfg(test)]

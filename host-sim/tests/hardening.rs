@@ -122,6 +122,25 @@ fn f02_a_huge_raw_series_is_refused_up_front_and_a_small_one_streamed() {
     assert_eq!(raw.len(), 32 + 50 * MUSCLES * 4);
     assert_eq!(&raw[..8], b"RLVRCMD1");
     assert!(!dir.join("c1/.commands.f32.partial").exists());
+
+    // The shuffled control's series (what `explore --commands shuffled` sends): the same
+    // rows in another order.
+    let o = rollover(&dir, &["commands", "--seconds", "1", "--raw", "--shuffled", "--out", "c2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shuffled = std::fs::read(dir.join("c2/commands.f32")).unwrap();
+    assert_eq!(shuffled[..32], raw[..32]);
+    let rows = |b: &[u8]| {
+        let mut r: Vec<Vec<u8>> = b[32..].chunks(MUSCLES * 4).map(<[u8]>::to_vec).collect();
+        let order = r.clone();
+        r.sort();
+        (order, r)
+    };
+    let ((order, sorted), (order_s, sorted_s)) = (rows(&raw), rows(&shuffled));
+    assert_eq!(sorted, sorted_s, "a permutation of the walk's rows");
+    assert_ne!(order, order_s, "in another order");
+    let o = rollover(&dir, &["commands", "--shuffled", "--sigma", "0.25", "--out", "c3"]);
+    let e = fails_with(&o, 2, "commands --shuffled --sigma");
+    assert!(e.contains("--shuffled"), "{e}");
 }
 
 #[test]

@@ -45,10 +45,9 @@ use crate::results::authority::{
 };
 use crate::results::explore;
 use crate::run_memory::{self, MemorySource, RunMemory};
-use crate::starts::{self, START_SPACING_TICKS, entry_ticks, resimulate};
+use crate::starts::{self, START_SPACING_TICKS, entry_ticks, recorded_columns, resimulate};
 use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
-use rollover_core::command::RandomWalkDrift;
 use rollover_core::config::TRIAL_BEFORE;
 use rollover_core::memory::{Direction, Outcome as TrialOutcome, Trial};
 use rollover_core::primitive::STATIONARY_MEAN_COMMAND;
@@ -290,25 +289,6 @@ fn choose(args: &Args, run: &RunMemory, states: &StableStates) -> Result<Vec<Mea
         }
     }
     Ok(out)
-}
-
-/// A stored trial's recorded commands from its window's first column, `len` columns (the
-/// generator runs on past the window exactly as it did in the run, which explored
-/// throughout).
-fn recorded_columns(t: &Trial<MUSCLES>, run: &RunMemory, len: u32) -> Result<Vec<[f32; MUSCLES]>> {
-    let mut g = RandomWalkDrift::<MUSCLES>::new(run.header.config.drift, 0)
-        .map_err(|e| anyhow!("generator: {e}"))?;
-    g.restore(&t.snapshot);
-    for _ in 0..t.replay_offset {
-        g.step();
-    }
-    let mut column = [0.0f32; MUSCLES];
-    Ok((0..len)
-        .map(|_| {
-            g.step_into(&mut column);
-            column
-        })
-        .collect())
 }
 
 /// What every play shares.

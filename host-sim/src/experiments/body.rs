@@ -137,7 +137,7 @@ pub fn joints_csv(body: &Body) -> String {
 }
 
 /// Writes the MJCF model of `body` to `path` (its directory created if missing).
-fn write_mjcf(body: &Body, path: &Path, muscles: mjcf::MuscleLaw) -> Result<()> {
+pub(crate) fn write_mjcf(body: &Body, path: &Path, muscles: mjcf::MuscleLaw) -> Result<()> {
     if path.is_dir() {
         bail!("--mjcf {} is a directory, give a file name", path.display());
     }

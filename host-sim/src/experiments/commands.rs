@@ -10,9 +10,11 @@
 //! `ticks` rows of `muscles` little-endian `f32`, row t being the commands the controller sends
 //! on tick t (a controller exploring with the same seed sends this same series:
 //! `Controller` steps one `RandomWalkDrift` of `DriftParams::PAPER` and its seed per explore
-//! tick). Header, all little-endian: the magic `RLVRCMD1` (8 bytes), `muscles` (u32),
+//! tick; with `--shuffled`, the series `rollover explore --commands shuffled` drives the
+//! body with). Header, all little-endian: the magic `RLVRCMD1` (8 bytes), `muscles` (u32),
 //! the tick in microseconds (u32, 20000), `ticks` (u64), `seed` (u64). See [`RAW_MAGIC`].
 
+use crate::engine::ShuffledSeries;
 use crate::figures::{self, Series};
 use crate::output;
 use crate::results::commands::Summary;
@@ -44,6 +46,11 @@ pub struct Args {
     /// to disk; with --seconds at most 1e5 (2.9 GB).
     #[arg(long)]
     pub raw: bool,
+    /// The series shuffled in time, exactly as `rollover explore --commands shuffled` drives
+    /// the body ([`crate::engine::ShuffledSeries`]: the paper's walk, so with the default
+    /// --drift and --sigma only).
+    #[arg(long)]
+    pub shuffled: bool,
 }
 
 /// Magic of the raw command file (first 8 bytes of DIR/commands.f32).
@@ -83,11 +90,26 @@ pub fn run(args: &Args) -> Result<()> {
         .into());
     }
     let params = DriftParams { drift: args.drift, sigma: args.sigma, ..DriftParams::PAPER };
+    let most = crate::experiments::explore::MAX_SHUFFLED_SECONDS;
+    if args.shuffled && args.seconds > most {
+        return Err(crate::cli::UsageError(format!(
+            "--shuffled holds its series in memory: --seconds at most {most:e}, got {}",
+            args.seconds
+        ))
+        .into());
+    }
+    if args.shuffled && params != DriftParams::PAPER {
+        return Err(crate::cli::UsageError(
+            "--shuffled shuffles the paper's walk: no --drift or --sigma with it".into(),
+        )
+        .into());
+    }
     let mut generator = RandomWalkDrift::<MUSCLES>::new(params, args.seed)
         .map_err(|e| crate::cli::UsageError(format!("invalid random walk: {e}")))?;
     let dir = output::prepare_dir(&args.out)?;
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
     let fig3_ticks = ((FIG3_SECONDS * TICKS_PER_SECOND as f64) as u64).min(ticks);
+    let shuffled = if args.shuffled { Some(ShuffledSeries::new(args.seed, ticks)?) } else { None };
 
     let mut sum = 0f64;
     let mut zeros = 0u64;
@@ -109,7 +131,10 @@ pub fn run(args: &Args) -> Result<()> {
     let mut row = [0u8; MUSCLES * 4];
     let mut m = [0.0f32; MUSCLES];
     for t in 0..ticks {
-        generator.step_into(&mut m);
+        match &shuffled {
+            Some(series) => m = *series.get(t),
+            None => generator.step_into(&mut m),
+        }
         if let Some((tmp, w)) = raw.as_mut() {
             for (b, &a) in row.chunks_exact_mut(4).zip(m.iter()) {
                 b.copy_from_slice(&a.to_le_bytes());
@@ -158,8 +183,10 @@ pub fn run(args: &Args) -> Result<()> {
     figures::line_chart(
         &dir.join("commands.png"),
         &format!(
-            "Random walk with a drift (dt = 20 ms, B = {}, sigma = {})",
-            params.drift, params.sigma
+            "Random walk with a drift{} (dt = 20 ms, B = {}, sigma = {})",
+            if args.shuffled { ", shuffled in time" } else { "" },
+            params.drift,
+            params.sigma
         ),
         "time [s]",
         "motor command",

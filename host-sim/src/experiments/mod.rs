@@ -11,4 +11,5 @@ pub mod primitives;
 pub mod realize;
 pub mod replay;
 pub mod report;
+pub mod successes;
 pub mod sweep;

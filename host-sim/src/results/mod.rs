@@ -23,6 +23,7 @@
 //! | `realize.json` | [`crate::experiments::realize`] | [`realize::Summary`] |
 //! | `realize_poses.json` | [`crate::experiments::realize`] | [`realize::Poses`] |
 //! | `authority.json` | [`crate::experiments::authority`] | [`authority::Summary`] |
+//! | `successes.json` | [`crate::experiments::successes`] | [`successes::Summary`] |
 //! | `demo.json` | [`crate::experiments::demo`] | [`demo::DemoRecord`] |
 //! | `sweep.json` | [`crate::experiments::sweep`] | [`sweep::SweepRecord`] |
 
@@ -33,6 +34,7 @@ pub mod demo;
 pub mod explore;
 pub mod primitives;
 pub mod realize;
+pub mod successes;
 pub mod sweep;
 
 use serde::{Deserialize, Deserializer};
