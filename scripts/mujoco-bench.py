@@ -958,6 +958,11 @@ def main() -> None:
                     help="the shuffled control in both engines: the seed's random-walk series "
                     "shuffled in time (`rollover commands --raw --shuffled`, `rollover explore "
                     "--commands shuffled`)")
+    ap.add_argument("--in-air", action="store_true",
+                    help="the body without floor or gravity in both engines from the build pose "
+                    "(`rollover in-air`), --seconds of the seed's commands: every joint's "
+                    "rotation compared between MuJoCo, the plant and rapier with 30 and with 3 "
+                    "solver iterations; OUT/in_air.json")
     ap.add_argument("--count", type=int, default=10,
                     help="successes played with --deliberate (10)")
     args = ap.parse_args()
@@ -1007,6 +1012,9 @@ def main() -> None:
     exe = str(exe)
     if args.deliberate is not None:
         main_deliberate(args, exe, out, overrides(args, solimp))
+        return
+    if args.in_air:
+        main_in_air(args, exe, out, overrides(args, solimp))
         return
     secs, seed, age = f"{args.seconds:g}", str(args.seed), f"{args.age_months:g}"
 
@@ -1104,6 +1112,123 @@ def main() -> None:
         print(f"  rapier theta peaks [{peaks_text(r['peaks'])}] deg, {r['region_transitions']} moves between peak regions; time {occ_text(r['occupancy'])}")
         print(f"  (peak code check on rapier's trace: {'matches explore.rs' if r['peak_port_matches_rust'] else 'DIFFERS from explore.rs'})")
     print(f"wrote {out / 'summary.json'}")
+
+
+def rel_quats(quats, parents):
+    """Each non-root link's rotation relative to its parent, (w, x, y, z)."""
+    return [qmul(qconj(quats[p]), quats[i]) for i, p in enumerate(parents) if p is not None]
+
+
+def qangle(a, b) -> float:
+    """The angle of the rotation from a to b, rad."""
+    dot = abs(sum(x * y for x, y in zip(a, b)))
+    return 2 * math.acos(min(1.0, dot))
+
+
+IN_AIR_CHECKPOINTS_S = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0, 60.0]
+
+
+def in_air_compare(ref: dict, other_quats, parents, tick_s: float) -> list:
+    """Per checkpoint: the median and largest over the joints of the angle between the two
+    engines' relative rotations (deg), the reference's median joint excursion from neutral
+    (deg) and the pelvis's orientation difference (deg)."""
+    rows = []
+    n = len(ref["poses"]) - 1
+    for t_s in IN_AIR_CHECKPOINTS_S:
+        k = round(t_s / tick_s)
+        if k > n or k >= len(other_quats):
+            break
+        rq = [(p[6], p[3], p[4], p[5]) for p in ref["poses"][k]]
+        oq = other_quats[k]
+        ra, oa = rel_quats(rq, parents), rel_quats(oq, parents)
+        diff = sorted(math.degrees(qangle(a, b)) for a, b in zip(ra, oa))
+        excursion = sorted(math.degrees(qangle((1, 0, 0, 0), a)) for a in ra)
+        rows.append({
+            "t_s": t_s,
+            "joint_gap_median_deg": diff[len(diff) // 2],
+            "joint_gap_max_deg": diff[-1],
+            "excursion_median_deg": excursion[len(excursion) // 2],
+            "pelvis_gap_deg": math.degrees(qangle(rq[0], oq[0])),
+        })
+    return rows
+
+
+def main_in_air(args, exe: str, out: Path, ov: Overrides) -> None:
+    """The body without floor or gravity in both engines (`rollover in-air`), with rapier at
+    30 solver iterations (near converged) and at 3 (the plant's until issue 25) beside them."""
+    import mujoco
+    import numpy as np
+
+    secs, seed, age = f"{args.seconds:g}", str(args.seed), f"{args.age_months:g}"
+    xml = out / "infant.xml"
+    run([exe, "body", "--age-months", age, "--mjcf", str(xml)])
+    run([exe, "commands", "--seconds", secs, "--seed", seed, "--out", str(out / "commands"),
+         "--raw"])
+    commands, tick_us, _ = read_commands(out / "commands" / "commands.f32")
+    tick_s = tick_us * 1e-6
+    files = {}
+    variants = (("rapier", []), ("rapier-30-iterations", ["--solver-iterations", "30"]),
+                ("rapier-3-iterations", ["--solver-iterations", "3"]))
+    for name, extra in variants:
+        files[name] = out / f"in_air_{name}.json"
+        run([exe, "in-air", "--seconds", secs, "--seed", seed, "--age-months", age,
+             "--out", str(files[name]), *extra])
+    ref = json.loads(files["rapier"].read_text())
+    conv = json.loads(files["rapier-30-iterations"].read_text())
+    old = json.loads(files["rapier-3-iterations"].read_text())
+    parents = ref["parents"]
+    as_quats = lambda rec: [[(p[6], p[3], p[4], p[5]) for p in tick] for tick in rec["poses"]]
+
+    m, muscles = load_twin(xml, True, ov)
+    m.opt.gravity[:] = 0.0
+    floor = m.geom_bodyid == 0
+    m.geom_contype[floor] = 0
+    m.geom_conaffinity[floor] = 0
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in ref["links"]]
+    steps = steps_per_tick(m, tick_s)
+
+    def frame():
+        return [qmul(qconj(ROOT_TURN), tuple(d.xquat[b])) for b in ids]
+
+    start_gap = max(float(np.linalg.norm(d.xpos[b] - to_world(p[:3])))
+                    for b, p in zip(ids, ref["poses"][0]))
+    mj = [frame()]
+    wall = time.perf_counter()
+    for t in range(int(ref["ticks"])):
+        twin_tick(m, d, muscles, commands[t], steps)
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            print(f"mujoco-bench: MuJoCo unstable at tick {t + 1}", file=sys.stderr)
+            break
+        mj.append(frame())
+    wall = time.perf_counter() - wall
+    result = {
+        "seconds": args.seconds,
+        "seed": args.seed,
+        "age_months": args.age_months,
+        "build_pose_gap_m": start_gap,
+        "mujoco_vs_rapier": in_air_compare(ref, mj, parents, tick_s),
+        "rapier_vs_rapier30": in_air_compare(conv, as_quats(ref), parents, tick_s),
+        "mujoco_vs_rapier30": in_air_compare(conv, mj, parents, tick_s),
+        "rapier3_vs_rapier30": in_air_compare(conv, as_quats(old), parents, tick_s),
+        "model": model_info(m, d, True, steps),
+        "mujoco_wall_s": wall,
+    }
+    (out / "in_air.json").write_text(json.dumps(result, indent=1) + "\n")
+    print()
+    print(f"in the air (no floor, no gravity), {secs} s of seed-{seed} random-walk commands from "
+          f"the build pose at rest (the two engines' build poses {1000 * start_gap:.2f} mm apart):")
+    print("  every joint's rotation relative to its parent: the angle between two runs' rotations, "
+          "median / largest over the 10 joints, deg")
+    print(f"  {'t s':>5}  {'MuJoCo - plant':>15}  {'plant - 30 it':>15}  {'MuJoCo - 30 it':>15}  "
+          f"{'3 it - 30 it':>15}  {'plant excursion':>15}")
+    keys = ("mujoco_vs_rapier", "rapier_vs_rapier30", "mujoco_vs_rapier30", "rapier3_vs_rapier30")
+    for rows in zip(*(result[k] for k in keys)):
+        cells = "  ".join(f"{r['joint_gap_median_deg']:>7.2f} / {r['joint_gap_max_deg']:<5.2f}"
+                          for r in rows)
+        print(f"  {rows[0]['t_s']:>5g}  {cells}  {rows[0]['excursion_median_deg']:>15.1f}")
+    print(f"wrote {out / 'in_air.json'}")
 
 
 def main_deliberate(args, exe: str, out: Path, ov: Overrides) -> None:

@@ -35,6 +35,8 @@ enum Command {
     /// What open-loop commands can do in the body: stored successes and a searched sequence
     /// from other starts, per transition.
     Authority(experiments::authority::Args),
+    /// The body floating without floor or gravity under a seed's commands, every tick's poses.
+    InAir(experiments::in_air::Args),
     /// Recorded successes with their start states and commands, for another engine.
     Successes(experiments::successes::Args),
     /// The whole scenario on the paper's defaults, one report (DIR/report.html).
@@ -61,6 +63,7 @@ fn main() -> ExitCode {
         Command::Primitives(args) => experiments::primitives::run(&args),
         Command::Realize(args) => experiments::realize::run(&args),
         Command::Authority(args) => experiments::authority::run(&args),
+        Command::InAir(args) => experiments::in_air::run(&args),
         Command::Successes(args) => experiments::successes::run(&args),
         Command::Demo(args) => experiments::demo::run(&args),
         Command::Report(args) => experiments::report::run(&args),

@@ -55,8 +55,13 @@ pub const GRAVITY: f32 = 9.81;
 pub struct PlantConfig {
     /// Physics step, s; must divide the 20 ms tick.
     pub physics_step_s: f32,
-    /// Solver iterations per step (rapier's default is 4). 3 keeps joint separation under
-    /// 2 mm (`rollover bench` prints it) at 30 % more speed than 4.
+    /// Solver iterations per step (rapier's default is 4): 8. Fewer leave the joint
+    /// constraints unconverged, which changes the limbs' dynamics, not only the joints'
+    /// separation: floating without floor or gravity under the same commands, every joint's
+    /// rotation after 0.1 s is 1.39 deg (median over the joints) from 30 iterations' at 3
+    /// iterations, 0.43 at 6 and 0.25 at 8, and the MuJoCo twin's is 0.25 deg from 8
+    /// iterations' (`scripts/mujoco-bench.py --in-air`; BENCHMARKS.md, "Issue 25": the
+    /// plant had 3 until then, and the twin repeated its recorded rolls less often).
     pub solver_iterations: usize,
     /// Largest tolerated distance between a joint's two anchors, m (2 cm: the probe's worst
     /// was 5 mm; more means the joint is coming apart).
@@ -78,18 +83,23 @@ pub struct PlantConfig {
     /// Stabilization (relax) passes per solver iteration (rapier's default, 1). 0 saves 9 %
     /// of the step but leaves the bias velocities of the position correction in the bodies.
     pub stabilization_iterations: usize,
+    /// No floor and no gravity: the body floats where it was built and moves by its muscles
+    /// alone (default off). `rollover in-air` compares the limbs' dynamics without contact
+    /// with the MuJoCo twin's this way.
+    pub in_air: bool,
 }
 
 impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             physics_step_s: 0.002,
-            solver_iterations: 3,
+            solver_iterations: 8,
             max_joint_separation_m: 0.02,
             max_speed_m_s: 20.0,
             max_spin_rad_s: 300.0,
             filter_jointed_pairs: false,
             stabilization_iterations: 1,
+            in_air: false,
         }
     }
 }
@@ -100,7 +110,7 @@ impl PlantConfig {
     /// steps exactly as the plant does.
     pub fn physics_world(&self) -> PhysicsWorld {
         let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, -GRAVITY, 0.0);
+        world.gravity = Vector::new(0.0, if self.in_air { 0.0 } else { -GRAVITY }, 0.0);
         world.integration_parameters.dt = self.physics_step_s;
         world.integration_parameters.num_solver_iterations = self.solver_iterations;
         // Joint limits are solver constraints whose position correction rapier caps at
@@ -362,12 +372,14 @@ impl InfantPlant {
         let friction = body.params.friction;
         // The floor is a half-space (y <= 0): an unbounded plane whose contacts with the
         // body's capsules and spheres are cheaper to compute than a large box's.
-        world.insert(
-            RigidBodyBuilder::fixed(),
-            ColliderBuilder::new(SharedShape::halfspace(Vector::Y))
-                .friction(friction)
-                .collision_groups(floor_groups),
-        );
+        if !config.in_air {
+            world.insert(
+                RigidBodyBuilder::fixed(),
+                ColliderBuilder::new(SharedShape::halfspace(Vector::Y))
+                    .friction(friction)
+                    .collision_groups(floor_groups),
+            );
+        }
 
         let mut links = Vec::with_capacity(body.links.len());
         for (li, l) in body.links.iter().enumerate() {

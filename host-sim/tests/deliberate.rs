@@ -21,9 +21,10 @@ fn recorded_successes_replay_in_rapier_and_start_the_twin_where_rapier_was() {
     let dir = std::env::temp_dir().join(format!("rollover-deliberate-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let run = dir.join("run");
-    // Seed 1's first 60 s store two successes (BtoA and AtoB).
+    // Seed 3's first 60 s store four successes.
     explore::run(&explore::Args {
         seconds: 60.0,
+        seed: 3,
         quiet: true,
         ..explore::Args::defaults(&run).unwrap()
     })

@@ -35,13 +35,18 @@ fn replay_bytes(bytes: &[u8]) -> Result<rollover_core::replay::ReplayReport, Rep
 #[test]
 fn a_recorded_host_sim_run_replays_bit_for_bit() {
     let dir = std::env::temp_dir().join(format!("rollover-replay-{}", std::process::id()));
-    let args =
-        explore::Args { seconds: 60.0, quiet: true, ..explore::Args::defaults(&dir).unwrap() };
+    // Seed 3's first 60 s store trials (and have two states, so no chain C,B,C).
+    let args = explore::Args {
+        seconds: 60.0,
+        seed: 3,
+        quiet: true,
+        ..explore::Args::defaults(&dir).unwrap()
+    };
     explore::run(&args).unwrap();
     let bytes = std::fs::read(dir.join("run.trace")).unwrap();
     let (header, _) = TraceReader::new(&bytes).unwrap();
     assert_eq!(header.source, Source::HostSim);
-    assert_eq!(header.config.seed, 1);
+    assert_eq!(header.config.seed, 3);
 
     let report = replay_bytes(&bytes).unwrap();
     assert_eq!(report.ticks, 3000);

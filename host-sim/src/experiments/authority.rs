@@ -569,7 +569,7 @@ mod tests {
         assert_eq!(elite_count(25), 7);
     }
 
-    /// The whole command on a short run (90 s, seed 5: two transitions with stored
+    /// The whole command on a short run (90 s, seed 3: transitions with stored
     /// successes): every stored success is played from every held-out start, the starts are
     /// in their state, apart from each other and from the stored departures, the counts add
     /// up, the file reads back, and a second run gives the same file (the search is seeded,
@@ -583,7 +583,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("rollover-authority-{}", std::process::id()));
         explore::run(&explore::Args {
             seconds: 90.0,
-            seed: 5,
+            seed: 3,
             quiet: true,
             ..explore::Args::defaults(&dir).unwrap()
         })

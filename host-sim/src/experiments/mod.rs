@@ -7,6 +7,7 @@ pub mod body;
 pub mod commands;
 pub mod demo;
 pub mod explore;
+pub mod in_air;
 pub mod primitives;
 pub mod realize;
 pub mod replay;

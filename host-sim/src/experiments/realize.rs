@@ -927,8 +927,10 @@ mod tests {
     fn a_stored_trial_replays_its_recorded_theta_from_its_own_start() {
         use crate::experiments::explore;
         let dir = std::env::temp_dir().join(format!("rollover-realize-{}", std::process::id()));
+        // Seed 3's first 60 s store trials of both outcomes.
         explore::run(&explore::Args {
             seconds: 60.0,
+            seed: 3,
             quiet: true,
             ..explore::Args::defaults(&dir).unwrap()
         })

@@ -24,6 +24,7 @@
 //! | `realize_poses.json` | [`crate::experiments::realize`] | [`realize::Poses`] |
 //! | `authority.json` | [`crate::experiments::authority`] | [`authority::Summary`] |
 //! | `successes.json` | [`crate::experiments::successes`] | [`successes::Summary`] |
+//! | `in_air.json` of `rollover in-air` | [`crate::experiments::in_air`] | [`in_air::Summary`] |
 //! | `demo.json` | [`crate::experiments::demo`] | [`demo::DemoRecord`] |
 //! | `sweep.json` | [`crate::experiments::sweep`] | [`sweep::SweepRecord`] |
 
@@ -32,6 +33,7 @@ pub mod authority;
 pub mod commands;
 pub mod demo;
 pub mod explore;
+pub mod in_air;
 pub mod primitives;
 pub mod realize;
 pub mod successes;
