@@ -699,6 +699,18 @@ impl InfantPlant {
             .collect()
     }
 
+    /// [`link_poses`](Self::link_poses) as `[x, y, z, qx, qy, qz, qw]` per link (m, unit
+    /// quaternion), the form the result files hold.
+    pub fn link_pose_arrays(&self) -> Vec<[f32; 7]> {
+        self.link_poses()
+            .iter()
+            .map(|p| {
+                let (t, r) = (p.translation, p.rotation);
+                [t[0], t[1], t[2], r[0], r[1], r[2], r[3]]
+            })
+            .collect()
+    }
+
     /// Velocity of every link, in [`link`] order, world frame: the linear velocity of its
     /// centre of mass (m/s) and its angular velocity (rad/s), as rapier integrates them.
     pub fn link_velocities(&self) -> Vec<([f32; 3], [f32; 3])> {

@@ -198,7 +198,7 @@ impl Player {
                 theta_deg.push(theta.map_or(f32::NAN, f32::to_degrees));
             }
             if r.record_poses && theta_deg.len() % POSE_EVERY_TICKS == 1 {
-                poses.push(poses_of(plant));
+                poses.push(plant.link_pose_arrays());
             }
             plant.tick(&out).map_err(|e| anyhow!("realisation: {e}"))?;
         }
@@ -284,15 +284,4 @@ pub fn distance_to_region(s: &StableState, theta: f32) -> f32 {
     }
     let ccw = |from: f32, to: f32| (to - from).rem_euclid(core::f32::consts::TAU);
     ccw(theta, s.lower_rad).min(ccw(s.upper_rad, theta))
-}
-
-fn poses_of(plant: &InfantPlant) -> Vec<[f32; 7]> {
-    plant
-        .link_poses()
-        .iter()
-        .map(|p| {
-            let (t, r) = (p.translation, p.rotation);
-            [t[0], t[1], t[2], r[0], r[1], r[2], r[3]]
-        })
-        .collect()
 }

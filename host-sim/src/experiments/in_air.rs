@@ -66,22 +66,12 @@ pub fn run(args: &Args) -> Result<()> {
     let mut generator = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, args.seed)
         .map_err(|e| anyhow!("random walk: {e}"))?;
     let ticks = (args.seconds * TICKS_PER_SECOND as f64).round().max(1.0) as u64;
-    let pose = |plant: &InfantPlant| -> Vec<[f32; 7]> {
-        plant
-            .link_poses()
-            .iter()
-            .map(|p| {
-                let (t, r) = (p.translation, p.rotation);
-                [t[0], t[1], t[2], r[0], r[1], r[2], r[3]]
-            })
-            .collect()
-    };
-    let mut poses = vec![pose(&plant)];
+    let mut poses = vec![plant.link_pose_arrays()];
     let mut column = [0.0f32; MUSCLES];
     for t in 0..ticks {
         generator.step_into(&mut column);
         plant.tick(&column).map_err(|e| anyhow!("in the air, tick {}: {e}", t + 1))?;
-        poses.push(pose(&plant));
+        poses.push(plant.link_pose_arrays());
     }
     let mut parents = vec![None; body.links.len()];
     for j in &body.joints {

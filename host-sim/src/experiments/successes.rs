@@ -153,14 +153,7 @@ pub fn run(args: &Args) -> Result<()> {
         let posture = ticks.binary_search(&c.index).map_err(|_| anyhow!("posture missing"))?;
         plant.restore(&postures[posture]);
         let start = PlantStart {
-            poses: plant
-                .link_poses()
-                .iter()
-                .map(|p| {
-                    let (t, r) = (p.translation, p.rotation);
-                    [t[0], t[1], t[2], r[0], r[1], r[2], r[3]]
-                })
-                .collect(),
+            poses: plant.link_pose_arrays(),
             linvel: plant.link_velocities().iter().map(|v| v.0).collect(),
             angvel: plant.link_velocities().iter().map(|v| v.1).collect(),
             activations: plant.activations().to_vec(),
