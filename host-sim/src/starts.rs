@@ -12,6 +12,7 @@ use crate::body::Body;
 use crate::engine::Explorer;
 use crate::plant::{PlantConfig, PlantState};
 use crate::progress::{self, Count};
+use crate::results::explore;
 use crate::run_memory::RunMemory;
 use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
@@ -74,6 +75,28 @@ pub fn start_ticks(
     n: usize,
 ) -> Vec<usize> {
     spread(&candidates(thetas, states, label, exclude), n)
+}
+
+/// Whether this build's plant is the one run `dir` was recorded with, as far as its summary
+/// says (physics step, solver iterations; runs recorded before the summary held the
+/// iterations had 3): a clear error up front instead of a divergence after minutes of
+/// re-simulation.
+pub fn check_plant(dir: &std::path::Path, explored: &explore::Summary) -> Result<()> {
+    let plant = PlantConfig::default();
+    let iterations = explored.solver_iterations.unwrap_or(3);
+    if iterations as usize != plant.solver_iterations
+        || explored.physics_step_s.to_bits() != plant.physics_step_s.to_bits()
+    {
+        bail!(
+            "{}: recorded with {} solver iterations and a {} s step, this build's plant has {} and {} s (issue 25): run explore again",
+            dir.display(),
+            iterations,
+            explored.physics_step_s,
+            plant.solver_iterations,
+            plant.physics_step_s
+        );
+    }
+    Ok(())
 }
 
 /// Simulates the run again from its first tick and returns the plant's state after each of

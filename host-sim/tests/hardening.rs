@@ -514,3 +514,22 @@ fn also_a_long_sequence_is_not_echoed_in_full() {
     let e = fails_with(&rollover(&dir, &["realize", "x", "--sequence", &long]), 2, "long sequence");
     assert!(e.len() < 400, "{} bytes echoed", e.len());
 }
+
+#[test]
+fn f20_a_run_recorded_with_another_plant_is_refused_before_any_resimulation() {
+    let dir = tmp("f20");
+    let run = explore(&dir);
+    let path = run.join("summary.json");
+    let mut summary: explore::Summary = rollover_host_sim::output::read_json(&path).unwrap();
+    assert_eq!(summary.solver_iterations, Some(8), "explore writes its plant's iterations");
+    // As a run recorded before the summary held them (3 iterations).
+    summary.solver_iterations = None;
+    rollover_host_sim::output::write_json(&path, &summary).unwrap();
+    for cmd in ["successes", "realize", "authority"] {
+        let start = Instant::now();
+        let o = rollover(&dir, &[cmd, "run"]);
+        let e = fails_with(&o, 1, cmd);
+        assert!(e.contains("3 solver iterations") && e.contains("run explore again"), "{e}");
+        assert!(start.elapsed() < Duration::from_secs(10), "{cmd} worked before refusing");
+    }
+}

@@ -87,6 +87,7 @@ fn explore_summary(commands: CommandKind, peaks: Vec<Peak>) -> explore::Summary 
         muscles: 146,
         dof: 22,
         physics_step_s: 0.005,
+        solver_iterations: Some(8),
         strength: 1.0,
         peak_count: peaks.len(),
         region_transitions: peaks.len().saturating_sub(1) as u64,

@@ -127,6 +127,7 @@ struct Measured {
 pub fn run(args: &Args) -> Result<()> {
     let wall = std::time::Instant::now();
     let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
+    starts::check_plant(&args.dir, &explored)?;
     if explored.commands != CommandKind::RandomWalk {
         bail!("{}: only random-walk runs have stored successes", args.dir.display());
     }

@@ -510,6 +510,7 @@ pub fn run(args: &Args) -> Result<()> {
         muscles: body.muscles.len(),
         dof: body.dof(),
         physics_step_s: config.physics_step_s,
+        solver_iterations: Some(config.solver_iterations as u32),
         strength: args.strength,
         peak_count: peaks.len(),
         peaks: peaks.clone(),

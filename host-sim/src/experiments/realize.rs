@@ -282,6 +282,7 @@ fn first_outcome(reports: &[StepReport]) -> StepOutcome {
 pub fn run(args: &Args) -> Result<()> {
     let wall = std::time::Instant::now();
     let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
+    starts::check_plant(&args.dir, &explored)?;
     let (age, strength) = (explored.age_months, explored.strength);
     if explored.commands != CommandKind::RandomWalk {
         bail!("{}: only random-walk runs have primitives", args.dir.display());

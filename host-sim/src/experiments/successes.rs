@@ -82,6 +82,7 @@ struct Chosen {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
+    starts::check_plant(&args.dir, &explored)?;
     if explored.commands != CommandKind::RandomWalk {
         bail!("{}: only random-walk runs have stored successes", args.dir.display());
     }

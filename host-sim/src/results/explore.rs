@@ -41,6 +41,10 @@ pub struct Summary {
     pub dof: usize,
     /// Physics step, s.
     pub physics_step_s: f32,
+    /// Solver iterations per physics step. Absent (`None`) in runs recorded before it was
+    /// written, whose plant had 3 (issue 25 made it 8), so it may really be missing.
+    #[serde(default)]
+    pub solver_iterations: Option<u32>,
     /// Factor on every muscle's maximum force.
     pub strength: f32,
     /// Peaks of the smoothed theta histogram.
