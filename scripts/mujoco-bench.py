@@ -1007,6 +1007,9 @@ def main() -> None:
                 or (d.is_file() and (d.parent / "twin.xml").is_file())):
             ap.error(f"--deliberate {d}: neither an explore run (no run.trace) nor a "
                      "successes.json with its twin.xml beside it")
+    if args.in_air and (args.muscles != "plant" or args.ball_joints or args.deliberate):
+        ap.error("--in-air plays the plant-law twin with its hinges (no --muscles mujoco, no "
+                 "--ball-joints, no --deliberate)")
     if args.rollover is None and not args.no_build:
         run(["cargo", "build", "--release", "-p", "rollover-host-sim"], cwd=REPO)
     exe = str(exe)
