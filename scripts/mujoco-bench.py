@@ -628,7 +628,6 @@ def set_plant_state(m, d, start, links):
     jac, target = np.vstack(rows), np.concatenate(target)
     d.qvel[:] = np.linalg.lstsq(jac, target, rcond=None)[0]
     resid = (jac @ d.qvel - target).reshape(-1, 2, 3)
-    d.act[:] = 0
     mujoco.mj_forward(m, d)
     return {
         "position_error_m": pos_err,
@@ -649,7 +648,7 @@ def label_of(states, theta: float):
     return next((s["label"] for s in states if in_state(s, theta)), None)
 
 
-def deliberate(file: Path, xml: Path, ov: Overrides, out: Path) -> dict:
+def deliberate(file: Path, xml: Path, ov: Overrides) -> dict:
     """Plays every success of `file` (`rollover successes`) in the twin from its rapier start
     state; returns the per-success table."""
     import mujoco
@@ -1242,7 +1241,7 @@ def main_deliberate(args, exe: str, out: Path, ov: Overrides) -> None:
         file, xml = out / "successes.json", out / "twin.xml"
         run([exe, "successes", str(args.deliberate), "--count", str(args.count), "--out",
              str(file), "--mjcf", str(xml)])
-    result = deliberate(file, xml, ov, out)
+    result = deliberate(file, xml, ov)
     (out / "deliberate.json").write_text(json.dumps(result, indent=1) + "\n")
     deliberate_svg(result, out / "deliberate.svg")
     rows = result["rows"]

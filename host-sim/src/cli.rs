@@ -271,3 +271,28 @@ mod tests {
         assert_eq!(excerpt("abcdef", 3), "abc... (6 characters)");
     }
 }
+
+/// `--solver-iterations` and `--physics-step-ms`: a rapier plant that differs from the
+/// default in one or both settings (`rollover successes`, `rollover in-air`).
+#[derive(clap::Args, Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlantVariant {
+    /// Solver iterations per physics step (the plant's: 8).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub solver_iterations: Option<u32>,
+    /// Physics step, ms, dividing the 20 ms tick (the plant's: 2).
+    #[arg(long, value_parser = positive_f32)]
+    pub physics_step_ms: Option<f32>,
+}
+
+impl PlantVariant {
+    /// `base` with the settings given.
+    pub fn apply(&self, mut base: crate::plant::PlantConfig) -> crate::plant::PlantConfig {
+        if let Some(n) = self.solver_iterations {
+            base.solver_iterations = n as usize;
+        }
+        if let Some(ms) = self.physics_step_ms {
+            base.physics_step_s = ms * 1e-3;
+        }
+        base
+    }
+}

@@ -56,6 +56,16 @@ pub fn check_target(path: &Path) -> Result<()> {
     }
 }
 
+/// [`check_target`], then creates the directory `path` goes in (and its parents).
+pub fn prepare_file(path: &Path) -> Result<()> {
+    check_target(path)?;
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create directory {}", parent.display()))?;
+    }
+    Ok(())
+}
+
 /// A fresh sibling temporary file of `path` (`.NAME.partial`, or `.NAME.partial.EXT` with
 /// `ext`), created exclusively: a stale one is removed first, and a link there is never
 /// followed.

@@ -8,12 +8,13 @@
 //! commands are played from these starts). `rollover realize` and `rollover authority` both
 //! choose their starts here, so "another start" means the same thing in both.
 
-use crate::body::Body;
-use crate::engine::Explorer;
+use crate::body::{Body, BodyParams};
+use crate::engine::{CommandKind, Explorer};
+use crate::output;
 use crate::plant::{PlantConfig, PlantState};
 use crate::progress::{self, Count};
 use crate::results::explore;
-use crate::run_memory::RunMemory;
+use crate::run_memory::{self, MemorySource, RunMemory};
 use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
 use rollover_core::command::RandomWalkDrift;
@@ -21,6 +22,7 @@ use rollover_core::config::TICKS_PER_SECOND;
 use rollover_core::executor::state_label;
 use rollover_core::memory::Trial;
 use rollover_core::states::StableStates;
+use std::path::Path;
 
 /// A start posture needs this many ticks in the start state before it (0.5 s: the body has
 /// settled there, not passing through).
@@ -77,11 +79,24 @@ pub fn start_ticks(
     spread(&candidates(thetas, states, label, exclude), n)
 }
 
-/// Whether this build's plant is the one run `dir` was recorded with, as far as its summary
-/// says (physics step, solver iterations; runs recorded before the summary held the
-/// iterations had 3): a clear error up front instead of a divergence after minutes of
-/// re-simulation.
-pub fn check_plant(dir: &std::path::Path, explored: &explore::Summary) -> Result<()> {
+/// A recorded random-walk run opened to be played again in its body: what `rollover
+/// realize`, `authority` and `successes` start from.
+pub struct Recorded {
+    /// The run's summary.json.
+    pub explored: explore::Summary,
+    /// Its controller, states, memory and thetas.
+    pub run: RunMemory,
+    /// The body it was recorded with (its age and strength).
+    pub body: Body,
+}
+
+/// Opens run `dir` with trials from `memory`. Refuses, before any work, a run that is not
+/// the random walk (`needed`: what the caller needs of it, "primitives", "stored successes")
+/// and one recorded with another plant than this build's, as far as its summary says
+/// (physics step, solver iterations; runs recorded before the summary held the iterations
+/// had 3): a clear error up front instead of a divergence after minutes of re-simulation.
+pub fn open_recorded(dir: &Path, memory: MemorySource, needed: &str) -> Result<Recorded> {
+    let explored: explore::Summary = output::read_json(&dir.join("summary.json"))?;
     let plant = PlantConfig::default();
     let iterations = explored.solver_iterations.unwrap_or(3);
     if iterations as usize != plant.solver_iterations
@@ -96,7 +111,16 @@ pub fn check_plant(dir: &std::path::Path, explored: &explore::Summary) -> Result
             plant.physics_step_s
         );
     }
-    Ok(())
+    if explored.commands != CommandKind::RandomWalk {
+        bail!("{}: only random-walk runs have {needed}", dir.display());
+    }
+    let run = run_memory::load(dir, memory)?;
+    let body = Body::new(BodyParams {
+        strength: explored.strength,
+        ..BodyParams::at_age(explored.age_months)
+    })
+    .map_err(|e| anyhow!("{e}"))?;
+    Ok(Recorded { explored, run, body })
 }
 
 /// Simulates the run again from its first tick and returns the plant's state after each of

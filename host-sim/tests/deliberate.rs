@@ -38,8 +38,7 @@ fn recorded_successes_replay_in_rapier_and_start_the_twin_where_rapier_was() {
         memory: rollover_host_sim::run_memory::MemorySource::BatchStates,
         out: Some(file.clone()),
         mjcf: Some(xml.clone()),
-        solver_iterations: None,
-        physics_step_ms: None,
+        plant: Default::default(),
     })
     .unwrap();
     let s: Summary = output::read_json(&file).unwrap();

@@ -31,9 +31,9 @@
 //!
 //! Writes DIR/authority.json ([`crate::results::authority::Summary`]) and prints the table.
 
+use crate::body::Body;
 use crate::body::muscles::MuscleGroups;
-use crate::body::{Body, BodyParams};
-use crate::engine::{CommandKind, SplitMix64};
+use crate::engine::SplitMix64;
 use crate::output;
 use crate::output::transition_name as tname;
 use crate::pool::Pool;
@@ -43,7 +43,6 @@ use crate::results::authority::{
     RobustChoice, SearchIteration, SearchOut, SearchSettings, StoredSuccess, Summary,
     TransitionAuthority,
 };
-use crate::results::explore;
 use crate::run_memory::{self, MemorySource, RunMemory};
 use crate::starts::{self, START_SPACING_TICKS, entry_ticks, recorded_columns, resimulate};
 use anyhow::{Result, anyhow, bail};
@@ -126,18 +125,9 @@ struct Measured {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let wall = std::time::Instant::now();
-    let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
-    starts::check_plant(&args.dir, &explored)?;
-    if explored.commands != CommandKind::RandomWalk {
-        bail!("{}: only random-walk runs have stored successes", args.dir.display());
-    }
-    let run = run_memory::load(&args.dir, args.memory)?;
+    let starts::Recorded { run, body, .. } =
+        starts::open_recorded(&args.dir, args.memory, "stored successes")?;
     let states = run.states().clone();
-    let body = Body::new(BodyParams {
-        strength: explored.strength,
-        ..BodyParams::at_age(explored.age_months)
-    })
-    .map_err(|e| anyhow!("{e}"))?;
     let groups = MuscleGroups::by_action(&body.muscles, &body.joints);
     let exec = run.header.config.executor;
     let play_ticks = args.play_ticks.unwrap_or(exec.step_timeout_ticks);
@@ -526,6 +516,7 @@ fn print_transition(t: &TransitionAuthority) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::BodyParams;
 
     fn groups() -> MuscleGroups {
         let body = Body::new(BodyParams::at_age(5.0)).unwrap();

@@ -34,12 +34,9 @@ pub struct Args {
     /// Output file.
     #[arg(long)]
     pub out: PathBuf,
-    /// Solver iterations per physics step (the plant's: 3).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
-    pub solver_iterations: Option<u32>,
-    /// Physics step, ms, dividing the 20 ms tick (the plant's: 2).
-    #[arg(long, value_parser = crate::cli::positive_f32)]
-    pub physics_step_ms: Option<f32>,
+    /// The rapier plant's settings, where they differ from the default.
+    #[command(flatten)]
+    pub plant: crate::cli::PlantVariant,
 }
 
 fn parse_seconds(s: &str) -> Result<f64, String> {
@@ -49,19 +46,9 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    output::check_target(&args.out)?;
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .map_err(|e| anyhow!("cannot create directory {}: {e}", parent.display()))?;
-    }
+    output::prepare_file(&args.out)?;
     let body = Body::new(BodyParams::at_age(args.age_months)).map_err(|e| anyhow!("{e}"))?;
-    let mut config = PlantConfig { in_air: true, ..PlantConfig::default() };
-    if let Some(n) = args.solver_iterations {
-        config.solver_iterations = n as usize;
-    }
-    if let Some(ms) = args.physics_step_ms {
-        config.physics_step_s = ms * 1e-3;
-    }
+    let config = args.plant.apply(PlantConfig { in_air: true, ..PlantConfig::default() });
     let mut plant = InfantPlant::new(&body, config).map_err(|e| anyhow!("{e}"))?;
     let mut generator = RandomWalkDrift::<MUSCLES>::new(DriftParams::PAPER, args.seed)
         .map_err(|e| anyhow!("random walk: {e}"))?;

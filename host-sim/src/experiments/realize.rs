@@ -35,10 +35,10 @@
 //! [`crate::realisation::Player`] per worker; each outcome is counted where its tag says;
 //! then the files are written.
 
-use crate::body::{Body, BodyParams};
+use crate::body::Body;
 use crate::chain;
 use crate::cli::parse_contribution;
-use crate::engine::{CommandKind, SplitMix64};
+use crate::engine::SplitMix64;
 use crate::experiments::primitives::{PrimitiveChoice, consolidate};
 use crate::figures::{self, Band, Series};
 use crate::output;
@@ -46,7 +46,6 @@ use crate::output::transition_name as tname;
 use crate::pool::Pool;
 use crate::progress::{self, Count};
 use crate::realisation::{Outcome, OwnTrial, POSE_EVERY_TICKS, Play, Player, Realisation, Scene};
-use crate::results::explore;
 use crate::results::realize::{
     ChainOut, Clip, Counts, LevelOut, OwnOut, Poses, StepOut, Summary, TransitionOut,
 };
@@ -281,13 +280,8 @@ fn first_outcome(reports: &[StepReport]) -> StepOutcome {
 /// by what they measure, writes.
 pub fn run(args: &Args) -> Result<()> {
     let wall = std::time::Instant::now();
-    let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
-    starts::check_plant(&args.dir, &explored)?;
-    let (age, strength) = (explored.age_months, explored.strength);
-    if explored.commands != CommandKind::RandomWalk {
-        bail!("{}: only random-walk runs have primitives", args.dir.display());
-    }
-    let run = run_memory::load(&args.dir, args.memory)?;
+    let starts::Recorded { run, body, .. } =
+        starts::open_recorded(&args.dir, args.memory, "primitives")?;
     let (consolidation, _) = consolidate(&run, args.chain_contribution, &args.choice)?;
     let states = run.states().clone();
     if consolidation.library().is_empty() {
@@ -297,8 +291,6 @@ pub fn run(args: &Args) -> Result<()> {
     let built = build_transitions(args, &run, &consolidation, &states)?;
     let (chains, unavailable) = chains_to_play(args, &consolidation, &states)?;
     let starts = choose_starts(args, &run.thetas, &states, &built, &chains)?;
-    let body = Body::new(BodyParams { strength, ..BodyParams::at_age(age) })
-        .map_err(|e| anyhow!("{e}"))?;
     let postures = resimulate(&body, &run, &starts.ticks)?;
     let mut exec = run.header.config.executor;
     if let Some(a) = args.after_window {
@@ -889,6 +881,7 @@ fn success_figure(path: &Path, transitions: &[TransitionOut]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::BodyParams;
     use crate::test_support::primitive;
     use rollover_core::memory::Direction;
     use rollover_core::primitive::STATIONARY_MEAN_COMMAND;

@@ -16,13 +16,11 @@
 //! ([`crate::results::successes::Summary`]) or `--out`, and with `--mjcf FILE` the run's own
 //! body as the MuJoCo twin.
 
-use crate::body::{Body, BodyParams, mjcf};
-use crate::engine::CommandKind;
+use crate::body::mjcf;
 use crate::output::{self, transition_name as tname};
 use crate::plant::{InfantPlant, PlantConfig};
-use crate::results::explore;
 use crate::results::successes::{PlantStart, State, Success, Summary};
-use crate::run_memory::{self, MemorySource};
+use crate::run_memory::MemorySource;
 use crate::starts::{self, entry_ticks, recorded_columns, resimulate, tick_of_step};
 use anyhow::{Result, anyhow, bail};
 use rollover_core::MUSCLES;
@@ -52,15 +50,11 @@ pub struct Args {
     /// Also write the run's body as the MuJoCo twin (plant-law muscles) to this file.
     #[arg(long)]
     pub mjcf: Option<PathBuf>,
-    /// Replay in a rapier that differs from the run's in one setting: solver iterations per
-    /// physics step (the run's: 3). The start states are still the run's own; theta then
-    /// departs from the recorded bits, which measures how much a roll owes to the solver.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
-    pub solver_iterations: Option<u32>,
-    /// Replay in a rapier that differs from the run's in its physics step, ms, dividing the
-    /// 20 ms tick (the run's: 2).
-    #[arg(long, value_parser = crate::cli::positive_f32)]
-    pub physics_step_ms: Option<f32>,
+    /// Replay in a rapier that differs from the run's (8 solver iterations, 2 ms steps) in
+    /// one setting. The start states are still the run's own; theta then departs from the
+    /// recorded bits, which measures how much a roll owes to the solver.
+    #[command(flatten)]
+    pub plant: crate::cli::PlantVariant,
 }
 
 fn parse_extra(s: &str) -> Result<f32, String> {
@@ -81,24 +75,11 @@ struct Chosen {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let explored: explore::Summary = output::read_json(&args.dir.join("summary.json"))?;
-    starts::check_plant(&args.dir, &explored)?;
-    if explored.commands != CommandKind::RandomWalk {
-        bail!("{}: only random-walk runs have stored successes", args.dir.display());
-    }
+    let starts::Recorded { explored, run, body } =
+        starts::open_recorded(&args.dir, args.memory, "stored successes")?;
     let out = args.out.clone().unwrap_or_else(|| args.dir.join("successes.json"));
-    output::check_target(&out)?;
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .map_err(|e| anyhow!("cannot create directory {}: {e}", parent.display()))?;
-    }
-    let run = run_memory::load(&args.dir, args.memory)?;
+    output::prepare_file(&out)?;
     let states = run.states().clone();
-    let body = Body::new(BodyParams {
-        strength: explored.strength,
-        ..BodyParams::at_age(explored.age_months)
-    })
-    .map_err(|e| anyhow!("{e}"))?;
     let exec = run.header.config.executor;
     let dwell = exec.target_dwell_ticks.max(1);
     let extra = (args.extra_seconds * TICKS_PER_SECOND as f32).round() as u32;
@@ -139,13 +120,7 @@ pub fn run(args: &Args) -> Result<()> {
     ticks.sort_unstable();
     ticks.dedup();
     let postures = resimulate(&body, &run, &ticks)?;
-    let mut config = PlantConfig::default();
-    if let Some(n) = args.solver_iterations {
-        config.solver_iterations = n as usize;
-    }
-    if let Some(ms) = args.physics_step_ms {
-        config.physics_step_s = ms * 1e-3;
-    }
+    let config = args.plant.apply(PlantConfig::default());
     // The run's states are restored into this plant; its own step and solver stay.
     let mut plant = InfantPlant::new(&body, config).map_err(|e| anyhow!("{e}"))?;
 
@@ -153,10 +128,11 @@ pub fn run(args: &Args) -> Result<()> {
     for c in chosen {
         let posture = ticks.binary_search(&c.index).map_err(|_| anyhow!("posture missing"))?;
         plant.restore(&postures[posture]);
+        let velocities = plant.link_velocities();
         let start = PlantStart {
             poses: plant.link_pose_arrays(),
-            linvel: plant.link_velocities().iter().map(|v| v.0).collect(),
-            angvel: plant.link_velocities().iter().map(|v| v.1).collect(),
+            linvel: velocities.iter().map(|v| v.0).collect(),
+            angvel: velocities.iter().map(|v| v.1).collect(),
             activations: plant.activations().to_vec(),
         };
         let columns = recorded_columns(&c.trial, &run, c.len)?;
